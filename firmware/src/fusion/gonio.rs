@@ -1,0 +1,211 @@
+//! Gonio's own 6-axis filter, built on the ideas of VQF (D. Laidig, T. Seel,
+//! "VQF: Highly accurate IMU orientation estimation with bias estimation and
+//! magnetic disturbance rejection", Information Fusion 91, 2023), written
+//! from the paper:
+//!
+//! * strapdown integration of the bias-corrected gyroscope into q_gyr;
+//! * the accelerometer rotated into that almost-inertial frame and low-pass
+//!   filtered there (2nd-order Butterworth, time constant τ_acc): body
+//!   accelerations average out in an inertial frame, gravity does not;
+//! * an inclination correction q_inc that makes the filtered acceleration
+//!   vertical, applied in full each step (the low-pass sets the pace);
+//! * gyroscope bias: at rest, from the low-passed gyroscope; in motion, from
+//!   the horizontal correction rate, which a bias makes systematic (heading
+//!   bias only shows once the sensor tilts it into the horizontal);
+//! * orientation q = q_inc ⊗ q_gyr.
+//!
+//! Unlike the reference implementation there is no bias Kalman filter: a
+//! first-order estimate at rest and an integral feedback in motion keep it
+//! small enough for the board (see the BROAD table in the README).
+
+use super::{accel_direction, from_gravity, status, usable_dt, OrientationFilter};
+use crate::math::{norm, sub, Quat, Vec3};
+
+/// τ_acc 3 s, motion-bias time constant 80 s, rest thresholds 2 dps and
+/// 0.5 m/s² (tuned on the BROAD trials: `cargo run -p gonio-bench --bin tune`).
+pub const DEFAULT_PARAMS: [f32; 4] = [3.0, 80.0, 2.0, 0.5];
+/// Rest must last this long before the bias follows the gyroscope.
+const REST_MIN_S: f32 = 1.5;
+/// Low-pass of the rest detector's signals.
+const REST_TAU_S: f32 = 0.5;
+/// Time constant of the bias at rest.
+const REST_BIAS_TAU_S: f32 = 1.0;
+/// A bias beyond this is not believed (datasheet zero-rate level ±1 dps).
+const MAX_BIAS_RAD_S: f32 = 0.2;
+
+/// Second-order Butterworth low-pass of a 3-vector, coefficients for the
+/// current dt (recomputed when dt changes). In f64: with its poles this
+/// close to 1 (τ = 3 s at 100 Hz), f32 rounding in the state settles the
+/// output a few mrad away from the input's direction.
+#[derive(Clone, Debug)]
+struct Lowpass2 {
+    tau: f64,
+    dt: f32,
+    b: [f64; 3],
+    a: [f64; 2],
+    state: [[f64; 2]; 3],
+}
+
+impl Lowpass2 {
+    fn new(tau: f32) -> Self {
+        Lowpass2 { tau: f64::from(tau), dt: 0.0, b: [0.0; 3], a: [0.0; 2], state: [[0.0; 2]; 3] }
+    }
+
+    fn coefficients(&mut self, dt: f32) {
+        if self.dt == dt {
+            return;
+        }
+        self.dt = dt;
+        // Cut-off √2/(2πτ) so the step response has time constant ≈ τ.
+        let fc = core::f64::consts::SQRT_2 / (2.0 * core::f64::consts::PI * self.tau);
+        let k = libm::tan(core::f64::consts::PI * fc * f64::from(dt));
+        let k2 = k * k;
+        let norm = 1.0 / (1.0 + core::f64::consts::SQRT_2 * k + k2);
+        self.b = [k2 * norm, 2.0 * k2 * norm, k2 * norm];
+        self.a = [2.0 * (k2 - 1.0) * norm, (1.0 - core::f64::consts::SQRT_2 * k + k2) * norm];
+    }
+
+    /// Starts the filter at a steady value (no start-up transient).
+    fn reset_to(&mut self, v: Vec3) {
+        // Transposed direct form II at steady state y = x = v (unit DC gain).
+        for i in 0..3 {
+            let v = f64::from(v[i]);
+            self.state[i] = [(1.0 - self.b[0]) * v, (self.b[2] - self.a[1]) * v];
+        }
+    }
+
+    fn step(&mut self, x: Vec3) -> Vec3 {
+        let [b0, b1, b2] = self.b;
+        let [a1, a2] = self.a;
+        let mut y = [0.0f32; 3];
+        for i in 0..3 {
+            let x = f64::from(x[i]);
+            let s = &mut self.state[i];
+            let out = b0 * x + s[0];
+            s[0] = b1 * x - a1 * out + s[1];
+            s[1] = b2 * x - a2 * out;
+            y[i] = out as f32;
+        }
+        y
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Gonio {
+    params: [f32; 4],
+    q_gyr: Quat,
+    q_inc: Quat,
+    acc_lp: Lowpass2,
+    bias: Vec3,
+    rest_gyr: Vec3,
+    rest_acc: Vec3,
+    rest_for: f32,
+    initialised: bool,
+}
+
+impl Gonio {
+    pub fn new(params: [f32; 4]) -> Self {
+        Gonio {
+            params,
+            q_gyr: Quat::IDENTITY,
+            q_inc: Quat::IDENTITY,
+            acc_lp: Lowpass2::new(params[0]),
+            bias: [0.0; 3],
+            rest_gyr: [0.0; 3],
+            rest_acc: [0.0; 3],
+            rest_for: 0.0,
+            initialised: false,
+        }
+    }
+
+    /// Current gyroscope bias estimate, rad/s.
+    pub fn bias(&self) -> Vec3 {
+        self.bias
+    }
+
+    /// Whether the rest detector currently sees the sensor still.
+    pub fn at_rest(&self) -> bool {
+        self.rest_for >= REST_MIN_S
+    }
+
+    fn detect_rest(&mut self, gyro: Vec3, accel: Vec3, dt: f32) {
+        let k = (dt / REST_TAU_S).min(1.0);
+        for i in 0..3 {
+            self.rest_gyr[i] += k * (gyro[i] - self.rest_gyr[i]);
+            self.rest_acc[i] += k * (accel[i] - self.rest_acc[i]);
+        }
+        let th_g = self.params[2].to_radians();
+        let th_a = self.params[3];
+        let still = norm(sub(gyro, self.rest_gyr)) < th_g
+            && norm(sub(accel, self.rest_acc)) < th_a
+            && norm(sub(self.rest_gyr, self.bias)) < th_g;
+        self.rest_for = if still { self.rest_for + dt } else { 0.0 };
+        if self.at_rest() {
+            let kb = (dt / REST_BIAS_TAU_S).min(1.0);
+            for i in 0..3 {
+                self.bias[i] += kb * (self.rest_gyr[i] - self.bias[i]);
+            }
+        }
+    }
+}
+
+impl OrientationFilter for Gonio {
+    fn update(&mut self, gyro: Vec3, accel: Vec3, dt: f32) -> u8 {
+        let Some(dt) = usable_dt(gyro, dt) else { return status::HELD };
+        let acc = accel_direction(accel);
+        self.acc_lp.coefficients(dt);
+        if !self.initialised {
+            let Some((a, _)) = acc else { return status::HELD | status::INITIALISING };
+            self.q_inc = from_gravity(a);
+            self.acc_lp.reset_to(accel);
+            self.rest_acc = accel;
+            self.rest_gyr = gyro;
+            self.initialised = true;
+            return 0;
+        }
+        let mut flags = 0;
+        if acc.is_some() {
+            self.detect_rest(gyro, accel, dt);
+        }
+        let g = sub(gyro, self.bias);
+        self.q_gyr = super::integrate(self.q_gyr, g, dt);
+        if acc.is_none() {
+            return status::ACCEL_REJECTED;
+        }
+        // Gravity (plus what is left of body acceleration) in the gyro frame.
+        let a_lp = self.acc_lp.step(self.q_gyr.rotate(accel));
+        let a_e = self.q_inc.rotate(a_lp);
+        let n = norm(a_e);
+        if n > 0.0 {
+            let a_e = [a_e[0] / n, a_e[1] / n, a_e[2] / n];
+            let c = Quat::between(a_e, [0.0, 0.0, 1.0]);
+            self.q_inc = c.mul(self.q_inc).normalized();
+            if !self.at_rest() {
+                // The correction rate (earth frame, horizontal) a bias
+                // would cause, brought back into the sensor frame.
+                let q = self.q_inc.mul(self.q_gyr);
+                let rate = [2.0 * c.x / dt, 2.0 * c.y / dt, 0.0];
+                let r_s = q.rotate_inv(rate);
+                let k = dt / self.params[1];
+                for i in 0..3 {
+                    self.bias[i] = (self.bias[i] - k * r_s[i]).clamp(-MAX_BIAS_RAD_S, MAX_BIAS_RAD_S);
+                }
+            }
+        } else {
+            flags |= status::ACCEL_REJECTED;
+        }
+        flags
+    }
+
+    fn quaternion(&self) -> Quat {
+        self.q_inc.mul(self.q_gyr).normalized()
+    }
+
+    fn reset(&mut self) {
+        *self = Gonio::new(self.params);
+    }
+
+    fn params(&self) -> [f32; 4] {
+        self.params
+    }
+}

@@ -1,0 +1,214 @@
+//! The little linear algebra the board needs: 3-vectors, 3×3 matrices and
+//! Hamilton quaternions in `f32`, with `libm` for every transcendental so the
+//! board and the host compute bit-identical results.
+
+pub type Vec3 = [f32; 3];
+/// Row-major 3×3 matrix.
+pub type Mat3 = [[f32; 3]; 3];
+
+pub const IDENTITY3: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+#[inline]
+pub fn dot(a: Vec3, b: Vec3) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+pub fn cross(a: Vec3, b: Vec3) -> Vec3 {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+#[inline]
+pub fn norm(a: Vec3) -> f32 {
+    libm::sqrtf(dot(a, a))
+}
+
+#[inline]
+pub fn scale(a: Vec3, s: f32) -> Vec3 {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+#[inline]
+pub fn add(a: Vec3, b: Vec3) -> Vec3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+#[inline]
+pub fn sub(a: Vec3, b: Vec3) -> Vec3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+pub fn mat_vec(m: &Mat3, v: Vec3) -> Vec3 {
+    [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
+}
+
+pub fn det(m: &Mat3) -> f32 {
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+}
+
+/// Inverse by the adjugate; `None` when the matrix is (numerically) singular.
+pub fn inverse(m: &Mat3) -> Option<Mat3> {
+    let d = det(m);
+    let size = m.iter().flatten().fold(0.0f32, |acc, x| acc.max(libm::fabsf(*x)));
+    if !d.is_finite() || libm::fabsf(d) <= 1e-6 * size * size * size {
+        return None;
+    }
+    let inv_d = 1.0 / d;
+    let c = |r0: usize, c0: usize, r1: usize, c1: usize| m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0];
+    Some([
+        [c(1, 1, 2, 2) * inv_d, -c(0, 1, 2, 2) * inv_d, c(0, 1, 1, 2) * inv_d],
+        [-c(1, 0, 2, 2) * inv_d, c(0, 0, 2, 2) * inv_d, -c(0, 0, 1, 2) * inv_d],
+        [c(1, 0, 2, 1) * inv_d, -c(0, 0, 2, 1) * inv_d, c(0, 0, 1, 1) * inv_d],
+    ])
+}
+
+/// Unit quaternion, Hamilton convention, scalar first. As an orientation it
+/// rotates sensor-frame vectors into the earth frame: `v_E = q ⊗ v_S ⊗ q*`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Quat {
+    pub w: f32,
+    pub x: f32,
+    pub y: f32,
+    pub z: f32,
+}
+
+impl Default for Quat {
+    fn default() -> Self {
+        Quat::IDENTITY
+    }
+}
+
+impl Quat {
+    pub const IDENTITY: Quat = Quat { w: 1.0, x: 0.0, y: 0.0, z: 0.0 };
+
+    pub const fn new(w: f32, x: f32, y: f32, z: f32) -> Self {
+        Quat { w, x, y, z }
+    }
+
+    pub fn to_array(self) -> [f32; 4] {
+        [self.w, self.x, self.y, self.z]
+    }
+
+    pub fn from_array(a: [f32; 4]) -> Self {
+        Quat::new(a[0], a[1], a[2], a[3])
+    }
+
+    pub fn conj(self) -> Self {
+        Quat::new(self.w, -self.x, -self.y, -self.z)
+    }
+
+    pub fn norm(self) -> f32 {
+        libm::sqrtf(self.w * self.w + self.x * self.x + self.y * self.y + self.z * self.z)
+    }
+
+    /// Normalised copy; the identity if the norm is zero or not finite, so a
+    /// degenerate input never turns into NaN downstream.
+    pub fn normalized(self) -> Self {
+        let n = self.norm();
+        if n > 0.0 && n.is_finite() {
+            let k = 1.0 / n;
+            Quat::new(self.w * k, self.x * k, self.y * k, self.z * k)
+        } else {
+            Quat::IDENTITY
+        }
+    }
+
+    /// Hamilton product `self ⊗ r`.
+    #[allow(clippy::should_implement_trait)]
+    pub fn mul(self, r: Quat) -> Quat {
+        let q = self;
+        Quat::new(
+            q.w * r.w - q.x * r.x - q.y * r.y - q.z * r.z,
+            q.w * r.x + q.x * r.w + q.y * r.z - q.z * r.y,
+            q.w * r.y - q.x * r.z + q.y * r.w + q.z * r.x,
+            q.w * r.z + q.x * r.y - q.y * r.x + q.z * r.w,
+        )
+    }
+
+    /// Rotation by `angle` (rad) about the unit `axis`.
+    pub fn from_axis_angle(axis: Vec3, angle: f32) -> Quat {
+        let h = 0.5 * angle;
+        let s = libm::sinf(h);
+        Quat::new(libm::cosf(h), axis[0] * s, axis[1] * s, axis[2] * s)
+    }
+
+    /// Exponential map of a rotation vector (rad): exact for any length.
+    pub fn from_rotation_vector(v: Vec3) -> Quat {
+        let angle = norm(v);
+        if angle < 1e-8 {
+            // Second-order expansion keeps tiny increments accurate.
+            return Quat::new(1.0 - angle * angle / 8.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2]).normalized();
+        }
+        Quat::from_axis_angle(scale(v, 1.0 / angle), angle)
+    }
+
+    /// `q ⊗ v ⊗ q*` for a unit quaternion.
+    pub fn rotate(self, v: Vec3) -> Vec3 {
+        let u = [self.x, self.y, self.z];
+        let t = scale(cross(u, v), 2.0);
+        add(add(v, scale(t, self.w)), cross(u, t))
+    }
+
+    /// `q* ⊗ v ⊗ q`: earth-frame vector expressed in the sensor frame.
+    pub fn rotate_inv(self, v: Vec3) -> Vec3 {
+        self.conj().rotate(v)
+    }
+
+    /// Shortest rotation taking the unit vector `from` onto the unit vector `to`.
+    pub fn between(from: Vec3, to: Vec3) -> Quat {
+        let d = dot(from, to);
+        if d < -0.999_999 {
+            // Antiparallel: any axis orthogonal to `from` works.
+            let mut axis = cross([1.0, 0.0, 0.0], from);
+            if norm(axis) < 1e-3 {
+                axis = cross([0.0, 1.0, 0.0], from);
+            }
+            let n = norm(axis);
+            return Quat::from_axis_angle(scale(axis, 1.0 / n), core::f32::consts::PI);
+        }
+        let c = cross(from, to);
+        Quat::new(1.0 + d, c[0], c[1], c[2]).normalized()
+    }
+
+    /// Rotation angle in radians, in [0, π].
+    pub fn angle(self) -> f32 {
+        2.0 * libm::acosf(libm::fabsf(self.w).min(1.0))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_times_matrix_is_identity() {
+        let m = [[2.0, 0.1, 0.0], [0.3, 1.5, -0.2], [0.0, 0.4, 0.9]];
+        let inv = inverse(&m).unwrap();
+        for (i, row) in IDENTITY3.iter().enumerate() {
+            for (j, e) in row.iter().enumerate() {
+                let v: f32 = (0..3).map(|k| m[i][k] * inv[k][j]).sum();
+                assert!((v - e).abs() < 1e-5);
+            }
+        }
+        assert!(inverse(&[[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]]).is_none());
+    }
+
+    #[test]
+    fn rotation_of_x_about_z_gives_y() {
+        let q = Quat::from_axis_angle([0.0, 0.0, 1.0], core::f32::consts::FRAC_PI_2);
+        let v = q.rotate([1.0, 0.0, 0.0]);
+        assert!((v[0]).abs() < 1e-6 && (v[1] - 1.0).abs() < 1e-6);
+        let back = q.rotate_inv(v);
+        assert!((back[0] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn between_maps_vectors() {
+        for (a, b) in [([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]), ([0.0, 0.0, 1.0], [0.0, 0.0, -1.0])] {
+            let q = Quat::between(a, b);
+            let r = q.rotate(a);
+            assert!(norm(sub(r, b)) < 1e-5, "{r:?}");
+        }
+    }
+}
