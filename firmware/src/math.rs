@@ -38,6 +38,32 @@ pub fn sub(a: Vec3, b: Vec3) -> Vec3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
+/// `(sin x, cos x)` for the angles a filter meets (|x| up to a few
+/// thousand rad). Cody–Waite reduction by π/2 and the Cephes minimax
+/// polynomials on [−π/4, π/4]: within 2 ulp there, and about a fifth of the
+/// flash of `libm::sinf` + `cosf`, whose large-argument reduction and f64
+/// kernels the board never needs.
+pub fn sin_cos(x: f32) -> (f32, f32) {
+    // π/2 in three parts, the first two with trailing zero bits so k·part
+    // is exact (Cephes' DP1..DP3, doubled).
+    const PIO2_A: f32 = 1.570_312_5;
+    const PIO2_B: f32 = 4.837_513e-4;
+    const PIO2_C: f32 = 7.549_79e-8;
+    let q = x * core::f32::consts::FRAC_2_PI;
+    let k = (q + if q < 0.0 { -0.5 } else { 0.5 }) as i32;
+    let kf = k as f32;
+    let r = ((x - kf * PIO2_A) - kf * PIO2_B) - kf * PIO2_C;
+    let r2 = r * r;
+    let s = r + r * r2 * (-1.666_665_5e-1 + r2 * (8.332_161e-3 + r2 * -1.951_529_6e-4));
+    let c = 1.0 - 0.5 * r2 + r2 * r2 * (4.166_664_6e-2 + r2 * (-1.388_731_6e-3 + r2 * 2.443_315_7e-5));
+    match k & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
 pub fn mat_vec(m: &Mat3, v: Vec3) -> Vec3 {
     [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
 }
@@ -116,6 +142,7 @@ impl Quat {
 
     /// Hamilton product `self ⊗ r`.
     #[allow(clippy::should_implement_trait)]
+    #[inline(always)]
     pub fn mul(self, r: Quat) -> Quat {
         let q = self;
         Quat::new(
@@ -128,19 +155,42 @@ impl Quat {
 
     /// Rotation by `angle` (rad) about the unit `axis`.
     pub fn from_axis_angle(axis: Vec3, angle: f32) -> Quat {
-        let h = 0.5 * angle;
-        let s = libm::sinf(h);
-        Quat::new(libm::cosf(h), axis[0] * s, axis[1] * s, axis[2] * s)
+        let (s, c) = sin_cos(0.5 * angle);
+        Quat::new(c, axis[0] * s, axis[1] * s, axis[2] * s)
     }
 
     /// Exponential map of a rotation vector (rad): exact for any length.
+    /// A filter step turns by well under 0.05 rad, where the series below
+    /// is exact to f32 (next term θ⁶/46080) and needs no sqrt, division or
+    /// trigonometry: this is most of a filter's speed.
+    #[inline(always)]
     pub fn from_rotation_vector(v: Vec3) -> Quat {
-        let angle = norm(v);
-        if angle < 1e-8 {
-            // Second-order expansion keeps tiny increments accurate.
-            return Quat::new(1.0 - angle * angle / 8.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2]).normalized();
+        let t2 = dot(v, v);
+        if t2 < 0.0025 {
+            // Constant reciprocals: a division here would be the slowest
+            // instruction of the whole step.
+            let c = 1.0 - t2 * 0.125 + t2 * t2 * (1.0 / 384.0);
+            let s = 0.5 - t2 * (1.0 / 48.0) + t2 * t2 * (1.0 / 3840.0);
+            return Quat::new(c, v[0] * s, v[1] * s, v[2] * s);
         }
+        let angle = libm::sqrtf(t2);
         Quat::from_axis_angle(scale(v, 1.0 / angle), angle)
+    }
+
+    /// Renormalisation after a small step: when |q|² = 1 + ε with ε tiny,
+    /// one Newton step of 1/√x about 1, (3 − |q|²)/2, is exact to f32
+    /// (error 3ε²/8) and costs two operations instead of a sqrt and a
+    /// division. Larger drifts take the exact path.
+    #[inline(always)]
+    pub fn renormalized(self) -> Self {
+        let n2 = self.w * self.w + self.x * self.x + self.y * self.y + self.z * self.z;
+        let e = n2 - 1.0;
+        if e > -1e-3 && e < 1e-3 {
+            let k = 1.5 - 0.5 * n2;
+            Quat::new(self.w * k, self.x * k, self.y * k, self.z * k)
+        } else {
+            self.normalized()
+        }
     }
 
     /// `q ⊗ v ⊗ q*` for a unit quaternion.
@@ -192,6 +242,19 @@ mod tests {
             }
         }
         assert!(inverse(&[[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]]).is_none());
+    }
+
+    #[test]
+    fn sin_cos_matches_std() {
+        let mut worst = 0.0f64;
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 1e-3;
+            let (s, c) = sin_cos(x);
+            let xd = f64::from(x);
+            worst = worst.max((f64::from(s) - xd.sin()).abs()).max((f64::from(c) - xd.cos()).abs());
+        }
+        // ≈ 1–2 ulp of values up to 1.
+        assert!(worst < 2.5e-7, "{worst}");
     }
 
     #[test]

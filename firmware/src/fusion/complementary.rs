@@ -30,6 +30,7 @@ const OFFSET_CUTOFF_HZ: f32 = 0.02;
 pub struct Complementary {
     gain: f32,
     rejection_deg: f32,
+    cos_rejection: f32,
     ramp_s: f32,
     timeout_s: f32,
     q: Quat,
@@ -51,6 +52,7 @@ impl Complementary {
         Complementary {
             gain,
             rejection_deg,
+            cos_rejection: crate::math::sin_cos(rejection_deg.to_radians()).1,
             ramp_s,
             timeout_s,
             q: Quat::IDENTITY,
@@ -124,8 +126,8 @@ impl OrientationFilter for Complementary {
                         e = [e[0] / n, e[1] / n, e[2] / n];
                     }
                 }
-                let err_deg = libm::atan2f(norm(cross(a, v)), d).to_degrees();
-                let mut use_accel = self.initialising || err_deg <= self.rejection_deg;
+                // Angle between â and v̂ within the threshold ⟺ cos ≥ cos θ.
+                let mut use_accel = self.initialising || d >= self.cos_rejection;
                 if use_accel {
                     self.recovery_trigger -= 9.0 * dt;
                 } else {

@@ -51,8 +51,8 @@ impl Ekf {
         // Φ = cos(θ) I + sin(θ)/‖ω‖ Ω, θ = ‖ω‖Δt/2.
         let wn = libm::sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
         let th = 0.5 * wn * dt;
-        let c = libm::cosf(th);
-        let s = if wn > 1e-9 { libm::sinf(th) / wn } else { 0.5 * dt };
+        let (sin_th, c) = crate::math::sin_cos(th);
+        let s = if wn > 1e-9 { sin_th / wn } else { 0.5 * dt };
         let (a, b, d) = (s * g[0], s * g[1], s * g[2]);
         let phi: M4 = [[c, -a, -b, -d], [a, c, d, -b], [b, -d, c, a], [d, b, -a, c]];
         let q = mat4_vec(&phi, self.q);

@@ -33,60 +33,40 @@ const REST_BIAS_TAU_S: f32 = 1.0;
 /// A bias beyond this is not believed (datasheet zero-rate level ±1 dps).
 const MAX_BIAS_RAD_S: f32 = 0.2;
 
-/// Second-order Butterworth low-pass of a 3-vector, coefficients for the
-/// current dt (recomputed when dt changes). In f64: with its poles this
-/// close to 1 (τ = 3 s at 100 Hz), f32 rounding in the state settles the
-/// output a few mrad away from the input's direction.
+/// Second-order Butterworth low-pass (ζ = 1/√2, ω₀ = √2/τ so the step
+/// response has time constant ≈ τ) of a 3-vector, in state-variable form
+/// integrated semi-implicitly: y' = v, v' = ω₀²(x − y) − 2ζω₀v. At these
+/// rates (ω₀·dt ≈ 0.005) it matches the bilinear design, handles any dt
+/// without new coefficients, and stays exact in f32: the states take small
+/// increments of differences, where a direct-form IIR with poles this close
+/// to 1 would settle mrad away from the input's direction.
 #[derive(Clone, Debug)]
 struct Lowpass2 {
-    tau: f64,
-    dt: f32,
-    b: [f64; 3],
-    a: [f64; 2],
-    state: [[f64; 2]; 3],
+    w0: f32,
+    y: Vec3,
+    v: Vec3,
 }
 
 impl Lowpass2 {
     fn new(tau: f32) -> Self {
-        Lowpass2 { tau: f64::from(tau), dt: 0.0, b: [0.0; 3], a: [0.0; 2], state: [[0.0; 2]; 3] }
-    }
-
-    fn coefficients(&mut self, dt: f32) {
-        if self.dt == dt {
-            return;
-        }
-        self.dt = dt;
-        // Cut-off √2/(2πτ) so the step response has time constant ≈ τ.
-        let fc = core::f64::consts::SQRT_2 / (2.0 * core::f64::consts::PI * self.tau);
-        let k = libm::tan(core::f64::consts::PI * fc * f64::from(dt));
-        let k2 = k * k;
-        let norm = 1.0 / (1.0 + core::f64::consts::SQRT_2 * k + k2);
-        self.b = [k2 * norm, 2.0 * k2 * norm, k2 * norm];
-        self.a = [2.0 * (k2 - 1.0) * norm, (1.0 - core::f64::consts::SQRT_2 * k + k2) * norm];
+        Lowpass2 { w0: core::f32::consts::SQRT_2 / tau, y: [0.0; 3], v: [0.0; 3] }
     }
 
     /// Starts the filter at a steady value (no start-up transient).
-    fn reset_to(&mut self, v: Vec3) {
-        // Transposed direct form II at steady state y = x = v (unit DC gain).
-        for i in 0..3 {
-            let v = f64::from(v[i]);
-            self.state[i] = [(1.0 - self.b[0]) * v, (self.b[2] - self.a[1]) * v];
-        }
+    fn reset_to(&mut self, x: Vec3) {
+        self.y = x;
+        self.v = [0.0; 3];
     }
 
-    fn step(&mut self, x: Vec3) -> Vec3 {
-        let [b0, b1, b2] = self.b;
-        let [a1, a2] = self.a;
-        let mut y = [0.0f32; 3];
+    fn step(&mut self, x: Vec3, dt: f32) -> Vec3 {
+        let k = self.w0 * self.w0 * dt;
+        // 2ζω₀ with ζ = 1/√2.
+        let d = (core::f32::consts::SQRT_2 * self.w0 * dt).min(1.0);
         for i in 0..3 {
-            let x = f64::from(x[i]);
-            let s = &mut self.state[i];
-            let out = b0 * x + s[0];
-            s[0] = b1 * x - a1 * out + s[1];
-            s[1] = b2 * x - a2 * out;
-            y[i] = out as f32;
+            self.v[i] += k * (x[i] - self.y[i]) - d * self.v[i];
+            self.y[i] += dt * self.v[i];
         }
-        y
+        self.y
     }
 }
 
@@ -153,7 +133,6 @@ impl OrientationFilter for Gonio {
     fn update(&mut self, gyro: Vec3, accel: Vec3, dt: f32) -> u8 {
         let Some(dt) = usable_dt(gyro, dt) else { return status::HELD };
         let acc = accel_direction(accel);
-        self.acc_lp.coefficients(dt);
         if !self.initialised {
             let Some((a, _)) = acc else { return status::HELD | status::INITIALISING };
             self.q_inc = from_gravity(a);
@@ -173,7 +152,7 @@ impl OrientationFilter for Gonio {
             return status::ACCEL_REJECTED;
         }
         // Gravity (plus what is left of body acceleration) in the gyro frame.
-        let a_lp = self.acc_lp.step(self.q_gyr.rotate(accel));
+        let a_lp = self.acc_lp.step(self.q_gyr.rotate(accel), dt);
         let a_e = self.q_inc.rotate(a_lp);
         let n = norm(a_e);
         if n > 0.0 {

@@ -72,7 +72,7 @@ impl OrientationFilter for Madgwick {
             flags |= status::ACCEL_REJECTED;
         }
         // q_t = q_{t−1} + q̇ Δt, renormalised (eq. 42).
-        self.q = Quat::new(q0 + dq[0] * dt, q1 + dq[1] * dt, q2 + dq[2] * dt, q3 + dq[3] * dt).normalized();
+        self.q = Quat::new(q0 + dq[0] * dt, q1 + dq[1] * dt, q2 + dq[2] * dt, q3 + dq[3] * dt).renormalized();
         flags
     }
 

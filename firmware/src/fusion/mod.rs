@@ -215,7 +215,7 @@ pub(crate) fn from_gravity(dir: Vec3) -> Quat {
 }
 
 /// Strapdown step: q ⊗ exp(ω dt / 2).
-#[inline]
+#[inline(always)]
 pub(crate) fn integrate(q: Quat, gyro: Vec3, dt: f32) -> Quat {
-    q.mul(Quat::from_rotation_vector([gyro[0] * dt, gyro[1] * dt, gyro[2] * dt])).normalized()
+    q.mul(Quat::from_rotation_vector([gyro[0] * dt, gyro[1] * dt, gyro[2] * dt])).renormalized()
 }
