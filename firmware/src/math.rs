@@ -8,6 +8,16 @@ pub type Mat3 = [[f32; 3]; 3];
 
 pub const IDENTITY3: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
+/// IEEE square root, the one place every filter takes it from. It is
+/// libm's: the hardware instruction on x86; on the Cortex-M4F a software
+/// routine, since stable Rust cannot reach VSQRT there without enabling
+/// double-precision VFP (which the M4F lacks). Correctly rounded either
+/// way, so board and host agree bit for bit.
+#[inline(always)]
+pub fn sqrt(x: f32) -> f32 {
+    libm::sqrtf(x)
+}
+
 #[inline]
 pub fn dot(a: Vec3, b: Vec3) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
@@ -20,7 +30,7 @@ pub fn cross(a: Vec3, b: Vec3) -> Vec3 {
 
 #[inline]
 pub fn norm(a: Vec3) -> f32 {
-    libm::sqrtf(dot(a, a))
+    sqrt(dot(a, a))
 }
 
 #[inline]
@@ -125,7 +135,7 @@ impl Quat {
     }
 
     pub fn norm(self) -> f32 {
-        libm::sqrtf(self.w * self.w + self.x * self.x + self.y * self.y + self.z * self.z)
+        sqrt(self.w * self.w + self.x * self.x + self.y * self.y + self.z * self.z)
     }
 
     /// Normalised copy; the identity if the norm is zero or not finite, so a
@@ -173,7 +183,7 @@ impl Quat {
             let s = 0.5 - t2 * (1.0 / 48.0) + t2 * t2 * (1.0 / 3840.0);
             return Quat::new(c, v[0] * s, v[1] * s, v[2] * s);
         }
-        let angle = libm::sqrtf(t2);
+        let angle = sqrt(t2);
         Quat::from_axis_angle(scale(v, 1.0 / angle), angle)
     }
 

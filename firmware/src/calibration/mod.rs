@@ -108,7 +108,7 @@ impl CountStats {
             // n·Σx² − (Σx)² is exact: with n ≤ 65535 samples of 16 bits both
             // terms stay below 2⁶³, and the difference is never negative.
             let num = n * self.sum_sq[i] - self.sum[i] * self.sum[i];
-            out[i] = libm::sqrtf(num.max(0) as f32) / n as f32;
+            out[i] = crate::math::sqrt(num.max(0) as f32) / n as f32;
         }
         out
     }

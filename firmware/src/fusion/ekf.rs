@@ -49,7 +49,7 @@ impl Ekf {
 
     fn predict(&mut self, g: Vec3, dt: f32) {
         // Φ = cos(θ) I + sin(θ)/‖ω‖ Ω, θ = ‖ω‖Δt/2.
-        let wn = libm::sqrtf(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+        let wn = crate::math::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
         let th = 0.5 * wn * dt;
         let (sin_th, c) = crate::math::sin_cos(th);
         let s = if wn > 1e-9 { sin_th / wn } else { 0.5 * dt };
@@ -146,11 +146,11 @@ impl OrientationFilter for Ekf {
     }
 
     fn reset(&mut self) {
-        *self = Ekf::new(libm::sqrtf(self.gyro_var), libm::sqrtf(self.accel_var), self.rejection_g);
+        *self = Ekf::new(crate::math::sqrt(self.gyro_var), crate::math::sqrt(self.accel_var), self.rejection_g);
     }
 
     fn params(&self) -> [f32; 4] {
-        [libm::sqrtf(self.gyro_var), libm::sqrtf(self.accel_var), self.rejection_g, 0.0]
+        [crate::math::sqrt(self.gyro_var), crate::math::sqrt(self.accel_var), self.rejection_g, 0.0]
     }
 }
 

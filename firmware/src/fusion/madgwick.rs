@@ -59,7 +59,7 @@ impl OrientationFilter for Madgwick {
             let s1 = 2.0 * q3 * f1 + 2.0 * q0 * f2 - 4.0 * q1 * f3;
             let s2 = -2.0 * q0 * f1 + 2.0 * q3 * f2 - 4.0 * q2 * f3;
             let s3 = 2.0 * q1 * f1 + 2.0 * q2 * f2;
-            let n = libm::sqrtf(s0 * s0 + s1 * s1 + s2 * s2 + s3 * s3);
+            let n = crate::math::sqrt(s0 * s0 + s1 * s1 + s2 * s2 + s3 * s3);
             if n > 0.0 {
                 let k = self.beta / n;
                 // q̇ = q̇_ω − β ∇f/‖∇f‖  (eq. 43).
