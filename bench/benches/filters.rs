@@ -68,21 +68,20 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn table(tr: &Trial) {
     const REPS: usize = 21;
     let n = tr.t.len() as f64;
-    let mut rows = Vec::new();
-    for proto in all_estimators(tr.rate()) {
-        let name = proto.name();
-        let times: Vec<f64> = (0..REPS)
-            .map(|_| {
-                let mut est = all_estimators(tr.rate()).into_iter().find(|e| e.name() == name).unwrap();
-                let t0 = Instant::now();
-                black_box(pass(est.as_mut(), tr));
-                t0.elapsed().as_secs_f64() * 1e9 / n
-            })
-            .collect();
-        rows.push((name, median(times)));
+    // Interleaved (every filter once per round, REPS rounds) so that the
+    // machine's noise falls on all of them alike.
+    let names: Vec<String> = all_estimators(tr.rate()).iter().map(|e| e.name()).collect();
+    let mut times = vec![Vec::new(); names.len()];
+    for _ in 0..REPS {
+        for (k, mut est) in all_estimators(tr.rate()).into_iter().enumerate() {
+            let t0 = Instant::now();
+            black_box(pass(est.as_mut(), tr));
+            times[k].push(t0.elapsed().as_secs_f64() * 1e9 / n);
+        }
     }
+    let rows: Vec<(String, f64)> = names.into_iter().zip(times.into_iter().map(median)).collect();
     let ns = |name: &str| rows.iter().find(|r| r.0 == name).map(|r| r.1).unwrap();
-    println!("\n## ns per update, median of {REPS} passes over {} samples ({})", tr.t.len(), tr.name);
+    println!("\n## ns per update, median of {REPS} interleaved passes over {} samples ({})", tr.t.len(), tr.name);
     println!("| filter | ns/update | peer | ratio ours/peer |");
     println!("|---|---|---|---|");
     let peers = [

@@ -42,6 +42,8 @@ impl OrientationFilter for Madgwick {
         }
         let Quat { w: q0, x: q1, y: q2, z: q3 } = self.q;
         let [gx, gy, gz] = gyro;
+        // Written as 4-lane array operations so the compiler can keep q,
+        // q̇ and the gradient in SIMD registers: the step is latency-bound.
         // Rate of change from the gyroscope: ½ q ⊗ (0, ω)  (eq. 11).
         let mut dq = [
             0.5 * (-q1 * gx - q2 * gy - q3 * gz),
@@ -55,24 +57,31 @@ impl OrientationFilter for Madgwick {
             let f1 = 2.0 * (q1 * q3 - q0 * q2) - ax;
             let f2 = 2.0 * (q0 * q1 + q2 * q3) - ay;
             let f3 = 2.0 * (0.5 - q1 * q1 - q2 * q2) - az;
-            let s0 = -2.0 * q2 * f1 + 2.0 * q1 * f2;
-            let s1 = 2.0 * q3 * f1 + 2.0 * q0 * f2 - 4.0 * q1 * f3;
-            let s2 = -2.0 * q0 * f1 + 2.0 * q3 * f2 - 4.0 * q2 * f3;
-            let s3 = 2.0 * q1 * f1 + 2.0 * q2 * f2;
-            let n = crate::math::sqrt(s0 * s0 + s1 * s1 + s2 * s2 + s3 * s3);
-            if n > 0.0 {
-                let k = self.beta / n;
+            let j1 = [-2.0 * q2, 2.0 * q3, -2.0 * q0, 2.0 * q1];
+            let j2 = [2.0 * q1, 2.0 * q0, 2.0 * q3, 2.0 * q2];
+            let j3 = [0.0, -4.0 * q1, -4.0 * q2, 0.0];
+            let mut g = [0.0f32; 4];
+            for i in 0..4 {
+                g[i] = j1[i] * f1 + j2[i] * f2 + j3[i] * f3;
+            }
+            let n2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2] + g[3] * g[3];
+            if n2 > 0.0 {
+                let k = self.beta / crate::math::sqrt(n2);
                 // q̇ = q̇_ω − β ∇f/‖∇f‖  (eq. 43).
-                dq[0] -= k * s0;
-                dq[1] -= k * s1;
-                dq[2] -= k * s2;
-                dq[3] -= k * s3;
+                for i in 0..4 {
+                    dq[i] -= k * g[i];
+                }
             }
         } else {
             flags |= status::ACCEL_REJECTED;
         }
         // q_t = q_{t−1} + q̇ Δt, renormalised (eq. 42).
-        self.q = Quat::new(q0 + dq[0] * dt, q1 + dq[1] * dt, q2 + dq[2] * dt, q3 + dq[3] * dt).renormalized();
+        let q = [q0, q1, q2, q3];
+        let mut next = [0.0f32; 4];
+        for i in 0..4 {
+            next[i] = q[i] + dq[i] * dt;
+        }
+        self.q = Quat::from_array(next).renormalized();
         flags
     }
 

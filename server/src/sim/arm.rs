@@ -1,0 +1,336 @@
+//! The motion model: a seated subject performing the thesis' validation
+//! protocol (§4.3) with an IMU on the upper arm and one on the forearm.
+//!
+//! Frames. Earth E: x anterior, y left, z up. Segment frames after ISB
+//! (Wu et al. 2005), right arm: Y along the segment pointing proximally,
+//! X anterior, Z lateral. Arm hanging, elbow extended: X = x, Y = z, Z = −y.
+//! Elbow: R_UF = Rz(θ) · Rx(−γ) (flexion θ about the humerus' Z, carrying
+//! angle γ); pronation/supination ψ turns the radius about the forearm's Y,
+//! and with it the skin a forearm board sits on, by a fraction that grows
+//! towards the wrist. Units: metres, seconds, radians inside, degrees at
+//! the edges.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use super::rng::{Rng, Smooth};
+
+pub type Q = UnitQuaternion<f64>;
+pub type V = Vector3<f64>;
+
+/// Where the boards sit (thesis fig. 4.10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Placement {
+    /// Near the shoulder and near the elbow, away from muscle bellies.
+    P1,
+    /// On the biceps and on the forearm muscles (EMG sites): more soft tissue.
+    P2,
+}
+
+/// How carefully the boards are strapped on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Mounting {
+    /// The protocol's orientation, within ±10° about each axis.
+    Protocol,
+    /// Any rotation on the segment.
+    Free,
+}
+
+/// Plane in which the upper arm is raised.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Plane {
+    Sagittal,
+    Frontal,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Scenario {
+    pub placement: Placement,
+    pub mounting: Mounting,
+    /// Upper-arm elevation from hanging, degrees (thesis: 0, 45, 90).
+    pub inclination_deg: f64,
+    pub plane: Plane,
+    pub reps: usize,
+    /// Mean forearm angular speed per block, °/s (thesis: 37.3, 42.7, 104.2).
+    pub velocities_dps: Vec<f64>,
+    pub rest_start_s: f64,
+    pub rest_after_block_s: f64,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Scenario {
+            placement: Placement::P1,
+            mounting: Mounting::Protocol,
+            inclination_deg: 0.0,
+            plane: Plane::Sagittal,
+            reps: 10,
+            velocities_dps: vec![37.284, 42.746, 104.234],
+            rest_start_s: 10.0,
+            rest_after_block_s: 5.0,
+        }
+    }
+}
+
+/// One person, drawn from a seed.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Subject {
+    pub seed: u64,
+    pub upper_arm_m: f64,
+    pub forearm_m: f64,
+    pub carrying_deg: f64,
+    pub rom_deg: f64,
+    /// Elbow flexion in the relaxed reference pose.
+    pub rest_flexion_deg: f64,
+    /// How closely they match the requested speed (1 = exactly).
+    pub speed_factor: f64,
+    /// Pronation change over a full flexion, degrees.
+    pub pronation_coupling_deg: f64,
+    pub pronation_rest_deg: f64,
+    /// Shoulder wander amplitude in movement, degrees.
+    pub wander_deg: f64,
+}
+
+impl Subject {
+    pub fn generate(seed: u64) -> Subject {
+        let mut r = Rng::new(seed).fork(1);
+        Subject {
+            seed,
+            upper_arm_m: r.range(0.27, 0.34),
+            forearm_m: r.range(0.23, 0.29),
+            carrying_deg: r.range(5.0, 15.0),
+            rom_deg: r.range(110.0, 135.0),
+            rest_flexion_deg: r.range(5.0, 15.0),
+            speed_factor: 1.0 + 0.03 * r.normal(),
+            pronation_coupling_deg: r.range(5.0, 20.0),
+            pronation_rest_deg: r.range(-20.0, 20.0),
+            wander_deg: r.range(1.0, 3.0),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Repetition {
+    pub block: usize,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub rom_deg: f64,
+    /// Fraction of the repetition spent flexing (the rest extends).
+    pub flex_fraction: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Block {
+    pub velocity_dps: f64,
+    pub start_s: f64,
+    pub end_s: f64,
+}
+
+/// True state of the arm at one instant.
+#[derive(Clone, Copy, Debug)]
+pub struct Pose {
+    /// Board orientations, sensor → earth.
+    pub upper_sensor: Q,
+    pub forearm_sensor: Q,
+    pub upper_pos: V,
+    pub forearm_pos: V,
+    pub flexion_deg: f64,
+    pub pronation_deg: f64,
+}
+
+/// Which board.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum Segment {
+    Upper,
+    Forearm,
+}
+
+#[derive(Clone, Debug)]
+pub struct Arm {
+    pub scenario: Scenario,
+    pub subject: Subject,
+    pub reps: Vec<Repetition>,
+    pub blocks: Vec<Block>,
+    pub duration_s: f64,
+    incline: Q,
+    wander: [Smooth; 3],
+    tremor: [Smooth; 3],
+    pronation: Smooth,
+    sta: [[Smooth; 3]; 2],
+    sta_gain_deg: [f64; 2],
+    /// Segment → sensor mounting (includes the misalignment).
+    mount: [Q; 2],
+    /// Board positions in their segment frame.
+    offset: [V; 2],
+    /// Fraction of pronation the forearm board's skin follows.
+    skin_pronation: f64,
+}
+
+fn axis_angle(axis: V, deg: f64) -> Q {
+    UnitQuaternion::from_scaled_axis(axis.normalize() * deg.to_radians())
+}
+
+/// Minimum-jerk rise from 0 to 1 over s ∈ [0, 1].
+fn min_jerk(s: f64) -> f64 {
+    let s = s.clamp(0.0, 1.0);
+    s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+}
+
+impl Arm {
+    pub fn new(scenario: Scenario, subject: Subject) -> Arm {
+        let mut r = Rng::new(subject.seed).fork(2);
+        let mut reps = Vec::new();
+        let mut blocks = Vec::new();
+        let mut t = scenario.rest_start_s;
+        for (b, &v) in scenario.velocities_dps.iter().enumerate() {
+            let start = t;
+            for _ in 0..scenario.reps {
+                let rom = subject.rom_deg * (1.0 + 0.04 * r.normal());
+                let speed = v * subject.speed_factor * (1.0 + 0.03 * r.normal());
+                // Mean |θ̇| of a flex–extend cycle is 2·ROM/T.
+                let dur = 2.0 * rom / speed;
+                reps.push(Repetition { block: b, start_s: t, end_s: t + dur, rom_deg: rom, flex_fraction: r.range(0.45, 0.55) });
+                t += dur;
+            }
+            blocks.push(Block { velocity_dps: v, start_s: start, end_s: t });
+            t += scenario.rest_after_block_s;
+        }
+        let incline_axis = match scenario.plane {
+            // Raising forward: about the lateral axis (−y); sideways: about −x.
+            Plane::Sagittal => V::new(0.0, -1.0, 0.0),
+            Plane::Frontal => V::new(-1.0, 0.0, 0.0),
+        };
+        let smooth3 = |r: &mut Rng, lo, hi| [Smooth::new(r, lo, hi), Smooth::new(r, lo, hi), Smooth::new(r, lo, hi)];
+        let wander = smooth3(&mut r, 0.05, 0.4);
+        let tremor = smooth3(&mut r, 0.2, 1.0);
+        let pronation = Smooth::new(&mut r, 0.1, 0.5);
+        let sta = [smooth3(&mut r, 2.0, 7.0), smooth3(&mut r, 2.0, 7.0)];
+        let (sta_gain_deg, offset, skin_pronation) = match scenario.placement {
+            // Lateral humerus near the shoulder; dorsal forearm near the elbow.
+            Placement::P1 => ([0.3, 0.3], [V::new(0.0, -0.06, 0.045), V::new(0.02, -0.05, 0.035)], 0.2),
+            // Biceps belly (anterior, mid humerus); forearm muscle belly.
+            Placement::P2 => ([1.5, 1.2], [V::new(0.05, -0.15, 0.0), V::new(0.04, -0.09, 0.0)], 0.5),
+        };
+        let mount = [Segment::Upper, Segment::Forearm].map(|seg| {
+            // Nominal: board z out of the skin, x down the segment.
+            // Lateral sides for P1, anterior muscle bellies for P2.
+            let _ = seg;
+            let nominal = match scenario.placement {
+                Placement::P1 => nominal_mount(V::new(0.0, 0.0, 1.0)),
+                Placement::P2 => nominal_mount(V::new(1.0, 0.0, 0.0)),
+            };
+            let mis = match scenario.mounting {
+                Mounting::Protocol => UnitQuaternion::from_euler_angles(
+                    r.range(-10.0, 10.0).to_radians(),
+                    r.range(-10.0, 10.0).to_radians(),
+                    r.range(-10.0, 10.0).to_radians(),
+                ),
+                Mounting::Free => {
+                    let q = r.rotation();
+                    UnitQuaternion::new_normalize(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+                }
+            };
+            nominal * mis
+        });
+        let duration_s = t;
+        Arm {
+            incline: axis_angle(incline_axis, scenario.inclination_deg),
+            scenario,
+            subject,
+            reps,
+            blocks,
+            duration_s,
+            wander,
+            tremor,
+            pronation,
+            sta,
+            sta_gain_deg,
+            mount,
+            offset,
+            skin_pronation,
+        }
+    }
+
+    /// Elbow flexion (degrees, anatomical) and a 0..1 muscle activity.
+    pub fn flexion(&self, t: f64) -> (f64, f64) {
+        let rest = self.subject.rest_flexion_deg;
+        let i = self.reps.partition_point(|r| r.end_s <= t);
+        match self.reps.get(i) {
+            Some(r) if t >= r.start_s => {
+                let s = (t - r.start_s) / (r.end_s - r.start_s);
+                let up = if s < r.flex_fraction { min_jerk(s / r.flex_fraction) } else { 1.0 - min_jerk((s - r.flex_fraction) / (1.0 - r.flex_fraction)) };
+                let theta = rest + r.rom_deg * up;
+                // Holding the forearm against gravity and accelerating it.
+                let speed = 2.0 * r.rom_deg / (r.end_s - r.start_s);
+                let activity = (0.4 + 0.6 * (speed / 100.0).min(1.5)) * (0.5 + 0.5 * up);
+                (theta, activity)
+            }
+            _ => (rest, 0.05),
+        }
+    }
+
+    fn upper_orientation(&self, t: f64, activity: f64, rel_flex: f64) -> Q {
+        // Hanging arm: X_U = x, Y_U = z, Z_U = −y.
+        let hanging = UnitQuaternion::from_basis_unchecked(&[V::x(), V::z(), -V::y()]);
+        let amp = self.subject.wander_deg * (0.1 + activity);
+        let w = V::new(self.wander[0].at(t), self.wander[1].at(t), self.wander[2].at(t)) * amp
+            + V::new(self.tremor[0].at(t), self.tremor[1].at(t), self.tremor[2].at(t)) * 0.02;
+        // The shoulder extends a little as the elbow flexes.
+        let co = V::new(0.0, -1.0, 0.0) * (-4.0 * rel_flex);
+        self.incline * UnitQuaternion::from_scaled_axis((w + co) * std::f64::consts::PI / 180.0) * hanging
+    }
+
+    fn sta(&self, seg: usize, t: f64, activity: f64) -> Q {
+        let s = &self.sta[seg];
+        let v = V::new(s[0].at(t), s[1].at(t), s[2].at(t)) * (self.sta_gain_deg[seg] * activity).to_radians();
+        UnitQuaternion::from_scaled_axis(v)
+    }
+
+    pub fn pose(&self, t: f64) -> Pose {
+        let (theta, activity) = self.flexion(t);
+        let rel = (theta - self.subject.rest_flexion_deg) / self.subject.rom_deg;
+        let psi = self.subject.pronation_rest_deg
+            + self.subject.pronation_coupling_deg * rel
+            + 5.0 * activity * self.pronation.at(t);
+        let q_u = self.upper_orientation(t, activity, rel);
+        let elbow = axis_angle(V::z(), theta) * axis_angle(V::x(), -self.subject.carrying_deg);
+        let q_f = q_u * elbow;
+        let skin = axis_angle(V::y(), self.skin_pronation * psi);
+        let upper_sensor = q_u * self.sta(0, t, activity) * self.mount[0];
+        let forearm_sensor = q_f * skin * self.sta(1, t, activity) * self.mount[1];
+        let shoulder = V::new(0.0, 0.0, 1.3)
+            + V::new(self.wander[1].at(t), self.wander[2].at(t), self.wander[0].at(t)) * 0.003 * (0.1 + activity);
+        let elbow_pos = shoulder + q_u * V::new(0.0, -self.subject.upper_arm_m, 0.0);
+        let upper_pos = shoulder + q_u * self.offset[0];
+        let forearm_pos = elbow_pos + q_f * self.offset[1];
+        Pose { upper_sensor, forearm_sensor, upper_pos, forearm_pos, flexion_deg: theta, pronation_deg: psi }
+    }
+
+    /// Body-frame angular velocity (rad/s) and specific force (m/s²) of a
+    /// board, by central differences of the pose (step well below a sample).
+    pub fn kinematics(&self, seg: Segment, t: f64) -> (V, V) {
+        let pick = |p: &Pose| match seg {
+            Segment::Upper => (p.upper_sensor, p.upper_pos),
+            Segment::Forearm => (p.forearm_sensor, p.forearm_pos),
+        };
+        let h = 5e-4;
+        let (q0, _) = pick(&self.pose(t - h));
+        let (q1, _) = pick(&self.pose(t + h));
+        let omega = (q0.inverse() * q1).scaled_axis() / (2.0 * h);
+        let hp = 2e-3;
+        let (_, pa) = pick(&self.pose(t - hp));
+        let (q, p) = pick(&self.pose(t));
+        let (_, pb) = pick(&self.pose(t + hp));
+        let acc = (pa - 2.0 * p + pb) / (hp * hp);
+        let force = q.inverse() * (acc + V::new(0.0, 0.0, 9.806_65));
+        (omega, force)
+    }
+}
+
+/// A board's frame on a segment with its z axis along `out` (out of the
+/// skin, in segment coordinates) and x pointing distally (−Y).
+fn nominal_mount(out: V) -> Q {
+    let x = -V::y();
+    let z = out.normalize();
+    let y = z.cross(&x);
+    UnitQuaternion::from_basis_unchecked(&[x, y, z])
+}
