@@ -21,6 +21,25 @@ pub struct ProcessingSetup {
 }
 
 impl ProcessingSetup {
+    /// The setup a board announced in its Config report (sent after every
+    /// Start); `None` if a code in it is not one this firmware knows.
+    pub fn from_report(c: &crate::protocol::ConfigReport) -> Option<Self> {
+        use crate::lsm6dso32::registers::{AccelRange, DataRate, GyroRange};
+        let config = Config {
+            odr: DataRate::from_bits(c.odr)?,
+            accel_range: AccelRange::from_bits(c.accel_range)?,
+            gyro_range: GyroRange::from_bits(c.gyro_range)?,
+            watermark_samples: c.watermark,
+        };
+        Some(ProcessingSetup::new(config, c.freq_fine, c.calibration, c.algorithm, c.params))
+    }
+
+    /// Calibrated gyroscope (rad/s) and accelerometer (m/s²) of raw counts.
+    pub fn physical(&self, gyro: [i16; 3], accel: [i16; 3]) -> (crate::math::Vec3, crate::math::Vec3) {
+        let scales = Scales::of(&self.config);
+        (self.calibration.gyro(&scales, gyro), self.calibration.accel(&scales, accel))
+    }
+
     pub fn new(
         config: Config,
         freq_fine: i8,

@@ -110,6 +110,9 @@ impl VirtualImuBoard {
 pub struct VirtualEncoderBoard {
     app: EncoderApp<Amt20Emulator, SimClock>,
     clock: SimClock,
+    /// True time, µs; the bridge's own clock runs `clock_ppm` fast.
+    true_us: u64,
+    pub clock_ppm: f64,
 }
 
 impl VirtualEncoderBoard {
@@ -119,7 +122,11 @@ impl VirtualEncoderBoard {
         let mut uart = Uart(core::mem::take(out));
         app.boot(&mut uart);
         *out = uart.0;
-        VirtualEncoderBoard { app, clock }
+        VirtualEncoderBoard { app, clock, true_us: 0, clock_ppm: 0.0 }
+    }
+
+    pub fn time_us(&self) -> u64 {
+        self.true_us
     }
 
     pub fn encoder(&mut self) -> &mut Amt20Emulator {
@@ -132,14 +139,16 @@ impl VirtualEncoderBoard {
         *out = uart.0;
     }
 
-    /// Runs for `us` µs; `angle_deg(t_s)` is the shaft angle at each step.
+    /// Runs for `us` µs of true time; `angle_deg(t_s)` is the shaft angle
+    /// at true time `t_s`.
     pub fn advance(&mut self, us: u64, mut angle_deg: impl FnMut(f64) -> f64, out: &mut Vec<u8>) {
         let mut uart = Uart(core::mem::take(out));
-        let end = self.clock.us() + us;
-        while self.clock.us() < end {
-            let step = STEP_US.min(end - self.clock.us());
-            self.clock.set_us(self.clock.us() + step);
-            let a = angle_deg(self.clock.us() as f64 * 1e-6);
+        let end = self.true_us + us;
+        while self.true_us < end {
+            let step = STEP_US.min(end - self.true_us);
+            self.true_us += step;
+            self.clock.set_us((self.true_us as f64 * (1.0 + self.clock_ppm * 1e-6)) as u64);
+            let a = angle_deg(self.true_us as f64 * 1e-6);
             self.app.spi().set_angle_deg(a);
             self.app.poll(&mut uart);
         }

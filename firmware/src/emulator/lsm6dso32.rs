@@ -72,6 +72,8 @@ pub struct Lsm6dso32Emulator {
     ts_origin: f64,
     /// Added to the timestamp counter (to test wrap-around quickly).
     ts_offset: u32,
+    /// Oscillator error left over after the FREQ_FINE correction, ppm.
+    residual_ppm: f64,
     tag_counter: u8,
     overrun_latched: bool,
     words_written: u32,
@@ -92,6 +94,7 @@ impl Lsm6dso32Emulator {
             next_sample: 0.0,
             ts_origin: 0.0,
             ts_offset: 0,
+            residual_ppm: 0.0,
             tag_counter: 0,
             overrun_latched: false,
             words_written: 0,
@@ -121,9 +124,15 @@ impl Lsm6dso32Emulator {
         self.t
     }
 
+    /// A part's oscillator is off by more than FREQ_FINE says; this is
+    /// the part the host has to track itself.
+    pub fn set_clock_residual_ppm(&mut self, ppm: f64) {
+        self.residual_ppm = ppm;
+    }
+
     /// The real rate factor of this part's oscillator.
     pub fn clock_factor(&self) -> f64 {
-        1.0 + 0.0015 * f64::from(self.freq_fine)
+        (1.0 + 0.0015 * f64::from(self.freq_fine)) * (1.0 + self.residual_ppm * 1e-6)
     }
 
     pub fn reg(&self, r: Reg) -> u8 {

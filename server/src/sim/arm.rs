@@ -188,7 +188,13 @@ impl Arm {
                 let speed = v * subject.speed_factor * (1.0 + 0.03 * r.normal());
                 // Mean |θ̇| of a flex–extend cycle is 2·ROM/T.
                 let dur = 2.0 * rom / speed;
-                reps.push(Repetition { block: b, start_s: t, end_s: t + dur, rom_deg: rom, flex_fraction: r.range(0.45, 0.55) });
+                reps.push(Repetition {
+                    block: b,
+                    start_s: t,
+                    end_s: t + dur,
+                    rom_deg: rom,
+                    flex_fraction: r.range(0.45, 0.55),
+                });
                 t += dur;
             }
             blocks.push(Block { velocity_dps: v, start_s: start, end_s: t });
@@ -250,30 +256,46 @@ impl Arm {
         }
     }
 
-    /// Elbow flexion (degrees, anatomical) and a 0..1 muscle activity.
+    /// Elbow flexion (degrees, anatomical) and a muscle activity (0 at rest,
+    /// ~1 in fast movement). Both are smooth in time: activity scales soft
+    /// tissue and shoulder motion, and a jump in it would be a jump in pose.
     pub fn flexion(&self, t: f64) -> (f64, f64) {
         let rest = self.subject.rest_flexion_deg;
         let i = self.reps.partition_point(|r| r.end_s <= t);
-        match self.reps.get(i) {
+        let (theta, up) = match self.reps.get(i) {
             Some(r) if t >= r.start_s => {
                 let s = (t - r.start_s) / (r.end_s - r.start_s);
-                let up = if s < r.flex_fraction { min_jerk(s / r.flex_fraction) } else { 1.0 - min_jerk((s - r.flex_fraction) / (1.0 - r.flex_fraction)) };
-                let theta = rest + r.rom_deg * up;
-                // Holding the forearm against gravity and accelerating it.
-                let speed = 2.0 * r.rom_deg / (r.end_s - r.start_s);
-                let activity = (0.4 + 0.6 * (speed / 100.0).min(1.5)) * (0.5 + 0.5 * up);
-                (theta, activity)
+                let up = if s < r.flex_fraction {
+                    min_jerk(s / r.flex_fraction)
+                } else {
+                    1.0 - min_jerk((s - r.flex_fraction) / (1.0 - r.flex_fraction))
+                };
+                (rest + r.rom_deg * up, up)
             }
-            _ => (rest, 0.05),
+            _ => (rest, 0.0),
+        };
+        // Effort of the block (faster = more), faded in and out over 1 s
+        // around the block; plus holding the forearm up against gravity.
+        let mut envelope = 0.0f64;
+        let mut effort = 0.0;
+        for b in &self.blocks {
+            let e = min_jerk((t - b.start_s + 0.5) / 1.0) * (1.0 - min_jerk((t - b.end_s + 0.5) / 1.0));
+            if e > envelope {
+                envelope = e;
+                effort = 0.4 + 0.6 * (b.velocity_dps / 100.0).min(1.5);
+            }
         }
+        (theta, envelope * effort * (0.5 + 0.5 * up))
     }
 
     fn upper_orientation(&self, t: f64, activity: f64, rel_flex: f64) -> Q {
         // Hanging arm: X_U = x, Y_U = z, Z_U = −y.
         let hanging = UnitQuaternion::from_basis_unchecked(&[V::x(), V::z(), -V::y()]);
-        let amp = self.subject.wander_deg * (0.1 + activity);
+        // Sitting still the shoulder barely moves (the boards calibrate
+        // then); in movement it wanders by degrees.
+        let amp = self.subject.wander_deg * (0.02 + activity);
         let w = V::new(self.wander[0].at(t), self.wander[1].at(t), self.wander[2].at(t)) * amp
-            + V::new(self.tremor[0].at(t), self.tremor[1].at(t), self.tremor[2].at(t)) * 0.02;
+            + V::new(self.tremor[0].at(t), self.tremor[1].at(t), self.tremor[2].at(t)) * 0.01;
         // The shoulder extends a little as the elbow flexes.
         let co = V::new(0.0, -1.0, 0.0) * (-4.0 * rel_flex);
         self.incline * UnitQuaternion::from_scaled_axis((w + co) * std::f64::consts::PI / 180.0) * hanging
@@ -286,7 +308,14 @@ impl Arm {
     }
 
     pub fn pose(&self, t: f64) -> Pose {
-        let (theta, activity) = self.flexion(t);
+        self.pose_on(t, t)
+    }
+
+    /// The pose with the protocol's timeline at `timeline_t` and the slow
+    /// random signals (shoulder wander, soft tissue) at `t`: a looping
+    /// demonstration repeats the protocol without a jump in those.
+    pub fn pose_on(&self, t: f64, timeline_t: f64) -> Pose {
+        let (theta, activity) = self.flexion(timeline_t);
         let rel = (theta - self.subject.rest_flexion_deg) / self.subject.rom_deg;
         let psi = self.subject.pronation_rest_deg
             + self.subject.pronation_coupling_deg * rel
@@ -298,7 +327,7 @@ impl Arm {
         let upper_sensor = q_u * self.sta(0, t, activity) * self.mount[0];
         let forearm_sensor = q_f * skin * self.sta(1, t, activity) * self.mount[1];
         let shoulder = V::new(0.0, 0.0, 1.3)
-            + V::new(self.wander[1].at(t), self.wander[2].at(t), self.wander[0].at(t)) * 0.003 * (0.1 + activity);
+            + V::new(self.wander[1].at(t), self.wander[2].at(t), self.wander[0].at(t)) * 0.003 * (0.02 + activity);
         let elbow_pos = shoulder + q_u * V::new(0.0, -self.subject.upper_arm_m, 0.0);
         let upper_pos = shoulder + q_u * self.offset[0];
         let forearm_pos = elbow_pos + q_f * self.offset[1];
@@ -308,18 +337,25 @@ impl Arm {
     /// Body-frame angular velocity (rad/s) and specific force (m/s²) of a
     /// board, by central differences of the pose (step well below a sample).
     pub fn kinematics(&self, seg: Segment, t: f64) -> (V, V) {
+        self.kinematics_on(seg, t, 0.0)
+    }
+
+    /// As [`kinematics`](Self::kinematics), the timeline running `shift`
+    /// seconds behind `t` (see [`pose_on`](Self::pose_on)).
+    pub fn kinematics_on(&self, seg: Segment, t: f64, shift: f64) -> (V, V) {
+        let pose = |t: f64| self.pose_on(t, t - shift);
         let pick = |p: &Pose| match seg {
             Segment::Upper => (p.upper_sensor, p.upper_pos),
             Segment::Forearm => (p.forearm_sensor, p.forearm_pos),
         };
         let h = 5e-4;
-        let (q0, _) = pick(&self.pose(t - h));
-        let (q1, _) = pick(&self.pose(t + h));
+        let (q0, _) = pick(&pose(t - h));
+        let (q1, _) = pick(&pose(t + h));
         let omega = (q0.inverse() * q1).scaled_axis() / (2.0 * h);
         let hp = 2e-3;
-        let (_, pa) = pick(&self.pose(t - hp));
-        let (q, p) = pick(&self.pose(t));
-        let (_, pb) = pick(&self.pose(t + hp));
+        let (_, pa) = pick(&pose(t - hp));
+        let (q, p) = pick(&pose(t));
+        let (_, pb) = pick(&pose(t + hp));
         let acc = (pa - 2.0 * p + pb) / (hp * hp);
         let force = q.inverse() * (acc + V::new(0.0, 0.0, 9.806_65));
         (omega, force)

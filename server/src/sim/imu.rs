@@ -35,7 +35,7 @@ pub struct SensorErrors {
 
 impl SensorErrors {
     pub fn generate(rng: &mut Rng) -> SensorErrors {
-        let mut matrix = |scale: f64, cross: f64, r: &mut Rng| {
+        let matrix = |scale: f64, cross: f64, r: &mut Rng| {
             let mut m = [[0.0; 3]; 3];
             for (i, row) in m.iter_mut().enumerate() {
                 for (j, v) in row.iter_mut().enumerate() {
@@ -91,12 +91,25 @@ pub struct ImuModel {
     odr_hz: f64,
     /// True time of arm time 0.
     t0: f64,
+    /// Repeat the protocol forever (live demonstration) instead of once.
+    pub looping: bool,
     pub noise_on: bool,
 }
 
 impl ImuModel {
     pub fn new(arm: Arc<Arm>, segment: Segment, errors: SensorErrors, noise: Rng, t0: f64) -> Self {
-        ImuModel { arm, segment, errors, noise, drift: V::zeros(), last_t: 0.0, odr_hz: 104.0, t0, noise_on: true }
+        ImuModel {
+            arm,
+            segment,
+            errors,
+            noise,
+            drift: V::zeros(),
+            last_t: 0.0,
+            odr_hz: 104.0,
+            t0,
+            looping: false,
+            noise_on: true,
+        }
     }
 
     pub fn errors(&self) -> &SensorErrors {
@@ -106,7 +119,9 @@ impl ImuModel {
 
 impl MotionSource for ImuModel {
     fn reading(&mut self, t: f64) -> Reading {
-        let (omega, force) = self.arm.kinematics(self.segment, t - self.t0);
+        let ta = t - self.t0;
+        let shift = if self.looping && ta > 0.0 { ta - ta.rem_euclid(self.arm.duration_s) } else { 0.0 };
+        let (omega, force) = self.arm.kinematics_on(self.segment, ta, shift);
         let dt = (t - self.last_t).max(0.0);
         self.last_t = t;
         let (gn, an) = if self.noise_on {

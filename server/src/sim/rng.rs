@@ -61,7 +61,9 @@ impl Smooth {
         let n = 5;
         let amp = (2.0 / n as f64).sqrt();
         Smooth {
-            parts: (0..n).map(|_| (amp, std::f64::consts::TAU * rng.range(f_lo, f_hi), rng.range(0.0, std::f64::consts::TAU))).collect(),
+            parts: (0..n)
+                .map(|_| (amp, std::f64::consts::TAU * rng.range(f_lo, f_hi), rng.range(0.0, std::f64::consts::TAU)))
+                .collect(),
         }
     }
 
