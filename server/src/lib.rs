@@ -1,10 +1,22 @@
 //! The Gonio host. Where things are:
+//! * [`device`] — serial ports: opening, framing, reconnecting;
+//! * [`acquisition`] — the hub: devices, pipeline, recording, live feed;
+//! * [`pipeline`] — **where the joint angle is computed** (live and offline);
+//! * [`recorder`], [`store`] — **where a sample is stored** (all SQL is in `store`);
+//! * [`api`] — the HTTP API and the WebSocket;
 //! * [`accuracy`] — orientation error against a reference (BROAD metric);
 //! * [`csv`] — the CSV layouts shared by the offline tools;
 //! * [`offline`] — `gonio fuse` and the other offline commands;
 //! * [`sim`] — the simulated subject and the virtual devices.
 #![allow(clippy::needless_range_loop)]
 pub mod accuracy;
+pub mod acquisition;
+pub mod api;
+pub mod clock;
 pub mod csv;
+pub mod device;
 pub mod offline;
+pub mod pipeline;
+pub mod recorder;
 pub mod sim;
+pub mod store;

@@ -32,6 +32,35 @@ enum Command {
     /// Virtual devices: a simulated subject performing the validation
     /// protocol, with the real firmware on emulated sensors.
     Sim(SimArgs),
+    /// The server: devices, live joint angles, recording, API, dashboard.
+    Serve(ServeArgs),
+}
+
+#[derive(clap::Args)]
+struct ServeArgs {
+    /// Address to listen on. Anything but loopback needs --behind-tls-proxy.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    bind: std::net::SocketAddr,
+    /// SQLite database file (created and migrated if missing).
+    #[arg(long)]
+    db: Option<PathBuf>,
+    /// Serial ports to open at start (repeatable), e.g. /dev/ttyACM0.
+    #[arg(long = "port", value_name = "PATH")]
+    ports: Vec<String>,
+    /// Also start virtual devices (a simulated subject) and connect them.
+    #[arg(long)]
+    simulate: bool,
+    /// Dashboard files to serve.
+    #[arg(long)]
+    web: Option<PathBuf>,
+    /// FIFO watermark in samples for every board (latency: one ODR period
+    /// per sample; the thesis used 39 = 375 ms at 104 Hz).
+    #[arg(long, default_value_t = 2)]
+    watermark: u16,
+    /// The server sits behind a TLS-terminating proxy: allows a
+    /// non-loopback --bind.
+    #[arg(long)]
+    behind_tls_proxy: bool,
 }
 
 #[derive(clap::Args)]
@@ -105,6 +134,92 @@ fn run_live_sim(args: &SimArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// The default database: $XDG_DATA_HOME/gonio/gonio.db (~/.local/share/…).
+fn default_db() -> PathBuf {
+    let base = std::env::var_os("XDG_DATA_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/share")))
+        .unwrap_or_else(|| PathBuf::from("."));
+    base.join("gonio").join("gonio.db")
+}
+
+/// The dashboard next to the sources (a development checkout), else ./web.
+fn default_web() -> PathBuf {
+    let dev = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../web");
+    if dev.join("index.html").exists() {
+        dev
+    } else {
+        PathBuf::from("web")
+    }
+}
+
+fn serve(args: ServeArgs) -> Result<(), String> {
+    if !args.bind.ip().is_loopback() && !args.behind_tls_proxy {
+        return Err(format!(
+            "refusing to listen on {} without TLS: health data would cross the network in clear. \
+             Put the server behind a TLS proxy and pass --behind-tls-proxy (see README)",
+            args.bind
+        ));
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| e.to_string())?;
+    rt.block_on(async move {
+        let db = args.db.clone().unwrap_or_else(default_db);
+        let store = gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))?;
+        let cut = store.mark_interrupted().await.map_err(|e| e.to_string())?;
+        if cut > 0 {
+            println!("gonio serve: {cut} session(s) were cut short by a crash; their data up to it is kept");
+        }
+        let clock = gonio::clock::Clock::default();
+        let setup = gonio::acquisition::BoardSetup { watermark: args.watermark, ..Default::default() };
+        let hub = gonio::acquisition::start(store.clone(), setup, clock);
+        let mut port_dirs = Vec::new();
+        let mut ports = args.ports.clone();
+        let _rig = if args.simulate {
+            let dir = std::env::temp_dir().join(format!("gonio-sim-{}", std::process::id()));
+            // A long rest first, so a 30 s relative calibration fits in it.
+            let scenario = gonio::sim::arm::Scenario { rest_start_s: 40.0, ..Default::default() };
+            let rig = gonio::sim::pty::VirtualRig::start(&dir, 1, scenario).map_err(|e| e.to_string())?;
+            for d in [&rig.upper, &rig.forearm, &rig.encoder] {
+                ports.push(d.link.to_string_lossy().into_owned());
+            }
+            port_dirs.push(dir);
+            Some(rig)
+        } else {
+            None
+        };
+        for p in &ports {
+            let port = p.clone();
+            hub.call(|reply| gonio::acquisition::HubCmd::Connect { port, reply }).await?;
+        }
+        if args.simulate {
+            // The virtual boards' roles are known by their links' names.
+            for (p, role) in ports.iter().rev().take(3).zip(["encoder", "forearm", "upper_arm"]) {
+                let (port, role) = (p.clone(), role.to_string());
+                hub.call(|reply| gonio::acquisition::HubCmd::SetRole { port, role, reply }).await?;
+            }
+        }
+        let (shutdown_tx, shutdown) = tokio::sync::watch::channel(false);
+        let state = gonio::api::AppState { hub: hub.clone(), store, port_dirs, shutdown };
+        let web = args.web.clone().unwrap_or_else(default_web);
+        let listener = tokio::net::TcpListener::bind(args.bind).await.map_err(|e| format!("{}: {e}", args.bind))?;
+        println!("gonio serve: http://{} (database {}, dashboard {})", args.bind, db.display(), web.display());
+        if args.simulate {
+            println!("  virtual devices connected (a simulated subject repeats the validation protocol)");
+        }
+        axum::serve(listener, gonio::api::app(state, Some(web)))
+            .with_graceful_shutdown(async move {
+                shutdown_signal().await;
+                let _ = shutdown_tx.send(true);
+            })
+            .await
+            .map_err(|e| e.to_string())?;
+        // The recording (if any) is flushed and closed before we exit.
+        hub.shutdown().await;
+        println!("gonio serve: stopped");
+        Ok(())
+    })
+}
+
 /// Ctrl-C or SIGTERM.
 async fn shutdown_signal() {
     let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
@@ -149,6 +264,7 @@ fn run(cli: Cli) -> Result<(), String> {
                 r => r.map_err(|e| format!("writing output: {e}")),
             }
         }
+        Command::Serve(args) => serve(args),
         Command::Sim(args) => {
             let Some(dir) = &args.record else {
                 return run_live_sim(&args);

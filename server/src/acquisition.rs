@@ -1,0 +1,822 @@
+//! The hub: one task that owns the devices' state, the joint-angle pipeline
+//! and the recording. Port tasks send it what they read; the API sends it
+//! the thesis' buttons as commands; it publishes live messages to every
+//! WebSocket client through a broadcast channel and a status snapshot
+//! through a watch channel. Nothing in here waits on a device: commands
+//! that need an answer run in their own small tasks and report back.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Duration;
+
+use gonio_firmware::fusion::Algorithm;
+use gonio_firmware::processing::ProcessingSetup;
+use gonio_firmware::protocol::{sample_flags as sf, Command, DeviceKind, Report, Role};
+use gonio_firmware::time::TickUnwrapper;
+use serde_json::{json, Value};
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
+
+use crate::clock::Clock;
+use crate::device::link::{self, Link, LinkEvent};
+use crate::device::DeviceStatus;
+use crate::pipeline::sync::ClockSync;
+use crate::pipeline::{method_by_name, BoardSample, Pipeline};
+use crate::recorder::{self, RecMsg, Recorder};
+use crate::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
+use crate::store::{NewSession, Record, Store};
+
+/// How the server sets up every IMU board it finds.
+#[derive(Clone, Debug)]
+pub struct BoardSetup {
+    pub odr: u8,
+    /// FIFO threshold in samples: each one adds an ODR period of latency
+    /// (39, the thesis' value, waits 375 ms at 104 Hz; 2 waits 19 ms).
+    pub watermark: u16,
+}
+
+impl Default for BoardSetup {
+    fn default() -> Self {
+        BoardSetup { odr: 4, watermark: 2 }
+    }
+}
+
+type Reply<T> = oneshot::Sender<Result<T, String>>;
+
+pub enum HubCmd {
+    Connect {
+        port: String,
+        reply: Reply<()>,
+    },
+    Disconnect {
+        port: String,
+        reply: Reply<()>,
+    },
+    SetRole {
+        port: String,
+        role: String,
+        reply: Reply<()>,
+    },
+    GyroCalibration {
+        port: String,
+        samples: u16,
+        reply: Reply<Value>,
+    },
+    SelectAlgorithm {
+        algorithm: Algorithm,
+        params: [f32; 4],
+        reply: Reply<Value>,
+    },
+    SetMethod {
+        method: String,
+        reply: Reply<()>,
+    },
+    MeasureFrequency {
+        seconds: f64,
+        reply: Reply<Value>,
+    },
+    RelativeCalibration {
+        seconds: f64,
+        reply: Reply<Value>,
+    },
+    StartRecording {
+        session: NewSession,
+        reply: Reply<Value>,
+    },
+    StopRecording {
+        reply: Reply<Value>,
+    },
+    Shutdown {
+        reply: oneshot::Sender<()>,
+    },
+    /// Internal: a calibration's commands were refused.
+    GyroCalFailed {
+        port: String,
+        error: String,
+    },
+}
+
+/// What the API reads without asking the hub.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Snapshot {
+    pub devices: Vec<DeviceStatus>,
+    pub algorithm: String,
+    pub method: String,
+    pub reference_deg: Option<f64>,
+    pub recording: Option<recorder::RecorderStatus>,
+    pub live_clients: usize,
+}
+
+#[derive(Clone)]
+pub struct HubHandle {
+    tx: mpsc::Sender<HubCmd>,
+    pub live: broadcast::Sender<Arc<str>>,
+    pub snapshot: watch::Receiver<Snapshot>,
+    pub clock: Clock,
+}
+
+impl HubHandle {
+    pub async fn call<T>(&self, make: impl FnOnce(Reply<T>) -> HubCmd) -> Result<T, String> {
+        let (reply, rx) = oneshot::channel();
+        self.tx.send(make(reply)).await.map_err(|_| "the acquisition hub has stopped".to_string())?;
+        rx.await.map_err(|_| "the acquisition hub dropped the request".to_string())?
+    }
+
+    /// Stops the hub: the recording (if any) is flushed and closed first.
+    pub async fn shutdown(&self) {
+        let (reply, rx) = oneshot::channel();
+        if self.tx.send(HubCmd::Shutdown { reply }).await.is_ok() {
+            let _ = rx.await;
+        }
+    }
+}
+
+struct Device {
+    link: Link,
+    status: DeviceStatus,
+    kind: Option<DeviceKind>,
+    role: Option<Role>,
+    setup: Option<ProcessingSetup>,
+    config_json: Option<Value>,
+    unwrap: TickUnwrapper,
+    sync: ClockSync,
+    last_seq: Option<u32>,
+    /// Device-time window for the rate figure.
+    rate_window: (f64, f64, u64),
+    gyro_waiter: Option<Reply<Value>>,
+    /// Timestamps collected by a frequency measurement: (first, last, n).
+    freq: Option<(f64, f64, u64)>,
+}
+
+struct Collect {
+    until: f64,
+    pairs: Vec<(BoardSample, BoardSample)>,
+    reply: Reply<Value>,
+}
+
+struct FreqMeasure {
+    until: f64,
+    reply: Reply<Value>,
+}
+
+struct Recording {
+    session_id: i64,
+    recorder: Recorder,
+}
+
+struct Hub {
+    clock: Clock,
+    store: Store,
+    setup: BoardSetup,
+    self_tx: mpsc::Sender<HubCmd>,
+    link_tx: mpsc::Sender<LinkEvent>,
+    devices: HashMap<String, Device>,
+    algorithm: Algorithm,
+    params: [f32; 4],
+    pipeline: Pipeline,
+    method: String,
+    reference: Option<Collect>,
+    frequency: Option<FreqMeasure>,
+    recording: Option<Recording>,
+    live: broadcast::Sender<Arc<str>>,
+    snapshot: watch::Sender<Snapshot>,
+    joints: Vec<(crate::pipeline::JointSample, BoardSample, BoardSample)>,
+}
+
+/// Starts the hub and returns its handle.
+pub fn start(store: Store, setup: BoardSetup, clock: Clock) -> HubHandle {
+    let (tx, rx) = mpsc::channel(64);
+    let (link_tx, link_rx) = mpsc::channel(4096);
+    let (live, _) = broadcast::channel(4096);
+    let (snap_tx, snapshot) = watch::channel(Snapshot::default());
+    let algorithm = Algorithm::Gonio;
+    let hub = Hub {
+        clock,
+        store,
+        setup,
+        self_tx: tx.clone(),
+        link_tx,
+        devices: HashMap::new(),
+        algorithm,
+        params: algorithm.default_params(),
+        pipeline: Pipeline::new(method_by_name("total").expect("total exists")),
+        method: "total".into(),
+        reference: None,
+        frequency: None,
+        recording: None,
+        live: live.clone(),
+        snapshot: snap_tx,
+        joints: Vec::new(),
+    };
+    tokio::spawn(hub.run(rx, link_rx));
+    HubHandle { tx, live, snapshot, clock }
+}
+
+fn role_name(r: Role) -> &'static str {
+    match r {
+        Role::UpperArm => "upper_arm",
+        Role::Forearm => "forearm",
+        Role::Encoder => "encoder",
+        Role::Unassigned => "unassigned",
+    }
+}
+
+fn parse_role(s: &str) -> Option<Role> {
+    match s {
+        "upper_arm" | "upper" => Some(Role::UpperArm),
+        "forearm" => Some(Role::Forearm),
+        "encoder" => Some(Role::Encoder),
+        "unassigned" | "none" => Some(Role::Unassigned),
+        _ => None,
+    }
+}
+
+impl Hub {
+    async fn run(mut self, mut cmds: mpsc::Receiver<HubCmd>, mut links: mpsc::Receiver<LinkEvent>) {
+        let mut tick = tokio::time::interval(Duration::from_millis(500));
+        loop {
+            tokio::select! {
+                biased;
+                c = cmds.recv() => match c {
+                    Some(HubCmd::Shutdown { reply }) => {
+                        self.stop_recording("interrupted").await;
+                        for d in self.devices.values() {
+                            d.link.close().await;
+                        }
+                        let _ = reply.send(());
+                        return;
+                    }
+                    Some(c) => self.command(c).await,
+                    None => {
+                        self.stop_recording("interrupted").await;
+                        return;
+                    }
+                },
+                e = links.recv() => if let Some(e) = e { self.link_event(e).await },
+                _ = tick.tick() => self.housekeeping(),
+            }
+        }
+    }
+
+    fn publish(&self, v: Value) {
+        // No receiver is fine: nobody is watching.
+        let _ = self.live.send(Arc::from(v.to_string()));
+    }
+
+    fn role_device(&self, role: Role) -> Option<&Device> {
+        self.devices.values().find(|d| d.role == Some(role))
+    }
+
+    async fn command(&mut self, c: HubCmd) {
+        match c {
+            HubCmd::Connect { port, reply } => {
+                if self.devices.contains_key(&port) {
+                    let _ = reply.send(Err(format!("{port} is already connected")));
+                    return;
+                }
+                let link = link::spawn(port.clone(), self.clock, self.link_tx.clone());
+                let status = DeviceStatus { port: port.clone(), state: "connecting".into(), ..Default::default() };
+                self.devices.insert(
+                    port,
+                    Device {
+                        link,
+                        status,
+                        kind: None,
+                        role: None,
+                        setup: None,
+                        config_json: None,
+                        unwrap: TickUnwrapper::new(),
+                        sync: ClockSync::new(),
+                        last_seq: None,
+                        rate_window: (0.0, 0.0, 0),
+                        gyro_waiter: None,
+                        freq: None,
+                    },
+                );
+                let _ = reply.send(Ok(()));
+            }
+            HubCmd::Disconnect { port, reply } => match self.devices.remove(&port) {
+                Some(d) => {
+                    let link = d.link.clone();
+                    tokio::spawn(async move {
+                        let _ = link.ack(|seq| Command::Stop { seq }).await;
+                        link.close().await;
+                    });
+                    self.mark_fault(&port, "disconnected by the operator").await;
+                    let _ = reply.send(Ok(()));
+                }
+                None => {
+                    let _ = reply.send(Err(format!("{port} is not connected")));
+                }
+            },
+            HubCmd::SetRole { port, role, reply } => {
+                let Some(r) = parse_role(&role) else {
+                    let _ = reply.send(Err(format!("unknown role `{role}` (upper_arm, forearm, encoder)")));
+                    return;
+                };
+                if !self.devices.contains_key(&port) {
+                    let _ = reply.send(Err(format!("{port} is not connected")));
+                    return;
+                }
+                // A role belongs to one device: whoever had it gives it up.
+                for d in self.devices.values_mut() {
+                    if d.role == Some(r) && d.status.port != port && r != Role::Unassigned {
+                        d.role = Some(Role::Unassigned);
+                        d.status.role = Some("unassigned".into());
+                    }
+                }
+                let d = self.devices.get_mut(&port).expect("checked");
+                d.role = Some(r);
+                d.status.role = Some(role_name(r).into());
+                let link = d.link.clone();
+                tokio::spawn(async move {
+                    let _ = link.ack(|seq| Command::SetRole { seq, role: r }).await;
+                });
+                self.pipeline.pairer = Default::default();
+                let _ = reply.send(Ok(()));
+            }
+            HubCmd::GyroCalibration { port, samples, reply } => {
+                let Some(d) = self.devices.get_mut(&port) else {
+                    let _ = reply.send(Err(format!("{port} is not connected")));
+                    return;
+                };
+                if d.kind != Some(DeviceKind::Imu) {
+                    let _ = reply.send(Err(format!("{port} is not an IMU board")));
+                    return;
+                }
+                if d.gyro_waiter.is_some() {
+                    let _ = reply.send(Err(format!("{port}: a calibration is already running")));
+                    return;
+                }
+                d.gyro_waiter = Some(reply);
+                d.status.state = "calibrating".into();
+                let link = d.link.clone();
+                let tx = self.self_tx.clone();
+                let port2 = port.clone();
+                tokio::spawn(async move {
+                    let r = async {
+                        link.ack(|seq| Command::Stop { seq }).await?;
+                        link.ack(|seq| Command::GyroCalibration { seq, samples }).await
+                    }
+                    .await;
+                    if let Err(error) = r {
+                        let _ = tx.send(HubCmd::GyroCalFailed { port: port2, error }).await;
+                    }
+                });
+            }
+            HubCmd::SelectAlgorithm { algorithm, params, reply } => {
+                self.algorithm = algorithm;
+                self.params = algorithm.resolve_params(params);
+                let links: Vec<Link> = self.imu_links();
+                let params = self.params;
+                tokio::spawn(async move {
+                    let mut errors = Vec::new();
+                    for l in &links {
+                        if let Err(e) = l.ack(|seq| Command::SelectAlgorithm { seq, algorithm, params }).await {
+                            errors.push(e);
+                        }
+                        // The board answers Config on request: the hub keeps
+                        // the new setup from it.
+                        let _ = l.request(|seq| Command::GetConfig { seq }).await;
+                    }
+                    let _ = reply.send(if errors.is_empty() {
+                        Ok(json!({ "algorithm": algorithm.name(), "params": params, "boards": links.len() }))
+                    } else {
+                        Err(errors.join("; "))
+                    });
+                });
+            }
+            HubCmd::SetMethod { method, reply } => match method_by_name(&method) {
+                Some(m) => {
+                    self.pipeline.method = m;
+                    self.method = method;
+                    let _ = reply.send(Ok(()));
+                }
+                None => {
+                    let _ =
+                        reply.send(Err(format!("unknown method `{method}` ({})", crate::pipeline::METHODS.join(", "))));
+                }
+            },
+            HubCmd::MeasureFrequency { seconds, reply } => {
+                if self.frequency.is_some() {
+                    let _ = reply.send(Err("a frequency measurement is already running".into()));
+                    return;
+                }
+                for d in self.devices.values_mut() {
+                    d.freq = None;
+                }
+                self.frequency = Some(FreqMeasure { until: self.clock.now() + seconds, reply });
+            }
+            HubCmd::RelativeCalibration { seconds, reply } => {
+                if self.reference.is_some() {
+                    let _ = reply.send(Err("a relative calibration is already running".into()));
+                    return;
+                }
+                // The encoder is zeroed in the same pose.
+                if let Some(e) = self.role_device(Role::Encoder) {
+                    let link = e.link.clone();
+                    tokio::spawn(async move {
+                        let _ = link.ack(|seq| Command::Zero { seq }).await;
+                    });
+                }
+                self.reference = Some(Collect { until: self.clock.now() + seconds, pairs: Vec::new(), reply });
+            }
+            HubCmd::StartRecording { mut session, reply } => {
+                if let Some(r) = &self.recording {
+                    let _ = reply.send(Err(format!("session {} is already recording", r.session_id)));
+                    return;
+                }
+                if session.algorithm.is_empty() {
+                    session.algorithm = self.algorithm.name().into();
+                }
+                if session.method.is_empty() {
+                    session.method = self.method.clone();
+                }
+                if session.algorithm_params.is_empty() {
+                    session.algorithm_params = json!(self.params).to_string();
+                }
+                for (field, default) in [(&mut session.protocol, "validation"), (&mut session.configuration, "P1")] {
+                    if field.is_empty() {
+                        *field = default.into();
+                    }
+                }
+                let id = match self.store.create_session(&session).await {
+                    Ok(id) => id,
+                    Err(e) => {
+                        let _ = reply.send(Err(e.to_string()));
+                        return;
+                    }
+                };
+                let devices: serde_json::Map<String, Value> = self
+                    .devices
+                    .values()
+                    .filter_map(|d| {
+                        Some((role_name(d.role?).to_string(), json!({ "status": d.status, "config": d.config_json })))
+                    })
+                    .collect();
+                let offset = self.pipeline.method.reference_deg();
+                if let Err(e) = self.store.set_session_setup(id, &Value::Object(devices).to_string(), offset).await {
+                    let _ = reply.send(Err(e.to_string()));
+                    return;
+                }
+                let _ = self.store.set_session_status(id, "recording").await;
+                self.recording = Some(Recording { session_id: id, recorder: recorder::start(self.store.clone(), id) });
+                self.publish(json!({ "type": "recording", "state": "started", "session_id": id }));
+                let _ = reply.send(Ok(json!({ "session_id": id })));
+            }
+            HubCmd::StopRecording { reply } => match self.stop_recording("completed").await {
+                Some(v) => {
+                    let _ = reply.send(Ok(v));
+                }
+                None => {
+                    let _ = reply.send(Err("not recording".into()));
+                }
+            },
+            HubCmd::GyroCalFailed { port, error } => {
+                if let Some(d) = self.devices.get_mut(&port) {
+                    d.status.state = "connected".into();
+                    if let Some(w) = d.gyro_waiter.take() {
+                        let _ = w.send(Err(error));
+                    }
+                }
+            }
+            HubCmd::Shutdown { .. } => unreachable!("handled in run"),
+        }
+    }
+
+    fn imu_links(&self) -> Vec<Link> {
+        self.devices.values().filter(|d| d.kind == Some(DeviceKind::Imu)).map(|d| d.link.clone()).collect()
+    }
+
+    async fn stop_recording(&mut self, status: &str) -> Option<Value> {
+        let rec = self.recording.take()?;
+        let (done, rx) = oneshot::channel();
+        let _ = rec.recorder.tx.send(RecMsg::Finish(done));
+        let flushed = rx.await.unwrap_or_else(|_| Err("recorder stopped".into()));
+        let st = rec.recorder.status.borrow().clone();
+        let final_status = if flushed.is_ok() { status } else { "incomplete" };
+        let _ = self.store.set_session_status(rec.session_id, final_status).await;
+        self.publish(json!({ "type": "recording", "state": "stopped", "session_id": rec.session_id }));
+        Some(
+            json!({ "session_id": rec.session_id, "status": final_status, "rows_written": st.rows_written, "error": flushed.err() }),
+        )
+    }
+
+    async fn mark_fault(&mut self, port: &str, what: &str) {
+        if let Some(r) = &self.recording {
+            let v = json!({ "t": self.clock.now(), "port": port, "fault": what });
+            let _ = self.store.add_session_fault(r.session_id, &v.to_string()).await;
+        }
+        self.publish(json!({ "type": "device_fault", "port": port, "fault": what }));
+    }
+
+    async fn link_event(&mut self, e: LinkEvent) {
+        match e {
+            LinkEvent::Opened { port } => {
+                let Some(d) = self.devices.get_mut(&port) else { return };
+                d.status.state = "connected".into();
+                d.status.last_error = None;
+                let link = d.link.clone();
+                // Identify; the answer comes back as a report like any other.
+                tokio::spawn(async move {
+                    for _ in 0..3 {
+                        if link.request(|seq| Command::Identify { seq }).await.is_ok() {
+                            break;
+                        }
+                    }
+                });
+            }
+            LinkEvent::Stats { port, stats } => {
+                if let Some(d) = self.devices.get_mut(&port) {
+                    d.status.frames = stats.frames;
+                    d.status.crc_errors = stats.crc_errors;
+                    d.status.frame_errors = stats.frame_errors();
+                }
+            }
+            LinkEvent::Lost { port, reason } => {
+                if let Some(d) = self.devices.get_mut(&port) {
+                    d.status.state =
+                        if reason.starts_with("not answering") { "not answering" } else { "unplugged" }.into();
+                    d.status.last_error = Some(reason.clone());
+                    d.status.rate_hz = 0.0;
+                    if let Some(w) = d.gyro_waiter.take() {
+                        let _ = w.send(Err(format!("{port}: {reason}")));
+                    }
+                }
+                self.mark_fault(&port, &reason).await;
+            }
+            LinkEvent::Closed { .. } => {}
+            LinkEvent::Report { port, report, host_s } => self.report(&port, report, host_s).await,
+        }
+    }
+
+    async fn report(&mut self, port: &str, report: Report, host_s: f64) {
+        let Some(d) = self.devices.get_mut(port) else { return };
+        if d.status.state != "calibrating" {
+            d.status.state = if d.status.rate_hz > 0.0 { "streaming" } else { "connected" }.into();
+        }
+        match report {
+            Report::Identity(i) => {
+                d.kind = Some(i.kind);
+                d.status.kind = Some(if i.kind == DeviceKind::Imu { "imu" } else { "encoder" }.into());
+                d.status.device_id = Some(i.device_id);
+                d.status.firmware = Some(format!("{}.{}.{}", i.firmware[0], i.firmware[1], i.firmware[2]));
+                let current = d.role.filter(|r| *r != Role::Unassigned);
+                let role = match (i.kind, i.role) {
+                    (DeviceKind::Encoder, _) => Role::Encoder,
+                    (_, r) if r != Role::Unassigned && r != Role::Encoder => r,
+                    _ => current.unwrap_or(Role::Unassigned),
+                };
+                let link = d.link.clone();
+                let kind = i.kind;
+                let role = if role == Role::Unassigned {
+                    // First arm role no other device holds, upper arm first.
+                    [Role::UpperArm, Role::Forearm]
+                        .into_iter()
+                        .find(|r| !self.devices.values().any(|o| o.status.port != port && o.role == Some(*r)))
+                        .unwrap_or(Role::Unassigned)
+                } else {
+                    role
+                };
+                let d = self.devices.get_mut(port).expect("present");
+                d.role = Some(role);
+                d.status.role = Some(role_name(role).into());
+                let (setup, algorithm, params) = (self.setup.clone(), self.algorithm, self.params);
+                // Preview streaming starts as soon as a board is known.
+                tokio::spawn(async move {
+                    if kind == DeviceKind::Imu {
+                        let _ = link.ack(|seq| Command::Stop { seq }).await;
+                        let _ = link.ack(|seq| Command::SetRole { seq, role }).await;
+                        let _ = link
+                            .ack(|seq| Command::SetConfig {
+                                seq,
+                                odr: setup.odr,
+                                accel_range: 0,
+                                gyro_range: 0,
+                                watermark: setup.watermark,
+                            })
+                            .await;
+                        let _ = link.ack(|seq| Command::SelectAlgorithm { seq, algorithm, params }).await;
+                    }
+                    let _ = link.ack(|seq| Command::Start { seq }).await;
+                });
+            }
+            Report::Config(c) => {
+                d.setup = ProcessingSetup::from_report(&c);
+                d.status.algorithm = Some(c.algorithm.name().into());
+                d.config_json = Some(json!({
+                    "odr": c.odr, "accel_range": c.accel_range, "gyro_range": c.gyro_range, "watermark": c.watermark,
+                    "freq_fine": c.freq_fine, "algorithm": c.algorithm.name(), "params": c.params,
+                    "gyro_bias": c.calibration.gyro_bias, "accel_matrix": c.calibration.accel_matrix,
+                    "accel_offset": c.calibration.accel_offset,
+                }));
+                // A new acquisition: its counters start over.
+                d.unwrap = TickUnwrapper::new();
+                d.sync = ClockSync::new();
+                d.last_seq = None;
+            }
+            Report::Sample(s) => self.sample(port, s, host_s),
+            Report::Encoder(e) => self.encoder_sample(port, e, host_s),
+            Report::GyroCal(g) => {
+                let v = json!({
+                    "status": format!("{:?}", g.status).to_lowercase(),
+                    "samples": g.samples,
+                    "bias_rad_s": g.bias,
+                    "std_dps": g.std_dps,
+                });
+                d.status.gyro_calibration = Some(v.clone());
+                d.status.state = "connected".into();
+                if let Some(w) = d.gyro_waiter.take() {
+                    let _ = w.send(Ok(v));
+                }
+                // Back to preview streaming.
+                let link = d.link.clone();
+                tokio::spawn(async move {
+                    let _ = link.ack(|seq| Command::Start { seq }).await;
+                });
+            }
+            Report::Event { code, detail } => {
+                use gonio_firmware::protocol::EventCode;
+                match code {
+                    EventCode::FifoOverrun => d.status.fifo_overruns += 1,
+                    EventCode::SensorFault => {
+                        d.status.state = "fault".into();
+                        d.status.last_error = Some(format!("sensor fault ({detail})"));
+                        self.mark_fault(port, &format!("sensor fault ({detail})")).await;
+                    }
+                    // A board that rebooted while we knew it lost its set-up:
+                    // identify it again (which sets it up and restarts it).
+                    EventCode::Boot if d.kind.is_some() => {
+                        let link = d.link.clone();
+                        tokio::spawn(async move {
+                            let _ = link.request(|seq| Command::Identify { seq }).await;
+                        });
+                        self.mark_fault(port, "board rebooted").await;
+                    }
+                    EventCode::Boot => {}
+                    EventCode::RxFrameError => {}
+                }
+            }
+            Report::Nack { error, command, .. } => {
+                d.status.last_error = Some(format!("command 0x{command:02x} refused: {error:?}"));
+            }
+            _ => {}
+        }
+    }
+
+    fn sample(&mut self, port: &str, s: gonio_firmware::protocol::Sample, host_s: f64) {
+        let Some(d) = self.devices.get_mut(port) else { return };
+        let Some(setup) = d.setup else { return };
+        if let Some(last) = d.last_seq {
+            let gap = s.seq.wrapping_sub(last).wrapping_sub(1);
+            if gap > 0 && gap < 1_000_000 {
+                d.status.dropped_samples += u64::from(gap);
+            }
+        }
+        d.last_seq = Some(s.seq);
+        if s.flags & sf::TICKS_VALID == 0 {
+            return;
+        }
+        let t_dev = gonio_firmware::time::seconds(d.unwrap.unwrap(s.ticks), setup.freq_fine);
+        let t = d.sync.observe(t_dev, host_s);
+        // Rate over device time, refreshed every ~2 s.
+        let w = &mut d.rate_window;
+        if w.2 == 0 {
+            *w = (t_dev, t_dev, 1);
+        } else {
+            w.1 = t_dev;
+            w.2 += 1;
+            if w.1 - w.0 >= 2.0 {
+                d.status.rate_hz = (w.2 - 1) as f64 / (w.1 - w.0);
+                *w = (t_dev, t_dev, 1);
+            }
+        }
+        if let Some(f) = &mut d.freq {
+            f.1 = t_dev;
+            f.2 += 1;
+        } else if self.frequency.is_some() {
+            d.freq = Some((t_dev, t_dev, 1));
+        }
+        let role = d.role;
+        if let Some(r) = &self.recording {
+            let stream = match role {
+                Some(Role::UpperArm) => Some("upper"),
+                Some(Role::Forearm) => Some("forearm"),
+                _ => None,
+            };
+            if let Some(stream) = stream {
+                let rec = ImuRecord { t, seq: s.seq, ticks: s.ticks, flags: s.flags, gyro: s.gyro, accel: s.accel };
+                let _ = r.recorder.tx.send(RecMsg::Row { stream, record: Record::Imu(rec) });
+            }
+        }
+        if s.flags & (sf::GYRO_VALID | sf::ACCEL_VALID) != sf::GYRO_VALID | sf::ACCEL_VALID {
+            return;
+        }
+        let (g, a) = setup.physical(s.gyro, s.accel);
+        let bs = BoardSample::new(t, s.quat, g, a);
+        match role {
+            Some(Role::UpperArm) => self.pipeline.pairer.push_upper(bs),
+            Some(Role::Forearm) => self.pipeline.pairer.push_forearm(bs),
+            _ => return,
+        }
+        self.joints.clear();
+        let mut joints = std::mem::take(&mut self.joints);
+        self.pipeline.step(&mut joints);
+        for (j, u, f) in &joints {
+            if let Some(c) = &mut self.reference {
+                c.pairs.push((*u, *f));
+            }
+            if let Some(r) = &self.recording {
+                let rec = JointRecord {
+                    t: j.t,
+                    angle_deg: j.angle_deg as f32,
+                    euler_deg: j.euler_deg.map(|v| v as f32),
+                    flags: j.flags,
+                };
+                let _ = r.recorder.tx.send(RecMsg::Row { stream: "joint", record: Record::Joint(rec) });
+            }
+            self.publish(json!({
+                "type": "joint", "t": j.t, "angle_deg": j.angle_deg, "euler_deg": j.euler_deg,
+                "flags": j.flags, "method": self.method, "recording": self.recording.is_some(),
+            }));
+        }
+        self.joints = joints;
+    }
+
+    fn encoder_sample(&mut self, port: &str, e: gonio_firmware::protocol::EncoderSample, host_s: f64) {
+        let Some(d) = self.devices.get_mut(port) else { return };
+        if let Some(last) = d.last_seq {
+            let gap = e.seq.wrapping_sub(last).wrapping_sub(1);
+            if gap > 0 && gap < 1_000_000 {
+                d.status.dropped_samples += u64::from(gap);
+            }
+        }
+        d.last_seq = Some(e.seq);
+        let t_dev = d.unwrap.unwrap(e.time_us) as f64 * 1e-6;
+        let t = d.sync.observe(t_dev, host_s);
+        let w = &mut d.rate_window;
+        if w.2 == 0 {
+            *w = (t_dev, t_dev, 1);
+        } else {
+            w.1 = t_dev;
+            w.2 += 1;
+            if w.1 - w.0 >= 2.0 {
+                d.status.rate_hz = (w.2 - 1) as f64 / (w.1 - w.0);
+                *w = (t_dev, t_dev, 1);
+            }
+        }
+        let mut deg = f64::from(e.position) * 360.0 / 4096.0;
+        if deg > 180.0 {
+            deg -= 360.0;
+        }
+        if let Some(r) = &self.recording {
+            let rec = EncoderRecord { t, time_us: e.time_us, position: e.position };
+            let _ = r.recorder.tx.send(RecMsg::Row { stream: "encoder", record: Record::Encoder(rec) });
+        }
+        self.publish(json!({ "type": "encoder", "t": t, "angle_deg": deg }));
+    }
+
+    fn housekeeping(&mut self) {
+        let now = self.clock.now();
+        if self.reference.as_ref().is_some_and(|c| now >= c.until) {
+            let c = self.reference.take().expect("checked");
+            let result = self
+                .pipeline
+                .method
+                .set_reference(&c.pairs)
+                .map(|offset| json!({ "offset_deg": offset, "pairs": c.pairs.len(), "method": self.method }));
+            if let Ok(v) = &result {
+                self.publish(json!({ "type": "reference", "result": v }));
+            }
+            let _ = c.reply.send(result);
+        } else if let Some(c) = &self.reference {
+            self.publish(json!({ "type": "reference_progress", "remaining_s": (c.until - now).max(0.0), "pairs": c.pairs.len() }));
+        }
+        if self.frequency.as_ref().is_some_and(|f| now >= f.until) {
+            let f = self.frequency.take().expect("checked");
+            let boards: Vec<Value> = self
+                .devices
+                .values_mut()
+                .filter(|d| d.kind == Some(DeviceKind::Imu))
+                .map(|d| {
+                    let rate = d.freq.take().filter(|f| f.2 > 1 && f.1 > f.0).map(|f| (f.2 - 1) as f64 / (f.1 - f.0));
+                    json!({ "port": d.status.port, "role": d.status.role, "rate_hz": rate })
+                })
+                .collect();
+            let _ = f.reply.send(Ok(json!({ "boards": boards })));
+        }
+        let snap = Snapshot {
+            devices: {
+                let mut v: Vec<DeviceStatus> = self.devices.values().map(|d| d.status.clone()).collect();
+                v.sort_by(|a, b| a.port.cmp(&b.port));
+                v
+            },
+            algorithm: self.algorithm.name().into(),
+            method: self.method.clone(),
+            reference_deg: self.pipeline.method.reference_deg(),
+            recording: self.recording.as_ref().map(|r| r.recorder.status.borrow().clone()),
+            live_clients: self.live.receiver_count(),
+        };
+        self.publish(json!({ "type": "status", "status": snap }));
+        let _ = self.snapshot.send(snap);
+    }
+}

@@ -1,0 +1,49 @@
+//! `GET /api/live`: the WebSocket. Every message is JSON text: `joint`,
+//! `encoder`, `status`, `recording`, `reference`, `device_fault`. A client
+//! that cannot keep up misses messages (and is told how many, with a
+//! `lagged` message); it never slows the others or the recording.
+
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::State;
+use axum::response::Response;
+use tokio::sync::broadcast::error::RecvError;
+
+use super::AppState;
+
+pub async fn live(ws: WebSocketUpgrade, State(state): State<AppState>) -> Response {
+    ws.on_upgrade(move |socket| serve(socket, state))
+}
+
+async fn serve(mut socket: WebSocket, state: AppState) {
+    let mut rx = state.hub.live.subscribe();
+    let mut shutdown = state.shutdown.clone();
+    let hello = serde_json::json!({ "type": "status", "status": *state.hub.snapshot.borrow() }).to_string();
+    if socket.send(Message::Text(hello.into())).await.is_err() {
+        return;
+    }
+    loop {
+        tokio::select! {
+            m = rx.recv() => match m {
+                Ok(text) => {
+                    if socket.send(Message::Text(text.as_ref().into())).await.is_err() {
+                        return;
+                    }
+                }
+                Err(RecvError::Lagged(missed)) => {
+                    let note = serde_json::json!({ "type": "lagged", "missed": missed }).to_string();
+                    if socket.send(Message::Text(note.into())).await.is_err() {
+                        return;
+                    }
+                }
+                Err(RecvError::Closed) => break,
+            },
+            incoming = socket.recv() => match incoming {
+                // The dashboard sends nothing; a close or an error ends it.
+                Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
+                Some(Ok(_)) => {}
+            },
+            _ = shutdown.changed() => break,
+        }
+    }
+    let _ = socket.send(Message::Close(None)).await;
+}

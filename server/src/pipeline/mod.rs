@@ -1,0 +1,185 @@
+//! The joint-angle pipeline, the same code live (fed by the device
+//! manager) and offline (fed by stored or recorded samples):
+//!
+//! 1. [`sync`]: each board's timestamps onto the host time base;
+//! 2. [`Pairer`]: the upper-arm orientation interpolated (slerp) at each
+//!    forearm sample's time (the thesis paired samples within one period);
+//! 3. a [`JointMethod`] turns the pair into angles: [`total::Total`] is the
+//!    thesis' method (relative quaternion q_upper⁻¹ ⊗ q_forearm, total angle
+//!    2·acos|w| minus the relative-calibration offset, Euler angles, yaw
+//!    de-drift at rest); other methods plug in beside it.
+
+pub mod sync;
+pub mod total;
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+pub type Q = UnitQuaternion<f64>;
+pub type V = Vector3<f64>;
+
+/// One board sample on the host time base, in physical units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoardSample {
+    pub t: f64,
+    /// Orientation, sensor → earth (z up).
+    pub q: Q,
+    /// rad/s, sensor frame.
+    pub gyro: V,
+    /// m/s², sensor frame.
+    pub accel: V,
+}
+
+impl BoardSample {
+    pub fn new(t: f64, q: [f32; 4], gyro: [f32; 3], accel: [f32; 3]) -> Self {
+        BoardSample {
+            t,
+            q: UnitQuaternion::new_normalize(Quaternion::new(q[0].into(), q[1].into(), q[2].into(), q[3].into())),
+            gyro: V::new(gyro[0].into(), gyro[1].into(), gyro[2].into()),
+            accel: V::new(accel[0].into(), accel[1].into(), accel[2].into()),
+        }
+    }
+}
+
+/// Trust flags of a joint sample.
+pub mod joint_flags {
+    /// A reference pose (relative calibration) is set.
+    pub const REFERENCED: u8 = 1 << 0;
+    /// Heading drift correction is active.
+    pub const DEDRIFTED: u8 = 1 << 1;
+    /// The method does not trust this value yet (e.g. no reference, axis
+    /// not converged): show it as provisional.
+    pub const UNTRUSTED: u8 = 1 << 2;
+    /// The sample is a still one (both boards at rest).
+    pub const STILL: u8 = 1 << 3;
+}
+
+/// What a method reports for one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointSample {
+    pub t: f64,
+    /// The method's joint angle, degrees, relative to the reference pose.
+    pub angle_deg: f64,
+    /// Euler angles of the relative orientation (Z, Y, X), degrees.
+    pub euler_deg: [f64; 3],
+    pub flags: u8,
+}
+
+/// A joint-angle method: fed paired samples, in time order.
+pub trait JointMethod: Send {
+    fn name(&self) -> &'static str;
+    /// The reference pose: the subject is still in it now. Called with the
+    /// pairs of the still period (the thesis used 30 s).
+    fn set_reference(&mut self, pairs: &[(BoardSample, BoardSample)]) -> Result<f64, String>;
+    fn update(&mut self, upper: &BoardSample, forearm: &BoardSample) -> JointSample;
+    /// The reference offset in degrees, if set.
+    fn reference_deg(&self) -> Option<f64>;
+}
+
+/// Pairs the two boards' streams: every forearm sample gets the upper-arm
+/// orientation at its own time, interpolated between the two upper samples
+/// around it. A forearm sample waits until the upper stream has passed its
+/// time; if the upper stream falls silent for more than `max_gap_s`, the
+/// forearm samples are paired with the newest upper sample instead
+/// (flagged by the caller as a device fault).
+pub struct Pairer {
+    upper: std::collections::VecDeque<BoardSample>,
+    forearm: std::collections::VecDeque<BoardSample>,
+    pub max_gap_s: f64,
+}
+
+impl Default for Pairer {
+    fn default() -> Self {
+        Pairer { upper: Default::default(), forearm: Default::default(), max_gap_s: 0.25 }
+    }
+}
+
+impl Pairer {
+    pub fn push_upper(&mut self, s: BoardSample) {
+        if self.upper.back().is_some_and(|b| s.t <= b.t) {
+            return; // out of order: keep time monotonic
+        }
+        self.upper.push_back(s);
+    }
+
+    pub fn push_forearm(&mut self, s: BoardSample) {
+        if self.forearm.back().is_some_and(|b| s.t <= b.t) {
+            return;
+        }
+        self.forearm.push_back(s);
+    }
+
+    /// Pairs ready now.
+    pub fn drain(&mut self, out: &mut Vec<(BoardSample, BoardSample)>) {
+        while let Some(f) = self.forearm.front().copied() {
+            // Drop upper samples no longer needed for interpolation.
+            while self.upper.len() >= 2 && self.upper[1].t <= f.t {
+                self.upper.pop_front();
+            }
+            let Some(u0) = self.upper.front().copied() else { break };
+            let u = match self.upper.get(1) {
+                Some(u1) if u0.t <= f.t => {
+                    let s = (f.t - u0.t) / (u1.t - u0.t);
+                    interpolate(&u0, u1, s)
+                }
+                // The forearm sample predates the upper stream: skip it.
+                _ if f.t < u0.t => {
+                    self.forearm.pop_front();
+                    continue;
+                }
+                // Upper has not passed f.t yet: wait, unless it is silent.
+                _ => {
+                    let newest_forearm = self.forearm.back().map_or(f.t, |b| b.t);
+                    if newest_forearm - u0.t > self.max_gap_s {
+                        u0
+                    } else {
+                        break;
+                    }
+                }
+            };
+            self.forearm.pop_front();
+            out.push((u, f));
+        }
+    }
+}
+
+fn interpolate(a: &BoardSample, b: &BoardSample, s: f64) -> BoardSample {
+    let s = s.clamp(0.0, 1.0);
+    BoardSample {
+        t: a.t + (b.t - a.t) * s,
+        q: a.q.try_slerp(&b.q, s, 1e-9).unwrap_or(a.q),
+        gyro: a.gyro.lerp(&b.gyro, s),
+        accel: a.accel.lerp(&b.accel, s),
+    }
+}
+
+/// A pipeline: pairing and one method.
+pub struct Pipeline {
+    pub pairer: Pairer,
+    pub method: Box<dyn JointMethod>,
+    pairs: Vec<(BoardSample, BoardSample)>,
+}
+
+impl Pipeline {
+    pub fn new(method: Box<dyn JointMethod>) -> Self {
+        Pipeline { pairer: Pairer::default(), method, pairs: Vec::new() }
+    }
+
+    /// Runs every ready pair through the method.
+    pub fn step(&mut self, out: &mut Vec<(JointSample, BoardSample, BoardSample)>) {
+        self.pairs.clear();
+        self.pairer.drain(&mut self.pairs);
+        for (u, f) in self.pairs.drain(..) {
+            out.push((self.method.update(&u, &f), u, f));
+        }
+    }
+}
+
+/// A method by name (`total`; the flexion method joins here).
+pub fn method_by_name(name: &str) -> Option<Box<dyn JointMethod>> {
+    match name {
+        "total" => Some(Box::new(total::Total::default())),
+        _ => None,
+    }
+}
+
+pub const METHODS: [&str; 1] = ["total"];

@@ -1,0 +1,176 @@
+//! The packed records inside a `chunks.data` blob. One chunk holds about a
+//! second of one stream; times are f32 offsets from the chunk's `t_first`
+//! (µs resolution over a chunk), which keeps an hour of a two-board session
+//! with its encoder and angles near 35 MB.
+//!
+//! ```text
+//! chunk  = version:u8 kind:u8 record*
+//! imu    = dt:f32 seq:u32 ticks:u32 flags:u8 gyro:[i16;3] accel:[i16;3]   (25 B)
+//! encoder= dt:f32 time_us:u32 position:u16                               (10 B)
+//! joint  = dt:f32 angle_deg:f32 euler_deg:[f32;3] flags:u8               (21 B)
+//! ```
+
+pub const VERSION: u8 = 1;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Kind {
+    Imu = 1,
+    Encoder = 2,
+    Joint = 3,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImuRecord {
+    pub t: f64,
+    pub seq: u32,
+    pub ticks: u32,
+    pub flags: u8,
+    pub gyro: [i16; 3],
+    pub accel: [i16; 3],
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EncoderRecord {
+    pub t: f64,
+    pub time_us: u32,
+    pub position: u16,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointRecord {
+    pub t: f64,
+    pub angle_deg: f32,
+    pub euler_deg: [f32; 3],
+    pub flags: u8,
+}
+
+/// One row of any stream.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Record {
+    Imu(ImuRecord),
+    Encoder(EncoderRecord),
+    Joint(JointRecord),
+}
+
+impl Record {
+    pub fn t(&self) -> f64 {
+        match self {
+            Record::Imu(r) => r.t,
+            Record::Encoder(r) => r.t,
+            Record::Joint(r) => r.t,
+        }
+    }
+
+    fn kind(&self) -> Kind {
+        match self {
+            Record::Imu(_) => Kind::Imu,
+            Record::Encoder(_) => Kind::Encoder,
+            Record::Joint(_) => Kind::Joint,
+        }
+    }
+}
+
+/// Packs records of one kind, times relative to the first.
+pub fn encode(records: &[Record]) -> Vec<u8> {
+    let Some(first) = records.first() else { return vec![VERSION, 0] };
+    let t0 = first.t();
+    let mut out = Vec::with_capacity(2 + records.len() * 25);
+    out.push(VERSION);
+    out.push(first.kind() as u8);
+    for r in records {
+        debug_assert_eq!(r.kind(), first.kind());
+        out.extend_from_slice(&((r.t() - t0) as f32).to_le_bytes());
+        match r {
+            Record::Imu(r) => {
+                out.extend_from_slice(&r.seq.to_le_bytes());
+                out.extend_from_slice(&r.ticks.to_le_bytes());
+                out.push(r.flags);
+                for v in r.gyro.iter().chain(r.accel.iter()) {
+                    out.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            Record::Encoder(r) => {
+                out.extend_from_slice(&r.time_us.to_le_bytes());
+                out.extend_from_slice(&r.position.to_le_bytes());
+            }
+            Record::Joint(r) => {
+                out.extend_from_slice(&r.angle_deg.to_le_bytes());
+                for v in r.euler_deg {
+                    out.extend_from_slice(&v.to_le_bytes());
+                }
+                out.push(r.flags);
+            }
+        }
+    }
+    out
+}
+
+/// Unpacks a chunk whose first record is at `t_first`.
+pub fn decode(data: &[u8], t_first: f64) -> Result<Vec<Record>, String> {
+    let [version, kind, body @ ..] = data else { return Err("chunk shorter than its header".into()) };
+    if *version != VERSION {
+        return Err(format!("chunk version {version}, this build reads {VERSION}"));
+    }
+    let size = match *kind {
+        0 => return Ok(Vec::new()),
+        1 => 25,
+        2 => 10,
+        3 => 21,
+        k => return Err(format!("unknown chunk kind {k}")),
+    };
+    if body.len() % size != 0 {
+        return Err(format!("chunk body of {} bytes is not a whole number of {size}-byte records", body.len()));
+    }
+    let f32_at = |b: &[u8], i: usize| f32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    let u32_at = |b: &[u8], i: usize| u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    let i16_at = |b: &[u8], i: usize| i16::from_le_bytes([b[i], b[i + 1]]);
+    Ok(body
+        .chunks_exact(size)
+        .map(|b| {
+            let t = t_first + f64::from(f32_at(b, 0));
+            match *kind {
+                1 => Record::Imu(ImuRecord {
+                    t,
+                    seq: u32_at(b, 4),
+                    ticks: u32_at(b, 8),
+                    flags: b[12],
+                    gyro: [i16_at(b, 13), i16_at(b, 15), i16_at(b, 17)],
+                    accel: [i16_at(b, 19), i16_at(b, 21), i16_at(b, 23)],
+                }),
+                2 => Record::Encoder(EncoderRecord {
+                    t,
+                    time_us: u32_at(b, 4),
+                    position: u16::from_le_bytes([b[8], b[9]]),
+                }),
+                _ => Record::Joint(JointRecord {
+                    t,
+                    angle_deg: f32_at(b, 4),
+                    euler_deg: [f32_at(b, 8), f32_at(b, 12), f32_at(b, 16)],
+                    flags: b[20],
+                }),
+            }
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_corruption() {
+        let recs = vec![
+            Record::Imu(ImuRecord { t: 100.0, seq: 1, ticks: 7, flags: 7, gyro: [1, -2, 3], accel: [-4, 5, -32768] }),
+            Record::Imu(ImuRecord { t: 100.009615, seq: 2, ticks: 392, flags: 7, gyro: [0; 3], accel: [32767; 3] }),
+        ];
+        let blob = encode(&recs);
+        assert_eq!(blob.len(), 2 + 2 * 25);
+        let back = decode(&blob, 100.0).unwrap();
+        assert_eq!(back[0], recs[0]);
+        let Record::Imu(b) = back[1] else { panic!() };
+        assert!((b.t - 100.009615).abs() < 1e-5);
+        assert!(decode(&blob[..blob.len() - 1], 100.0).is_err());
+        assert!(decode(&[9, 1], 0.0).is_err());
+    }
+}

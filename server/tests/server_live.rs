@@ -1,0 +1,211 @@
+//! The server in-process against virtual devices on pseudo-terminals:
+//! connect, calibrate, measure the rate, relative calibration, record while
+//! a real WebSocket client watches, stop, and find every sample in SQLite;
+//! then unplug/replug and line noise in the middle of a session.
+
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use axum::body::Body as HttpBody;
+use axum::http::{Request, StatusCode};
+use futures_util::StreamExt;
+use gonio::acquisition::BoardSetup;
+use gonio::api::{app, AppState};
+use gonio::sim::arm::Scenario;
+use gonio::sim::pty::{LineFaults, VirtualRig};
+use gonio::store::{Record, Store};
+use http_body_util::BodyExt;
+use serde_json::{json, Value};
+use tower::ServiceExt;
+
+struct Server {
+    router: axum::Router,
+    addr: std::net::SocketAddr,
+    store: Store,
+    _shutdown: tokio::sync::watch::Sender<bool>,
+}
+
+async fn server(db: &std::path::Path) -> Server {
+    let store = Store::open(db).await.unwrap();
+    let clock = gonio::clock::Clock::default();
+    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), clock);
+    let (tx, shutdown) = tokio::sync::watch::channel(false);
+    let router = app(AppState { hub, store: store.clone(), port_dirs: vec![], shutdown }, None);
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let r = router.clone();
+    tokio::spawn(async move { axum::serve(listener, r).await.unwrap() });
+    Server { router, addr, store, _shutdown: tx }
+}
+
+async fn call(s: &Server, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
+    let req = Request::builder().method(method).uri(uri).header("content-type", "application/json");
+    let req = req.body(HttpBody::from(body.map(|b| b.to_string()).unwrap_or_default())).unwrap();
+    let resp = s.router.clone().oneshot(req).await.unwrap();
+    let status = resp.status();
+    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
+    (status, serde_json::from_slice(&bytes).unwrap_or(Value::Null))
+}
+
+async fn wait_streaming(s: &Server, n: usize) -> Vec<Value> {
+    for _ in 0..100 {
+        let (_, v) = call(s, "GET", "/api/devices", None).await;
+        let d = v["devices"].as_array().cloned().unwrap_or_default();
+        if d.len() == n && d.iter().all(|d| d["state"] == "streaming" && d["rate_hz"].as_f64().unwrap_or(0.0) > 50.0) {
+            return d;
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    panic!("devices never all streamed");
+}
+
+fn port_of(devices: &[Value], role: &str) -> String {
+    devices.iter().find(|d| d["role"] == role).unwrap_or_else(|| panic!("no {role} in {devices:?}"))["port"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+/// Connects the rig's three devices and assigns their roles.
+async fn connect_rig(s: &Server, rig: &VirtualRig) -> Vec<Value> {
+    for (d, role) in [(&rig.upper, "upper_arm"), (&rig.forearm, "forearm"), (&rig.encoder, "encoder")] {
+        let port = d.link.to_string_lossy().to_string();
+        let (st, _) = call(s, "POST", "/api/devices", Some(json!({ "port": port }))).await;
+        assert_eq!(st, StatusCode::CREATED);
+        let (st, v) = call(s, "PUT", "/api/devices/role", Some(json!({ "port": port, "role": role }))).await;
+        assert_eq!(st, StatusCode::OK, "{v}");
+    }
+    wait_streaming(s, 3).await
+}
+
+fn imu_seqs(records: &[Record]) -> Vec<u32> {
+    records.iter().filter_map(|r| if let Record::Imu(i) = r { Some(i.seq) } else { None }).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_whole_session_over_real_ports_and_a_real_websocket() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The subject rests for the first 40 s: calibrations happen then.
+    let rig =
+        VirtualRig::start(&tmp.path().join("dev"), 11, Scenario { rest_start_s: 40.0, ..Scenario::default() }).unwrap();
+    let s = server(&tmp.path().join("gonio.db")).await;
+    let (st, v) = call(&s, "GET", "/api/health", None).await;
+    assert_eq!((st, v["status"].as_str()), (StatusCode::OK, Some("ok")));
+    let devices = connect_rig(&s, &rig).await;
+    let upper = port_of(&devices, "upper_arm");
+
+    // Gyroscope calibration of one board, with its result.
+    let (st, v) =
+        call(&s, "POST", "/api/devices/gyro-calibration", Some(json!({ "port": upper, "samples": 200 }))).await;
+    assert_eq!(st, StatusCode::OK, "{v}");
+    assert_eq!(v["status"], "ok", "{v}");
+    wait_streaming(&s, 3).await;
+
+    // Sampling frequency: 2 s of timestamps → real rate per board.
+    let (st, v) = call(&s, "POST", "/api/acquisition/frequency", Some(json!({ "seconds": 2 }))).await;
+    assert_eq!(st, StatusCode::OK, "{v}");
+    for b in v["boards"].as_array().unwrap() {
+        let r = b["rate_hz"].as_f64().unwrap();
+        assert!((r / 104.0 - 1.0).abs() < 0.016, "{b}");
+    }
+
+    // Relative calibration over a still period.
+    let (st, v) = call(&s, "POST", "/api/acquisition/relative-calibration", Some(json!({ "seconds": 3 }))).await;
+    assert_eq!(st, StatusCode::OK, "{v}");
+    assert!(v["offset_deg"].as_f64().is_some());
+
+    // A real WebSocket client watches while we record.
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{}/api/live", s.addr)).await.unwrap();
+    let (st, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({ "notes": "integration test" }))).await;
+    assert_eq!(st, StatusCode::CREATED, "{v}");
+    let session = v["session_id"].as_i64().unwrap();
+    let mut joints_recorded = 0usize;
+    let mut encoder_msgs = 0usize;
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(4);
+    while let Ok(Some(Ok(m))) = tokio::time::timeout_at(deadline, ws.next()).await {
+        let Ok(text) = m.into_text() else { continue };
+        let v: Value = serde_json::from_str(&text).unwrap();
+        match v["type"].as_str() {
+            Some("joint") => {
+                assert!(v["angle_deg"].is_number() && v["euler_deg"].as_array().unwrap().len() == 3, "{v}");
+                if v["recording"] == true {
+                    joints_recorded += 1;
+                }
+            }
+            Some("encoder") => encoder_msgs += 1,
+            _ => {}
+        }
+    }
+    let (st, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    assert_eq!(st, StatusCode::OK, "{v}");
+    assert_eq!(v["status"], "completed");
+    assert!(joints_recorded > 300, "{joints_recorded} joint messages while recording");
+    assert!(encoder_msgs > 600);
+
+    // Every sample is in the database, in order, none missing.
+    for stream in ["upper", "forearm"] {
+        let recs = s.store.read_stream(session, stream).await.unwrap();
+        let seqs = imu_seqs(&recs);
+        assert!(seqs.len() > 380, "{stream}: {} samples", seqs.len());
+        assert!(seqs.windows(2).all(|w| w[1] == w[0] + 1), "{stream}: a sample is missing");
+    }
+    let joints = s.store.read_stream(session, "joint").await.unwrap();
+    // The WebSocket saw (almost) what was recorded: the client connected
+    // before Start and read until just before Stop.
+    assert!(
+        joints.len() >= joints_recorded && joints.len() <= joints_recorded + 60,
+        "{} vs {joints_recorded}",
+        joints.len()
+    );
+    assert!(s.store.read_stream(session, "encoder").await.unwrap().len() > 600);
+    drop(rig);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rig = VirtualRig::start(&tmp.path().join("dev"), 12, Scenario::default()).unwrap();
+    let s = server(&tmp.path().join("gonio.db")).await;
+    connect_rig(&s, &rig).await;
+    let (_, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({}))).await;
+    let session = v["session_id"].as_i64().unwrap();
+    tokio::time::sleep(Duration::from_secs(1)).await;
+
+    // Unplugged for a second, then back: the server reconnects by itself.
+    rig.forearm.unplug();
+    tokio::time::sleep(Duration::from_millis(1000)).await;
+    let (_, v) = call(&s, "GET", "/api/devices", None).await;
+    let fore = v["devices"].as_array().unwrap().iter().find(|d| d["role"] == "forearm").cloned().unwrap();
+    assert_eq!(fore["state"], "unplugged", "{fore}");
+    rig.forearm.replug();
+    wait_streaming(&s, 3).await;
+
+    // Bit flips on the upper arm's line for a second.
+    rig.upper.set_faults(LineFaults { flip_prob: 0.001, ..LineFaults::default() });
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    rig.upper.set_faults(LineFaults::default());
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let flipped = rig.upper.counters().flipped.load(Ordering::Relaxed);
+    let (_, v) = call(&s, "GET", "/api/devices", None).await;
+    let up = v["devices"].as_array().unwrap().iter().find(|d| d["role"] == "upper_arm").cloned().unwrap();
+    assert!(flipped > 0 && up["frame_errors"].as_u64().unwrap() > 0, "{flipped} flips, status {up}");
+
+    let (_, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    assert_eq!(v["status"], "completed", "a fault marks the session, it does not end it: {v}");
+    let row = sqlx::query_as::<_, (String,)>("SELECT faults FROM sessions WHERE id = $1")
+        .bind(session)
+        .fetch_one(s.store.pool())
+        .await
+        .unwrap();
+    assert!(row.0.contains("unplugged"), "{}", row.0);
+    // Samples from before the unplug and after the replug are stored.
+    let fore = s.store.read_stream(session, "forearm").await.unwrap();
+    let t: Vec<f64> = fore.iter().map(|r| r.t()).collect();
+    let gap = t.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
+    assert!(gap > 0.8, "the unplugged second shows as a gap ({gap} s)");
+    assert!(fore.len() > 200);
+    // Every upper sample that survived the noise is intact and in order.
+    let seqs = imu_seqs(&s.store.read_stream(session, "upper").await.unwrap());
+    assert!(seqs.windows(2).all(|w| w[1] > w[0]));
+    drop(rig);
+}
