@@ -122,5 +122,10 @@ async fn virtual_boards_stream_in_real_time_and_survive_faults() {
     send(&mut port, Command::Identify { seq: 9 }).await;
     let (r, _, _) = listen(&mut port, 0.5).await;
     assert!(r.iter().any(|r| matches!(r, Report::Identity(i) if i.seq == 9)), "{r:?}");
+
+    // A reboot: the firmware starts over and says so.
+    rig.forearm.reboot();
+    let (r, _, _) = listen(&mut port, 0.5).await;
+    assert!(r.contains(&Report::Event { code: gonio_firmware::protocol::EventCode::Boot, detail: 1 }), "{r:?}");
     drop(rig);
 }
