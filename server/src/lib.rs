@@ -3,7 +3,7 @@
 //! * [`acquisition`] — the hub: devices, pipeline, recording, live feed;
 //! * [`pipeline`] — **where the joint angle is computed** (live and offline);
 //! * [`recorder`], [`store`] — **where a sample is stored** (all SQL is in `store`);
-//! * [`api`] — the HTTP API and the WebSocket;
+//! * [`api`] — the HTTP API and the WebSocket; [`export`] — sessions as CSV/JSON;
 //! * [`accuracy`] — orientation error against a reference (BROAD metric);
 //! * [`csv`] — the CSV layouts shared by the offline tools;
 //! * [`offline`] — `gonio fuse` and the other offline commands;
@@ -15,6 +15,7 @@ pub mod api;
 pub mod clock;
 pub mod csv;
 pub mod device;
+pub mod export;
 pub mod offline;
 pub mod pipeline;
 pub mod recorder;

@@ -34,6 +34,18 @@ enum Command {
     Sim(SimArgs),
     /// The server: devices, live joint angles, recording, API, dashboard.
     Serve(ServeArgs),
+    /// Write a stored session into a folder: one CSV per stream (units in
+    /// the headers) and session.json, straight from the database.
+    Export {
+        session_id: i64,
+        /// Only csv for now (one file per stream).
+        #[arg(long, default_value = "csv", value_parser = ["csv"])]
+        format: String,
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        #[arg(long)]
+        db: Option<PathBuf>,
+    },
 }
 
 #[derive(clap::Args)]
@@ -153,6 +165,30 @@ fn default_web() -> PathBuf {
     }
 }
 
+fn export(id: i64, out: &std::path::Path, db: Option<PathBuf>) -> Result<(), String> {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;
+    rt.block_on(async {
+        let db = db.unwrap_or_else(default_db);
+        let store = gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))?;
+        let session = store.session(id).await.map_err(|_| format!("session {id} not found in {}", db.display()))?;
+        std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+        let meta =
+            serde_json::to_string_pretty(&gonio::api::records::session_json(&session)).map_err(|e| e.to_string())?;
+        std::fs::write(out.join("session.json"), meta + "\n").map_err(|e| e.to_string())?;
+        for stream in gonio::export::STREAMS {
+            let path = out.join(format!("{stream}.csv"));
+            let mut f = std::io::BufWriter::new(File::create(&path).map_err(|e| format!("{}: {e}", path.display()))?);
+            let mut pages = gonio::export::CsvPages::new(store.clone(), id, stream, &session.devices);
+            while let Some(text) = pages.next_text().await.map_err(|e| e.to_string())? {
+                f.write_all(text.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+            }
+            f.flush().map_err(|e| format!("{}: {e}", path.display()))?;
+            println!("{}: {} rows", path.display(), pages.rows);
+        }
+        Ok(())
+    })
+}
+
 fn serve(args: ServeArgs) -> Result<(), String> {
     if !args.bind.ip().is_loopback() && !args.behind_tls_proxy {
         return Err(format!(
@@ -265,6 +301,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
         }
         Command::Serve(args) => serve(args),
+        Command::Export { session_id, format: _, out, db } => export(session_id, &out, db),
         Command::Sim(args) => {
             let Some(dir) = &args.record else {
                 return run_live_sim(&args);

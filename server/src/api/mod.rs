@@ -2,7 +2,9 @@
 //! builds the router; tests drive it with `tower::ServiceExt::oneshot`.
 
 pub mod error;
+pub mod export;
 pub mod live;
+pub mod records;
 
 use std::path::PathBuf;
 
@@ -48,6 +50,12 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
         .route("/acquisition/start", post(start))
         .route("/acquisition/stop", post(stop))
         .route("/live", get(live::live))
+        .route("/patients", get(records::list_patients).post(records::create_patient))
+        .route("/patients/{id}", get(records::get_patient).put(records::update_patient).delete(records::delete_patient))
+        .route("/sessions", get(records::list_sessions).post(records::create_session))
+        .route("/sessions/{id}", get(records::get_session).put(records::update_session).delete(records::delete_session))
+        .route("/sessions/{id}/results", get(records::results))
+        .route("/sessions/{id}/export", get(export::export))
         .fallback(|| async { ApiError::not_found("no such API route") })
         .layer(DefaultBodyLimit::max(MAX_BODY));
     let router = Router::new().nest("/api", api).with_state(state);

@@ -259,6 +259,275 @@ impl Store {
     }
 }
 
+/// A patient as stored.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, sqlx::FromRow, PartialEq)]
+pub struct Patient {
+    pub id: i64,
+    pub name: String,
+    pub code: Option<String>,
+    pub date_of_birth: Option<String>,
+    pub side: String,
+    pub notes: String,
+    pub created_at: String,
+}
+
+/// Fields a client may set on a patient.
+#[derive(Clone, Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PatientFields {
+    pub name: Option<String>,
+    pub code: Option<String>,
+    pub date_of_birth: Option<String>,
+    pub side: Option<String>,
+    pub notes: Option<String>,
+}
+
+/// A session as stored (JSON columns decoded by the API).
+#[derive(Clone, Debug, serde::Serialize, sqlx::FromRow, PartialEq)]
+pub struct Session {
+    pub id: i64,
+    pub patient_id: Option<i64>,
+    pub therapist: String,
+    pub started_at: String,
+    pub ended_at: Option<String>,
+    pub protocol: String,
+    pub configuration: String,
+    pub inclination_deg: f64,
+    pub algorithm: String,
+    pub algorithm_params: String,
+    pub method: String,
+    pub devices: String,
+    pub relative_offset_deg: Option<f64>,
+    pub status: String,
+    pub faults: String,
+    pub notes: String,
+}
+
+const SESSION_COLUMNS: &str =
+    "id, patient_id, therapist, started_at, ended_at, protocol, configuration, inclination_deg, \
+     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes";
+
+impl Store {
+    pub async fn create_patient(&self, f: &PatientFields) -> StoreResult<Patient> {
+        let p = sqlx::query_as::<_, Patient>(
+            "INSERT INTO patients (name, code, date_of_birth, side, notes, created_at) VALUES ($1, $2, $3, $4, $5, $6) \
+             RETURNING id, name, code, date_of_birth, side, notes, created_at",
+        )
+        .bind(f.name.clone().unwrap_or_default())
+        .bind(&f.code)
+        .bind(&f.date_of_birth)
+        .bind(f.side.clone().unwrap_or_else(|| "right".into()))
+        .bind(f.notes.clone().unwrap_or_default())
+        .bind(now())
+        .fetch_one(&self.pool)
+        .await?;
+        Ok(p)
+    }
+
+    pub async fn patient(&self, id: i64) -> StoreResult<Patient> {
+        Ok(sqlx::query_as::<_, Patient>(
+            "SELECT id, name, code, date_of_birth, side, notes, created_at FROM patients WHERE id = $1",
+        )
+        .bind(id)
+        .fetch_one(&self.pool)
+        .await?)
+    }
+
+    /// A page of patients by name, `limit` at most.
+    pub async fn patients(&self, limit: i64, offset: i64) -> StoreResult<(Vec<Patient>, i64)> {
+        let rows = sqlx::query_as::<_, Patient>(
+            "SELECT id, name, code, date_of_birth, side, notes, created_at FROM patients ORDER BY name, id LIMIT $1 OFFSET $2",
+        )
+        .bind(limit)
+        .bind(offset)
+        .fetch_all(&self.pool)
+        .await?;
+        let total: i64 = sqlx::query("SELECT COUNT(*) FROM patients").fetch_one(&self.pool).await?.try_get(0)?;
+        Ok((rows, total))
+    }
+
+    pub async fn update_patient(&self, id: i64, f: &PatientFields) -> StoreResult<Patient> {
+        let r = sqlx::query(
+            "UPDATE patients SET name = COALESCE($1, name), code = COALESCE($2, code), \
+             date_of_birth = COALESCE($3, date_of_birth), side = COALESCE($4, side), notes = COALESCE($5, notes) WHERE id = $6",
+        )
+        .bind(&f.name)
+        .bind(&f.code)
+        .bind(&f.date_of_birth)
+        .bind(&f.side)
+        .bind(&f.notes)
+        .bind(id)
+        .execute(&self.pool)
+        .await?;
+        if r.rows_affected() == 0 {
+            return Err(StoreError::NotFound);
+        }
+        self.patient(id).await
+    }
+
+    /// Deletes a patient. With sessions on record: refused unless
+    /// `with_sessions`, which deletes them and their data too.
+    pub async fn delete_patient(&self, id: i64, with_sessions: bool) -> StoreResult<DeleteOutcome> {
+        let mut tx = self.pool.begin().await?;
+        let exists = sqlx::query("SELECT 1 FROM patients WHERE id = $1").bind(id).fetch_optional(&mut *tx).await?;
+        if exists.is_none() {
+            return Err(StoreError::NotFound);
+        }
+        let sessions: i64 = sqlx::query("SELECT COUNT(*) FROM sessions WHERE patient_id = $1")
+            .bind(id)
+            .fetch_one(&mut *tx)
+            .await?
+            .try_get(0)?;
+        if sessions > 0 && !with_sessions {
+            return Ok(DeleteOutcome::Refused { sessions });
+        }
+        sqlx::query("DELETE FROM chunks WHERE session_id IN (SELECT id FROM sessions WHERE patient_id = $1)")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query("DELETE FROM results WHERE session_id IN (SELECT id FROM sessions WHERE patient_id = $1)")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query("DELETE FROM sessions WHERE patient_id = $1").bind(id).execute(&mut *tx).await?;
+        sqlx::query("DELETE FROM patients WHERE id = $1").bind(id).execute(&mut *tx).await?;
+        tx.commit().await?;
+        Ok(DeleteOutcome::Deleted { sessions })
+    }
+
+    pub async fn session(&self, id: i64) -> StoreResult<Session> {
+        Ok(sqlx::query_as::<_, Session>(&format!("SELECT {SESSION_COLUMNS} FROM sessions WHERE id = $1"))
+            .bind(id)
+            .fetch_one(&self.pool)
+            .await?)
+    }
+
+    /// Sessions, newest first, optionally of one patient and within
+    /// [from, to) on `started_at` (ISO dates compare as text).
+    pub async fn sessions(&self, q: &SessionQuery) -> StoreResult<(Vec<Session>, i64)> {
+        // CAST keeps the NULL test typed on PostgreSQL too.
+        let filter =
+            "WHERE (CAST($1 AS BIGINT) IS NULL OR patient_id = $1) AND (CAST($2 AS TEXT) IS NULL OR started_at >= $2) \
+                      AND (CAST($3 AS TEXT) IS NULL OR started_at < $3)";
+        let rows = sqlx::query_as::<_, Session>(&format!(
+            "SELECT {SESSION_COLUMNS} FROM sessions {filter} ORDER BY started_at DESC, id DESC LIMIT $4 OFFSET $5"
+        ))
+        .bind(q.patient_id)
+        .bind(&q.from)
+        .bind(&q.to)
+        .bind(q.limit)
+        .bind(q.offset)
+        .fetch_all(&self.pool)
+        .await?;
+        let total: i64 = sqlx::query(&format!("SELECT COUNT(*) FROM sessions {filter}"))
+            .bind(q.patient_id)
+            .bind(&q.from)
+            .bind(&q.to)
+            .fetch_one(&self.pool)
+            .await?
+            .try_get(0)?;
+        Ok((rows, total))
+    }
+
+    pub async fn update_session_notes(
+        &self,
+        id: i64,
+        notes: Option<&str>,
+        therapist: Option<&str>,
+    ) -> StoreResult<Session> {
+        let r = sqlx::query(
+            "UPDATE sessions SET notes = COALESCE($1, notes), therapist = COALESCE($2, therapist) WHERE id = $3",
+        )
+        .bind(notes)
+        .bind(therapist)
+        .bind(id)
+        .execute(&self.pool)
+        .await?;
+        if r.rows_affected() == 0 {
+            return Err(StoreError::NotFound);
+        }
+        self.session(id).await
+    }
+
+    pub async fn delete_session(&self, id: i64) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
+        sqlx::query("DELETE FROM chunks WHERE session_id = $1").bind(id).execute(&mut *tx).await?;
+        sqlx::query("DELETE FROM results WHERE session_id = $1").bind(id).execute(&mut *tx).await?;
+        let r = sqlx::query("DELETE FROM sessions WHERE id = $1").bind(id).execute(&mut *tx).await?;
+        if r.rows_affected() == 0 {
+            return Err(StoreError::NotFound);
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
+    pub async fn results(&self, session_id: i64) -> StoreResult<Vec<ResultRow>> {
+        Ok(sqlx::query_as::<_, ResultRow>(
+            "SELECT id, session_id, algorithm, method, segment, rmse_deg, mean_error_deg, max_error_deg, correlation, details, created_at \
+             FROM results WHERE session_id = $1 ORDER BY algorithm, method, segment",
+        )
+        .bind(session_id)
+        .fetch_all(&self.pool)
+        .await?)
+    }
+
+    /// Chunks of one stream from `after_seq` on, `limit` at a time: the
+    /// export walks a session with bounded memory.
+    pub async fn stream_page(
+        &self,
+        session_id: i64,
+        stream: &str,
+        after_seq: i64,
+        limit: i64,
+    ) -> StoreResult<Vec<(i64, Vec<Record>)>> {
+        let rows = sqlx::query("SELECT seq, t_first, data FROM chunks WHERE session_id = $1 AND stream = $2 AND seq > $3 ORDER BY seq LIMIT $4")
+            .bind(session_id)
+            .bind(stream)
+            .bind(after_seq)
+            .bind(limit)
+            .fetch_all(&self.pool)
+            .await?;
+        let mut out = Vec::with_capacity(rows.len());
+        for r in rows {
+            let seq: i64 = r.try_get(0)?;
+            let t: f64 = r.try_get(1)?;
+            let data: Vec<u8> = r.try_get(2)?;
+            out.push((seq, chunk::decode(&data, t).map_err(StoreError::Other)?));
+        }
+        Ok(out)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum DeleteOutcome {
+    Deleted { sessions: i64 },
+    Refused { sessions: i64 },
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct SessionQuery {
+    pub patient_id: Option<i64>,
+    pub from: Option<String>,
+    pub to: Option<String>,
+    pub limit: i64,
+    pub offset: i64,
+}
+
+#[derive(Clone, Debug, serde::Serialize, sqlx::FromRow, PartialEq)]
+pub struct ResultRow {
+    pub id: i64,
+    pub session_id: i64,
+    pub algorithm: String,
+    pub method: String,
+    pub segment: String,
+    pub rmse_deg: f64,
+    pub mean_error_deg: f64,
+    pub max_error_deg: f64,
+    pub correlation: f64,
+    pub details: String,
+    pub created_at: String,
+}
+
 /// What a new session starts with; everything has a default.
 #[derive(Clone, Debug, Default, serde::Deserialize)]
 #[serde(default)]

@@ -1,0 +1,216 @@
+//! Patients, sessions and results: `/api/patients`, `/api/sessions`.
+//! Lists are paginated (`?limit=&offset=`, limit ≤ 500) and answer
+//! `{"items": [...], "total": N, "limit": L, "offset": O}`.
+//!
+//! Deleting a patient who has sessions is refused (409) unless the request
+//! says `?with_sessions=true`, which deletes the sessions and all their
+//! recorded data with the patient.
+
+use axum::extract::{Path, Query, State};
+use axum::http::StatusCode;
+use axum::Json;
+use serde::Deserialize;
+use serde_json::{json, Value};
+
+use super::error::{ApiError, ApiResult, Body};
+use super::AppState;
+use crate::store::{DeleteOutcome, NewSession, PatientFields, Session, SessionQuery};
+
+pub const MAX_PAGE: i64 = 500;
+
+#[derive(Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Page {
+    limit: Option<i64>,
+    offset: Option<i64>,
+}
+
+fn page(p: &Page) -> ApiResult<(i64, i64)> {
+    let limit = p.limit.unwrap_or(100);
+    let offset = p.offset.unwrap_or(0);
+    if !(1..=MAX_PAGE).contains(&limit) {
+        return Err(ApiError::unprocessable(format!("`limit` must be between 1 and {MAX_PAGE}")));
+    }
+    if offset < 0 {
+        return Err(ApiError::unprocessable("`offset` must not be negative"));
+    }
+    Ok((limit, offset))
+}
+
+fn check_patient(f: &PatientFields, creating: bool) -> ApiResult<()> {
+    match &f.name {
+        Some(n) if n.trim().is_empty() => return Err(ApiError::unprocessable("`name` must not be empty")),
+        None if creating => return Err(ApiError::unprocessable("`name` is required")),
+        Some(n) if n.len() > 200 => return Err(ApiError::unprocessable("`name` is longer than 200 characters")),
+        _ => {}
+    }
+    if let Some(side) = &f.side {
+        if side != "left" && side != "right" {
+            return Err(ApiError::unprocessable("`side` must be `left` or `right`"));
+        }
+    }
+    if let Some(d) = &f.date_of_birth {
+        let ok = d.len() == 10
+            && d.as_bytes()[4] == b'-'
+            && d.as_bytes()[7] == b'-'
+            && d.chars().filter(|c| c.is_ascii_digit()).count() == 8;
+        if !ok {
+            return Err(ApiError::unprocessable("`date_of_birth` must be YYYY-MM-DD"));
+        }
+    }
+    Ok(())
+}
+
+pub async fn create_patient(
+    State(s): State<AppState>,
+    Body(f): Body<PatientFields>,
+) -> ApiResult<(StatusCode, Json<Value>)> {
+    check_patient(&f, true)?;
+    let p = s.store.create_patient(&f).await?;
+    Ok((StatusCode::CREATED, Json(json!(p))))
+}
+
+pub async fn list_patients(State(s): State<AppState>, Query(p): Query<Page>) -> ApiResult<Json<Value>> {
+    let (limit, offset) = page(&p)?;
+    let (items, total) = s.store.patients(limit, offset).await?;
+    Ok(Json(json!({ "items": items, "total": total, "limit": limit, "offset": offset })))
+}
+
+pub async fn get_patient(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
+    let p = s.store.patient(id).await.map_err(|_| ApiError::not_found(format!("patient {id} not found")))?;
+    Ok(Json(json!(p)))
+}
+
+pub async fn update_patient(
+    State(s): State<AppState>,
+    Path(id): Path<i64>,
+    Body(f): Body<PatientFields>,
+) -> ApiResult<Json<Value>> {
+    check_patient(&f, false)?;
+    let p = s.store.update_patient(id, &f).await.map_err(|e| match e {
+        crate::store::StoreError::NotFound => ApiError::not_found(format!("patient {id} not found")),
+        e => e.into(),
+    })?;
+    Ok(Json(json!(p)))
+}
+
+#[derive(Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct DeleteQuery {
+    with_sessions: bool,
+}
+
+pub async fn delete_patient(
+    State(s): State<AppState>,
+    Path(id): Path<i64>,
+    Query(q): Query<DeleteQuery>,
+) -> ApiResult<Json<Value>> {
+    match s.store.delete_patient(id, q.with_sessions).await {
+        Ok(DeleteOutcome::Deleted { sessions }) => Ok(Json(json!({ "deleted": id, "sessions_deleted": sessions }))),
+        Ok(DeleteOutcome::Refused { sessions }) => Err(ApiError::conflict(format!(
+            "patient {id} has {sessions} session(s); delete them first, or repeat with ?with_sessions=true to delete them and their data"
+        ))),
+        Err(crate::store::StoreError::NotFound) => Err(ApiError::not_found(format!("patient {id} not found"))),
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// A session with its JSON columns as JSON.
+pub fn session_json(x: &Session) -> Value {
+    let parse = |s: &str| serde_json::from_str::<Value>(s).unwrap_or(Value::String(s.to_string()));
+    let mut v = json!(x);
+    v["algorithm_params"] = parse(&x.algorithm_params);
+    v["devices"] = parse(&x.devices);
+    v["faults"] = parse(&x.faults);
+    v
+}
+
+#[derive(Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct SessionFilter {
+    patient_id: Option<i64>,
+    from: Option<String>,
+    to: Option<String>,
+    limit: Option<i64>,
+    offset: Option<i64>,
+}
+
+pub async fn list_sessions(State(s): State<AppState>, Query(f): Query<SessionFilter>) -> ApiResult<Json<Value>> {
+    let (limit, offset) = page(&Page { limit: f.limit, offset: f.offset })?;
+    let (items, total) =
+        s.store.sessions(&SessionQuery { patient_id: f.patient_id, from: f.from, to: f.to, limit, offset }).await?;
+    Ok(Json(
+        json!({ "items": items.iter().map(session_json).collect::<Vec<_>>(), "total": total, "limit": limit, "offset": offset }),
+    ))
+}
+
+pub async fn create_session(
+    State(s): State<AppState>,
+    Body(mut n): Body<NewSession>,
+) -> ApiResult<(StatusCode, Json<Value>)> {
+    if let Some(pid) = n.patient_id {
+        s.store.patient(pid).await.map_err(|_| ApiError::unprocessable(format!("patient {pid} not found")))?;
+    }
+    for (field, default) in [
+        (&mut n.protocol, "validation"),
+        (&mut n.configuration, "P1"),
+        (&mut n.algorithm, "gonio"),
+        (&mut n.method, "total"),
+    ] {
+        if field.is_empty() {
+            *field = default.into();
+        }
+    }
+    if n.configuration != "P1" && n.configuration != "P2" {
+        return Err(ApiError::unprocessable("`configuration` must be P1 or P2"));
+    }
+    if n.algorithm_params.is_empty() {
+        n.algorithm_params = "[]".into();
+    }
+    let id = s.store.create_session(&n).await?;
+    let x = s.store.session(id).await?;
+    Ok((StatusCode::CREATED, Json(session_json(&x))))
+}
+
+pub async fn get_session(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
+    let x = s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
+    let mut v = session_json(&x);
+    v["streams"] = json!(s.store.stream_counts(id).await?.into_iter().collect::<std::collections::BTreeMap<_, _>>());
+    Ok(Json(v))
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SessionPatch {
+    notes: Option<String>,
+    therapist: Option<String>,
+}
+
+pub async fn update_session(
+    State(s): State<AppState>,
+    Path(id): Path<i64>,
+    Body(p): Body<SessionPatch>,
+) -> ApiResult<Json<Value>> {
+    let x =
+        s.store.update_session_notes(id, p.notes.as_deref(), p.therapist.as_deref()).await.map_err(|e| match e {
+            crate::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
+            e => e.into(),
+        })?;
+    Ok(Json(session_json(&x)))
+}
+
+pub async fn delete_session(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
+    if s.hub.snapshot.borrow().recording.as_ref().is_some_and(|r| r.session_id == id) {
+        return Err(ApiError::conflict(format!("session {id} is recording; stop it first")));
+    }
+    s.store.delete_session(id).await.map_err(|e| match e {
+        crate::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
+        e => e.into(),
+    })?;
+    Ok(Json(json!({ "deleted": id })))
+}
+
+pub async fn results(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
+    s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
+    Ok(Json(json!({ "session_id": id, "items": s.store.results(id).await? })))
+}

@@ -1,0 +1,216 @@
+//! Patients, sessions, results and exports through the router
+//! (`tower::ServiceExt::oneshot`): every route's happy path and its errors.
+
+use axum::body::Body as HttpBody;
+use axum::http::{Request, StatusCode};
+use gonio::acquisition::BoardSetup;
+use gonio::api::{app, AppState};
+use gonio::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
+use gonio::store::{Chunk, Record, Store};
+use http_body_util::BodyExt;
+use serde_json::{json, Value};
+use tower::ServiceExt;
+
+async fn setup() -> (axum::Router, Store, tempfile::TempDir) {
+    let tmp = tempfile::tempdir().unwrap();
+    let store = Store::open(&tmp.path().join("g.db")).await.unwrap();
+    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
+    let (_tx, shutdown) = tokio::sync::watch::channel(false);
+    std::mem::forget(_tx);
+    (app(AppState { hub, store: store.clone(), port_dirs: vec![], shutdown }, None), store, tmp)
+}
+
+async fn raw(r: &axum::Router, method: &str, uri: &str, ctype: &str, body: String) -> (StatusCode, String) {
+    let req =
+        Request::builder().method(method).uri(uri).header("content-type", ctype).body(HttpBody::from(body)).unwrap();
+    let resp = r.clone().oneshot(req).await.unwrap();
+    let st = resp.status();
+    (st, String::from_utf8(resp.into_body().collect().await.unwrap().to_bytes().to_vec()).unwrap())
+}
+
+async fn call(r: &axum::Router, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
+    let (st, text) = raw(r, method, uri, "application/json", body.map(|b| b.to_string()).unwrap_or_default()).await;
+    (st, serde_json::from_str(&text).unwrap_or(Value::String(text)))
+}
+
+fn is_error(v: &Value, status: StatusCode) -> bool {
+    v["error"].as_str().is_some_and(|m| !m.is_empty()) && v["status"] == status.as_u16()
+}
+
+#[tokio::test]
+async fn patients_crud_and_errors() {
+    let (r, _, _t) = setup().await;
+    let (st, p) = call(&r, "POST", "/api/patients", Some(json!({ "name": "Maria Rossi", "side": "left" }))).await;
+    assert_eq!(st, StatusCode::CREATED);
+    let id = p["id"].as_i64().unwrap();
+    assert_eq!(
+        (p["name"].as_str(), p["side"].as_str(), p["notes"].as_str()),
+        (Some("Maria Rossi"), Some("left"), Some(""))
+    );
+    let (st, g) = call(&r, "GET", &format!("/api/patients/{id}"), None).await;
+    assert_eq!((st, &g), (StatusCode::OK, &p));
+    let (st, u) = call(&r, "PUT", &format!("/api/patients/{id}"), Some(json!({ "notes": "post-op week 3" }))).await;
+    assert_eq!(
+        (st, u["notes"].as_str(), u["name"].as_str()),
+        (StatusCode::OK, Some("post-op week 3"), Some("Maria Rossi"))
+    );
+    for n in ["Bruno", "Carla"] {
+        call(&r, "POST", "/api/patients", Some(json!({ "name": n }))).await;
+    }
+    let (st, l) = call(&r, "GET", "/api/patients?limit=2&offset=1", None).await;
+    assert_eq!(st, StatusCode::OK);
+    assert_eq!((l["total"].as_i64(), l["items"].as_array().unwrap().len()), (Some(3), 2));
+    assert_eq!(l["items"][0]["name"], "Carla", "sorted by name");
+
+    // Errors: each with its status and a JSON message.
+    let cases: Vec<(&str, &str, Option<Value>, StatusCode)> = vec![
+        ("POST", "/api/patients", Some(json!({})), StatusCode::UNPROCESSABLE_ENTITY),
+        ("POST", "/api/patients", Some(json!({ "name": "  " })), StatusCode::UNPROCESSABLE_ENTITY),
+        ("POST", "/api/patients", Some(json!({ "name": "x", "colour": "red" })), StatusCode::UNPROCESSABLE_ENTITY),
+        (
+            "POST",
+            "/api/patients",
+            Some(json!({ "name": "x", "date_of_birth": "12/03/1950" })),
+            StatusCode::UNPROCESSABLE_ENTITY,
+        ),
+        ("POST", "/api/patients", Some(json!({ "name": 7 })), StatusCode::UNPROCESSABLE_ENTITY),
+        ("GET", "/api/patients/999", None, StatusCode::NOT_FOUND),
+        ("PUT", "/api/patients/999", Some(json!({ "notes": "x" })), StatusCode::NOT_FOUND),
+        ("DELETE", "/api/patients/999", None, StatusCode::NOT_FOUND),
+        ("GET", "/api/patients?limit=0", None, StatusCode::UNPROCESSABLE_ENTITY),
+        ("GET", "/api/patients?limit=501", None, StatusCode::UNPROCESSABLE_ENTITY),
+        ("GET", "/api/nothing-here", None, StatusCode::NOT_FOUND),
+    ];
+    for (m, uri, body, want) in cases {
+        let (st, v) = call(&r, m, uri, body.clone()).await;
+        assert_eq!(st, want, "{m} {uri} {body:?}: {v}");
+        assert!(is_error(&v, want), "{m} {uri}: not a JSON error: {v}");
+    }
+    let (st, v) = raw(&r, "POST", "/api/patients", "application/json", "{\"name\": ".into()).await;
+    assert_eq!(st, StatusCode::BAD_REQUEST, "{v}");
+    let (st, _) = raw(&r, "POST", "/api/patients", "text/plain", "{\"name\":\"x\"}".into()).await;
+    assert_eq!(st, StatusCode::UNSUPPORTED_MEDIA_TYPE);
+    let big = format!("{{\"name\":\"{}\"}}", "x".repeat(100_000));
+    let (st, _) = raw(&r, "POST", "/api/patients", "application/json", big).await;
+    assert_eq!(st, StatusCode::PAYLOAD_TOO_LARGE);
+}
+
+fn imu(t: f64, seq: u32) -> Record {
+    Record::Imu(ImuRecord { t, seq, ticks: seq * 385, flags: 7, gyro: [seq as i16, -2, 3], accel: [0, 0, 8197] })
+}
+
+#[tokio::test]
+async fn sessions_results_exports_and_deleting_a_patient() {
+    let (r, store, _t) = setup().await;
+    let (_, p) = call(&r, "POST", "/api/patients", Some(json!({ "name": "Ada" }))).await;
+    let pid = p["id"].as_i64().unwrap();
+    let (st, s) = call(&r, "POST", "/api/sessions", Some(json!({ "patient_id": pid }))).await;
+    assert_eq!(st, StatusCode::CREATED, "{s}");
+    let sid = s["id"].as_i64().unwrap();
+    assert_eq!(
+        (s["configuration"].as_str(), s["algorithm"].as_str(), s["status"].as_str()),
+        (Some("P1"), Some("gonio"), Some("created"))
+    );
+    let (st, v) = call(&r, "POST", "/api/sessions", Some(json!({ "patient_id": 999 }))).await;
+    assert_eq!(st, StatusCode::UNPROCESSABLE_ENTITY, "{v}");
+    let (st, _) = call(&r, "POST", "/api/sessions", Some(json!({ "configuration": "P3" }))).await;
+    assert_eq!(st, StatusCode::UNPROCESSABLE_ENTITY);
+    let (_, other) = call(&r, "POST", "/api/sessions", Some(json!({ "notes": "no patient" }))).await;
+
+    // Filters.
+    let (_, l) = call(&r, "GET", &format!("/api/sessions?patient_id={pid}"), None).await;
+    assert_eq!(l["total"], 1);
+    let (_, l) = call(&r, "GET", "/api/sessions?from=2000-01-01&to=2999-01-01", None).await;
+    assert_eq!(l["total"], 2);
+    let (_, l) = call(&r, "GET", "/api/sessions?to=2000-01-01", None).await;
+    assert_eq!(l["total"], 0);
+    let (st, _) = call(&r, "GET", "/api/sessions?patient_id=abc", None).await;
+    assert_eq!(st, StatusCode::BAD_REQUEST);
+
+    // Recorded data, written as the recorder writes it.
+    let chunks = vec![
+        Chunk {
+            session_id: sid,
+            stream: "upper".into(),
+            seq: 1,
+            records: (0..100).map(|i| imu(10.0 + f64::from(i) / 104.0, i)).collect(),
+        },
+        Chunk {
+            session_id: sid,
+            stream: "upper".into(),
+            seq: 2,
+            records: (100..150).map(|i| imu(10.0 + f64::from(i) / 104.0, i)).collect(),
+        },
+        Chunk {
+            session_id: sid,
+            stream: "joint".into(),
+            seq: 1,
+            records: vec![Record::Joint(JointRecord {
+                t: 10.5,
+                angle_deg: 42.5,
+                euler_deg: [1.0, 2.0, 3.0],
+                flags: 1,
+            })],
+        },
+        Chunk {
+            session_id: sid,
+            stream: "encoder".into(),
+            seq: 1,
+            records: vec![Record::Encoder(EncoderRecord { t: 10.5, time_us: 99, position: 4095 })],
+        },
+    ];
+    store.write_chunks(&chunks).await.unwrap();
+    let (st, g) = call(&r, "GET", &format!("/api/sessions/{sid}"), None).await;
+    assert_eq!((st, g["streams"]["upper"].as_i64()), (StatusCode::OK, Some(150)));
+
+    let (st, csv) =
+        raw(&r, "GET", &format!("/api/sessions/{sid}/export?format=csv&stream=upper"), "", String::new()).await;
+    assert_eq!(st, StatusCode::OK);
+    let lines: Vec<&str> = csv.lines().collect();
+    assert!(lines[0].starts_with("t_s,seq,ticks,flags,gx_counts"), "units in the header: {}", lines[0]);
+    assert_eq!(lines.len(), 151);
+    for (i, l) in lines[1..].iter().enumerate() {
+        let f: Vec<&str> = l.split(',').collect();
+        assert_eq!(f[1].parse::<u32>().unwrap(), i as u32, "row {i} in order");
+        assert_eq!(f[4].parse::<i32>().unwrap(), i as i32);
+        assert!((f[0].parse::<f64>().unwrap() - (10.0 + i as f64 / 104.0)).abs() < 1e-5);
+    }
+    let (_, csv) =
+        raw(&r, "GET", &format!("/api/sessions/{sid}/export?format=csv&stream=encoder"), "", String::new()).await;
+    assert_eq!(csv.lines().nth(1), Some("10.500000,99,4095,-0.0879"));
+    let (st, j) = call(&r, "GET", &format!("/api/sessions/{sid}/export?format=json"), None).await;
+    assert_eq!(st, StatusCode::OK, "{j}");
+    assert_eq!(j["session"]["id"], sid);
+    assert_eq!(j["streams"]["joint"].as_str().unwrap().lines().nth(1), Some("10.500000,42.5,1,2,3,1"));
+    assert_eq!(j["streams"]["upper"].as_str().unwrap().lines().count(), 151);
+    for (uri, want) in [
+        (format!("/api/sessions/{sid}/export?format=csv"), StatusCode::UNPROCESSABLE_ENTITY),
+        (format!("/api/sessions/{sid}/export?format=csv&stream=feet"), StatusCode::UNPROCESSABLE_ENTITY),
+        (format!("/api/sessions/{sid}/export?format=xml"), StatusCode::UNPROCESSABLE_ENTITY),
+        ("/api/sessions/999/export?format=json".to_string(), StatusCode::NOT_FOUND),
+        ("/api/sessions/999".to_string(), StatusCode::NOT_FOUND),
+        ("/api/sessions/999/results".to_string(), StatusCode::NOT_FOUND),
+    ] {
+        let (st, v) = call(&r, "GET", &uri, None).await;
+        assert_eq!(st, want, "{uri}: {v}");
+    }
+    let (st, res) = call(&r, "GET", &format!("/api/sessions/{sid}/results"), None).await;
+    assert_eq!((st, res["items"].as_array().map(Vec::len)), (StatusCode::OK, Some(0)));
+
+    let (st, u) = call(&r, "PUT", &format!("/api/sessions/{sid}"), Some(json!({ "notes": "good session" }))).await;
+    assert_eq!((st, u["notes"].as_str()), (StatusCode::OK, Some("good session")));
+
+    // A patient with sessions: refused, unless asked to delete them too.
+    let (st, v) = call(&r, "DELETE", &format!("/api/patients/{pid}"), None).await;
+    assert_eq!(st, StatusCode::CONFLICT, "{v}");
+    let (st, v) = call(&r, "DELETE", &format!("/api/patients/{pid}?with_sessions=true"), None).await;
+    assert_eq!((st, v["sessions_deleted"].as_i64()), (StatusCode::OK, Some(1)));
+    assert!(store.read_stream(sid, "upper").await.unwrap().is_empty(), "the data went with the session");
+    let (st, _) = call(&r, "GET", &format!("/api/sessions/{sid}"), None).await;
+    assert_eq!(st, StatusCode::NOT_FOUND);
+    let oid = other["id"].as_i64().unwrap();
+    let (st, _) = call(&r, "DELETE", &format!("/api/sessions/{oid}"), None).await;
+    assert_eq!(st, StatusCode::OK);
+    let (st, _) = call(&r, "DELETE", &format!("/api/sessions/{oid}"), None).await;
+    assert_eq!(st, StatusCode::NOT_FOUND);
+}
