@@ -113,6 +113,10 @@ impl Store {
         let opts = SqliteConnectOptions::from_str(&format!("sqlite://{}", path.display()))
             .map_err(StoreError::from)?
             .create_if_missing(true)
+            // Chunks are 1–3 kB: in 4 kB pages every page would waste a
+            // third; in 32 kB pages a dozen share a page (set when the file
+            // is created, ignored after).
+            .page_size(32_768)
             .journal_mode(SqliteJournalMode::Wal)
             .synchronous(SqliteSynchronous::Full)
             .busy_timeout(Duration::from_secs(5))
@@ -242,6 +246,13 @@ impl Store {
             out.extend(chunk::decode(&data, t).map_err(StoreError::Other)?);
         }
         Ok(out)
+    }
+
+    /// Moves the WAL into the database file (after it, the file alone is
+    /// the whole database).
+    pub async fn checkpoint(&self) -> StoreResult<()> {
+        sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)").execute(&self.pool).await?;
+        Ok(())
     }
 
     /// At start-up nothing is recording: a session still marked so was cut
