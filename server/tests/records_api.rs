@@ -214,3 +214,69 @@ async fn sessions_results_exports_and_deleting_a_patient() {
     let (st, _) = call(&r, "DELETE", &format!("/api/sessions/{oid}"), None).await;
     assert_eq!(st, StatusCode::NOT_FOUND);
 }
+
+#[tokio::test]
+async fn openapi_documents_exactly_the_routes_that_exist() {
+    let (r, _, _t) = setup().await;
+    let (st, doc) = call(&r, "GET", "/api/openapi.json", None).await;
+    assert_eq!(st, StatusCode::OK);
+    assert!(doc["openapi"].as_str().unwrap().starts_with("3."), "{}", doc["openapi"]);
+    let paths = doc["paths"].as_object().unwrap();
+    let mut documented: Vec<String> = Vec::new();
+    for (path, item) in paths {
+        for method in ["get", "post", "put", "delete"] {
+            if item.get(method).is_some() {
+                documented.push(format!("{} {path}", method.to_uppercase()));
+            }
+        }
+    }
+    documented.sort();
+    let expected = [
+        "DELETE /api/patients/{id}",
+        "DELETE /api/sessions/{id}",
+        "GET /api/acquisition",
+        "GET /api/devices",
+        "GET /api/health",
+        "GET /api/live",
+        "GET /api/openapi.json",
+        "GET /api/patients",
+        "GET /api/patients/{id}",
+        "GET /api/ports",
+        "GET /api/sessions",
+        "GET /api/sessions/{id}",
+        "GET /api/sessions/{id}/export",
+        "GET /api/sessions/{id}/results",
+        "POST /api/acquisition/algorithm",
+        "POST /api/acquisition/frequency",
+        "POST /api/acquisition/method",
+        "POST /api/acquisition/relative-calibration",
+        "POST /api/acquisition/start",
+        "POST /api/acquisition/stop",
+        "POST /api/devices",
+        "POST /api/devices/disconnect",
+        "POST /api/devices/gyro-calibration",
+        "POST /api/patients",
+        "POST /api/sessions",
+        "PUT /api/devices/role",
+        "PUT /api/patients/{id}",
+        "PUT /api/sessions/{id}",
+    ];
+    assert_eq!(documented, expected);
+    // Every documented route is served: no 405, and no "no such route".
+    for entry in &documented {
+        let (method, path) = entry.split_once(' ').unwrap();
+        if path == "/api/live" || path.contains("acquisition/") || path.contains("devices/") {
+            continue; // these need devices; their handlers are exercised elsewhere
+        }
+        let uri = path.replace("{id}", "1");
+        let (st, v) = call(&r, method, &uri, Some(json!({}))).await;
+        assert_ne!(st, StatusCode::METHOD_NOT_ALLOWED, "{entry}");
+        assert!(v["error"] != "no such API route", "{entry} is documented but not routed");
+    }
+    // And every documented operation says what its errors look like.
+    for (path, item) in paths {
+        for (method, op) in item.as_object().unwrap() {
+            assert!(op["responses"].as_object().is_some_and(|r| !r.is_empty()), "{method} {path} has no responses");
+        }
+    }
+}

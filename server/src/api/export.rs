@@ -22,6 +22,7 @@ pub struct ExportQuery {
     stream: Option<String>,
 }
 
+#[utoipa::path(get, path = "/sessions/{id}/export", tag = "records", params(("id" = i64, Path, description = "Session id"), ("format" = Option<String>, Query, description = "`csv` (default: one stream, `stream` required) or `json` (everything)"), ("stream" = Option<String>, Query, description = "`upper`, `forearm`, `encoder` or `joint`")), responses((status = 200, description = "Streamed CSV (units in the header) or JSON", content_type = "text/csv"), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Unknown format or stream", body = super::error::ErrorBody)))]
 pub async fn export(
     State(s): State<AppState>,
     Path(id): Path<i64>,

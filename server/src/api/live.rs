@@ -10,6 +10,7 @@ use tokio::sync::broadcast::error::RecvError;
 
 use super::AppState;
 
+#[utoipa::path(get, path = "/live", tag = "system", responses((status = 101, description = "WebSocket of JSON text messages: joint, encoder, status, recording, reference, device_fault, lagged")))]
 pub async fn live(ws: WebSocketUpgrade, State(state): State<AppState>) -> Response {
     ws.on_upgrade(move |socket| serve(socket, state))
 }

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 use axum::extract::{DefaultBodyLimit, State};
 use axum::http::StatusCode;
-use axum::routing::{get, post, put};
+use axum::routing::get;
 use axum::{Json, Router};
 use gonio_firmware::fusion::Algorithm;
 use serde::Deserialize;
@@ -34,37 +34,80 @@ pub struct AppState {
 /// Largest request body: the API takes small JSON documents only.
 pub const MAX_BODY: usize = 64 * 1024;
 
+#[derive(utoipa::OpenApi)]
+#[openapi(
+    info(title = "Gonio API", description = "Devices, live joint angles, recording, patients and sessions of the Gonio wearable goniometer."),
+    tags(
+        (name = "devices", description = "Serial devices: IMU boards and the encoder"),
+        (name = "acquisition", description = "The thesis' buttons: calibrations, frequency, start, stop"),
+        (name = "records", description = "Patients, sessions, results, exports"),
+        (name = "system", description = "Health and the live feed"),
+    )
+)]
+struct ApiDoc;
+
+/// The router and its OpenAPI document, built from the same annotations:
+/// a route cannot exist without appearing in the document.
+pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
+    use utoipa::OpenApi;
+    use utoipa_axum::router::OpenApiRouter;
+    use utoipa_axum::routes;
+    let api = OpenApiRouter::<AppState>::with_openapi(ApiDoc::openapi())
+        .routes(routes!(health))
+        .routes(routes!(ports))
+        .routes(routes!(devices, connect))
+        .routes(routes!(disconnect))
+        .routes(routes!(set_role))
+        .routes(routes!(gyro_calibration))
+        .routes(routes!(acquisition))
+        .routes(routes!(algorithm))
+        .routes(routes!(method))
+        .routes(routes!(frequency))
+        .routes(routes!(relative_calibration))
+        .routes(routes!(start))
+        .routes(routes!(stop))
+        .routes(routes!(live::live))
+        .routes(routes!(records::list_patients, records::create_patient))
+        .routes(routes!(records::get_patient, records::update_patient, records::delete_patient))
+        .routes(routes!(records::list_sessions, records::create_session))
+        .routes(routes!(records::get_session, records::update_session, records::delete_session))
+        .routes(routes!(records::results))
+        .routes(routes!(export::export));
+    let (router, mut doc) = OpenApiRouter::new().nest("/api", api).split_for_parts();
+    doc.paths.paths.insert(
+        "/api/openapi.json".into(),
+        utoipa::openapi::path::PathItem::new(
+            utoipa::openapi::HttpMethod::Get,
+            utoipa::openapi::path::OperationBuilder::new()
+                .summary(Some("This document"))
+                .tag("system")
+                .response("200", utoipa::openapi::Response::new("The OpenAPI 3 document")),
+        ),
+    );
+    (router, doc)
+}
+
 pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
-    let api = Router::new()
-        .route("/health", get(health))
-        .route("/ports", get(ports))
-        .route("/devices", get(devices).post(connect))
-        .route("/devices/disconnect", post(disconnect))
-        .route("/devices/role", put(set_role))
-        .route("/devices/gyro-calibration", post(gyro_calibration))
-        .route("/acquisition", get(acquisition))
-        .route("/acquisition/algorithm", post(algorithm))
-        .route("/acquisition/method", post(method))
-        .route("/acquisition/frequency", post(frequency))
-        .route("/acquisition/relative-calibration", post(relative_calibration))
-        .route("/acquisition/start", post(start))
-        .route("/acquisition/stop", post(stop))
-        .route("/live", get(live::live))
-        .route("/patients", get(records::list_patients).post(records::create_patient))
-        .route("/patients/{id}", get(records::get_patient).put(records::update_patient).delete(records::delete_patient))
-        .route("/sessions", get(records::list_sessions).post(records::create_session))
-        .route("/sessions/{id}", get(records::get_session).put(records::update_session).delete(records::delete_session))
-        .route("/sessions/{id}/results", get(records::results))
-        .route("/sessions/{id}/export", get(export::export))
-        .fallback(|| async { ApiError::not_found("no such API route") })
-        .layer(DefaultBodyLimit::max(MAX_BODY));
-    let router = Router::new().nest("/api", api).with_state(state);
+    let (router, doc) = routes();
+    let doc = std::sync::Arc::new(doc);
+    let router = router
+        .route(
+            "/api/openapi.json",
+            get(move || {
+                let d = doc.clone();
+                async move { Json(d.as_ref().clone()) }
+            }),
+        )
+        .route("/api/{*rest}", axum::routing::any(|| async { ApiError::not_found("no such API route") }))
+        .layer(DefaultBodyLimit::max(MAX_BODY))
+        .with_state(state);
     match web_dir {
         Some(dir) => router.fallback_service(ServeDir::new(dir)),
         None => router,
     }
 }
 
+#[utoipa::path(get, path = "/health", tag = "system", responses((status = 200, description = "`{\"status\":\"ok\", \"version\", \"database\"}`", body = serde_json::Value)))]
 async fn health(State(s): State<AppState>) -> Json<Value> {
     let db = match sqlx::query("SELECT 1").execute(s.store.pool()).await {
         Ok(_) => "ok".to_string(),
@@ -73,19 +116,22 @@ async fn health(State(s): State<AppState>) -> Json<Value> {
     Json(json!({ "status": "ok", "version": env!("CARGO_PKG_VERSION"), "database": db }))
 }
 
+#[utoipa::path(get, path = "/ports", tag = "devices", responses((status = 200, description = "Candidate serial ports", body = serde_json::Value)))]
 async fn ports(State(s): State<AppState>) -> Json<Value> {
     Json(json!({ "ports": crate::device::link::candidate_ports(&s.port_dirs) }))
 }
 
+#[utoipa::path(get, path = "/devices", tag = "devices", responses((status = 200, description = "Every connected device's status", body = serde_json::Value)))]
 async fn devices(State(s): State<AppState>) -> Json<Value> {
     Json(json!({ "devices": s.hub.snapshot.borrow().devices }))
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, utoipa::ToSchema)]
 struct PortReq {
     port: String,
 }
 
+#[utoipa::path(post, path = "/devices", tag = "devices", request_body = PortReq, responses((status = 201, description = "Connecting", body = serde_json::Value), (status = 409, description = "Already connected", body = error::ErrorBody), (status = 422, description = "Invalid request", body = error::ErrorBody)))]
 async fn connect(State(s): State<AppState>, Body(r): Body<PortReq>) -> ApiResult<(StatusCode, Json<Value>)> {
     if r.port.is_empty() {
         return Err(ApiError::unprocessable("`port` must name a serial port"));
@@ -95,17 +141,19 @@ async fn connect(State(s): State<AppState>, Body(r): Body<PortReq>) -> ApiResult
     Ok((StatusCode::CREATED, Json(json!({ "port": r.port, "state": "connecting" }))))
 }
 
+#[utoipa::path(post, path = "/devices/disconnect", tag = "devices", request_body = PortReq, responses((status = 200, description = "Disconnected", body = serde_json::Value), (status = 404, description = "Not connected", body = error::ErrorBody)))]
 async fn disconnect(State(s): State<AppState>, Body(r): Body<PortReq>) -> ApiResult<Json<Value>> {
     s.hub.call(|reply| HubCmd::Disconnect { port: r.port, reply }).await.map_err(ApiError::not_found)?;
     Ok(Json(json!({ "disconnected": true })))
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, utoipa::ToSchema)]
 struct RoleReq {
     port: String,
     role: String,
 }
 
+#[utoipa::path(put, path = "/devices/role", tag = "devices", request_body = RoleReq, responses((status = 200, description = "Role set", body = serde_json::Value), (status = 404, description = "Not connected", body = error::ErrorBody), (status = 422, description = "Unknown role", body = error::ErrorBody)))]
 async fn set_role(State(s): State<AppState>, Body(r): Body<RoleReq>) -> ApiResult<Json<Value>> {
     let role = r.role.clone();
     s.hub.call(|reply| HubCmd::SetRole { port: r.port, role, reply }).await.map_err(|e| {
@@ -118,13 +166,14 @@ async fn set_role(State(s): State<AppState>, Body(r): Body<RoleReq>) -> ApiResul
     Ok(Json(json!({ "role": r.role })))
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, utoipa::ToSchema)]
 struct GyroReq {
     port: String,
     #[serde(default)]
     samples: Option<u16>,
 }
 
+#[utoipa::path(post, path = "/devices/gyro-calibration", tag = "acquisition", request_body = GyroReq, responses((status = 200, description = "The calibration's result (status ok, moved, bias_out_of_range, aborted; bias; std)", body = serde_json::Value), (status = 404, description = "Not connected", body = error::ErrorBody), (status = 502, description = "The board did not answer", body = error::ErrorBody)))]
 async fn gyro_calibration(State(s): State<AppState>, Body(r): Body<GyroReq>) -> ApiResult<Json<Value>> {
     let samples = r.samples.unwrap_or(gonio_firmware::calibration::gyro::DEFAULT_SAMPLES);
     if samples < 50 {
@@ -140,17 +189,19 @@ async fn gyro_calibration(State(s): State<AppState>, Body(r): Body<GyroReq>) -> 
     Ok(Json(v))
 }
 
+#[utoipa::path(get, path = "/acquisition", tag = "acquisition", responses((status = 200, description = "Devices, algorithm, method, reference, recording", body = serde_json::Value)))]
 async fn acquisition(State(s): State<AppState>) -> Json<Value> {
     Json(json!(*s.hub.snapshot.borrow()))
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, utoipa::ToSchema)]
 struct AlgorithmReq {
     algorithm: String,
     #[serde(default)]
     params: std::collections::BTreeMap<String, f32>,
 }
 
+#[utoipa::path(post, path = "/acquisition/algorithm", tag = "acquisition", request_body = AlgorithmReq, responses((status = 200, description = "Selected on every board", body = serde_json::Value), (status = 422, description = "Unknown algorithm or parameter", body = error::ErrorBody), (status = 502, description = "A board refused", body = error::ErrorBody)))]
 async fn algorithm(State(s): State<AppState>, Body(r): Body<AlgorithmReq>) -> ApiResult<Json<Value>> {
     let algorithm = Algorithm::from_name(&r.algorithm).ok_or_else(|| {
         ApiError::unprocessable(format!("unknown algorithm `{}` (madgwick, complementary, ekf, gonio)", r.algorithm))
@@ -161,18 +212,19 @@ async fn algorithm(State(s): State<AppState>, Body(r): Body<AlgorithmReq>) -> Ap
     Ok(Json(v))
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, utoipa::ToSchema)]
 struct MethodReq {
     method: String,
 }
 
+#[utoipa::path(post, path = "/acquisition/method", tag = "acquisition", request_body = MethodReq, responses((status = 200, description = "Method set", body = serde_json::Value), (status = 422, description = "Unknown method", body = error::ErrorBody)))]
 async fn method(State(s): State<AppState>, Body(r): Body<MethodReq>) -> ApiResult<Json<Value>> {
     let m = r.method.clone();
     s.hub.call(|reply| HubCmd::SetMethod { method: m, reply }).await.map_err(ApiError::unprocessable)?;
     Ok(Json(json!({ "method": r.method })))
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, utoipa::ToSchema)]
 #[serde(default)]
 struct SecondsReq {
     seconds: Option<f64>,
@@ -186,12 +238,14 @@ fn seconds(r: &SecondsReq, default: f64) -> ApiResult<f64> {
     Ok(s)
 }
 
+#[utoipa::path(post, path = "/acquisition/frequency", tag = "acquisition", request_body = SecondsReq, responses((status = 200, description = "Real sampling rate per board", body = serde_json::Value), (status = 409, description = "Already measuring", body = error::ErrorBody), (status = 422, description = "Invalid duration", body = error::ErrorBody)))]
 async fn frequency(State(s): State<AppState>, Body(r): Body<SecondsReq>) -> ApiResult<Json<Value>> {
     let seconds = seconds(&r, 5.0)?;
     let v = s.hub.call(|reply| HubCmd::MeasureFrequency { seconds, reply }).await.map_err(ApiError::conflict)?;
     Ok(Json(v))
 }
 
+#[utoipa::path(post, path = "/acquisition/relative-calibration", tag = "acquisition", request_body = SecondsReq, responses((status = 200, description = "Reference offset", body = serde_json::Value), (status = 422, description = "The arm moved, or no data", body = error::ErrorBody)))]
 async fn relative_calibration(State(s): State<AppState>, Body(r): Body<SecondsReq>) -> ApiResult<Json<Value>> {
     let seconds = seconds(&r, 30.0)?;
     let v =
@@ -199,11 +253,13 @@ async fn relative_calibration(State(s): State<AppState>, Body(r): Body<SecondsRe
     Ok(Json(v))
 }
 
+#[utoipa::path(post, path = "/acquisition/start", tag = "acquisition", request_body = NewSession, responses((status = 201, description = "Recording; the new session's id", body = serde_json::Value), (status = 409, description = "Already recording", body = error::ErrorBody)))]
 async fn start(State(s): State<AppState>, Body(r): Body<NewSession>) -> ApiResult<(StatusCode, Json<Value>)> {
     let v = s.hub.call(|reply| HubCmd::StartRecording { session: r, reply }).await.map_err(ApiError::conflict)?;
     Ok((StatusCode::CREATED, Json(v)))
 }
 
+#[utoipa::path(post, path = "/acquisition/stop", tag = "acquisition", responses((status = 200, description = "The session, flushed and closed", body = serde_json::Value), (status = 409, description = "Not recording", body = error::ErrorBody)))]
 async fn stop(State(s): State<AppState>) -> ApiResult<Json<Value>> {
     let v = s.hub.call(|reply| HubCmd::StopRecording { reply }).await.map_err(ApiError::conflict)?;
     Ok(Json(v))

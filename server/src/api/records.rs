@@ -14,7 +14,7 @@ use serde_json::{json, Value};
 
 use super::error::{ApiError, ApiResult, Body};
 use super::AppState;
-use crate::store::{DeleteOutcome, NewSession, PatientFields, Session, SessionQuery};
+use crate::store::{DeleteOutcome, NewSession, Patient, PatientFields, Session, SessionQuery};
 
 pub const MAX_PAGE: i64 = 500;
 
@@ -61,6 +61,7 @@ fn check_patient(f: &PatientFields, creating: bool) -> ApiResult<()> {
     Ok(())
 }
 
+#[utoipa::path(post, path = "/patients", tag = "records", request_body = PatientFields, responses((status = 201, description = "The stored patient", body = Patient), (status = 422, description = "Missing or invalid fields", body = super::error::ErrorBody)))]
 pub async fn create_patient(
     State(s): State<AppState>,
     Body(f): Body<PatientFields>,
@@ -70,17 +71,20 @@ pub async fn create_patient(
     Ok((StatusCode::CREATED, Json(json!(p))))
 }
 
+#[utoipa::path(get, path = "/patients", tag = "records", params(("limit" = Option<i64>, Query, description = "1..=500, default 100"), ("offset" = Option<i64>, Query, description = "default 0")), responses((status = 200, description = "`{items, total, limit, offset}`", body = serde_json::Value), (status = 422, description = "Invalid page", body = super::error::ErrorBody)))]
 pub async fn list_patients(State(s): State<AppState>, Query(p): Query<Page>) -> ApiResult<Json<Value>> {
     let (limit, offset) = page(&p)?;
     let (items, total) = s.store.patients(limit, offset).await?;
     Ok(Json(json!({ "items": items, "total": total, "limit": limit, "offset": offset })))
 }
 
+#[utoipa::path(get, path = "/patients/{id}", tag = "records", params(("id" = i64, Path, description = "Patient id")), responses((status = 200, description = "The patient", body = Patient), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
 pub async fn get_patient(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
     let p = s.store.patient(id).await.map_err(|_| ApiError::not_found(format!("patient {id} not found")))?;
     Ok(Json(json!(p)))
 }
 
+#[utoipa::path(put, path = "/patients/{id}", tag = "records", params(("id" = i64, Path, description = "Patient id")), request_body = PatientFields, responses((status = 200, description = "The updated patient", body = Patient), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Invalid fields", body = super::error::ErrorBody)))]
 pub async fn update_patient(
     State(s): State<AppState>,
     Path(id): Path<i64>,
@@ -100,6 +104,7 @@ pub struct DeleteQuery {
     with_sessions: bool,
 }
 
+#[utoipa::path(delete, path = "/patients/{id}", tag = "records", params(("id" = i64, Path, description = "Patient id"), ("with_sessions" = Option<bool>, Query, description = "Also delete the patient's sessions and their data; without it a patient with sessions is refused (409)")), responses((status = 200, description = "Deleted", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Has sessions", body = super::error::ErrorBody)))]
 pub async fn delete_patient(
     State(s): State<AppState>,
     Path(id): Path<i64>,
@@ -135,6 +140,7 @@ pub struct SessionFilter {
     offset: Option<i64>,
 }
 
+#[utoipa::path(get, path = "/sessions", tag = "records", params(("patient_id" = Option<i64>, Query, description = "Only this patient's"), ("from" = Option<String>, Query, description = "Started at or after (ISO 8601)"), ("to" = Option<String>, Query, description = "Started before (ISO 8601)"), ("limit" = Option<i64>, Query, description = "1..=500, default 100"), ("offset" = Option<i64>, Query, description = "default 0")), responses((status = 200, description = "`{items, total, limit, offset}`, newest first", body = serde_json::Value), (status = 422, description = "Invalid filter", body = super::error::ErrorBody)))]
 pub async fn list_sessions(State(s): State<AppState>, Query(f): Query<SessionFilter>) -> ApiResult<Json<Value>> {
     let (limit, offset) = page(&Page { limit: f.limit, offset: f.offset })?;
     let (items, total) =
@@ -144,6 +150,7 @@ pub async fn list_sessions(State(s): State<AppState>, Query(f): Query<SessionFil
     ))
 }
 
+#[utoipa::path(post, path = "/sessions", tag = "records", request_body = NewSession, responses((status = 201, description = "The stored session", body = serde_json::Value), (status = 422, description = "Unknown patient or invalid field", body = super::error::ErrorBody)))]
 pub async fn create_session(
     State(s): State<AppState>,
     Body(mut n): Body<NewSession>,
@@ -172,6 +179,7 @@ pub async fn create_session(
     Ok((StatusCode::CREATED, Json(session_json(&x))))
 }
 
+#[utoipa::path(get, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "The session with its streams' row counts", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
 pub async fn get_session(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
     let x = s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
     let mut v = session_json(&x);
@@ -179,13 +187,14 @@ pub async fn get_session(State(s): State<AppState>, Path(id): Path<i64>) -> ApiR
     Ok(Json(v))
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SessionPatch {
     notes: Option<String>,
     therapist: Option<String>,
 }
 
+#[utoipa::path(put, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), request_body = SessionPatch, responses((status = 200, description = "The updated session", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
 pub async fn update_session(
     State(s): State<AppState>,
     Path(id): Path<i64>,
@@ -199,6 +208,7 @@ pub async fn update_session(
     Ok(Json(session_json(&x)))
 }
 
+#[utoipa::path(delete, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Deleted with its data", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Recording now", body = super::error::ErrorBody)))]
 pub async fn delete_session(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
     if s.hub.snapshot.borrow().recording.as_ref().is_some_and(|r| r.session_id == id) {
         return Err(ApiError::conflict(format!("session {id} is recording; stop it first")));
@@ -210,6 +220,7 @@ pub async fn delete_session(State(s): State<AppState>, Path(id): Path<i64>) -> A
     Ok(Json(json!({ "deleted": id })))
 }
 
+#[utoipa::path(get, path = "/sessions/{id}/results", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Validation figures per algorithm × method × segment", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
 pub async fn results(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
     s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
     Ok(Json(json!({ "session_id": id, "items": s.store.results(id).await? })))

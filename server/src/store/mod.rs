@@ -271,7 +271,7 @@ impl Store {
 }
 
 /// A patient as stored.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, sqlx::FromRow, PartialEq)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, sqlx::FromRow, PartialEq, utoipa::ToSchema)]
 pub struct Patient {
     pub id: i64,
     pub name: String,
@@ -283,7 +283,7 @@ pub struct Patient {
 }
 
 /// Fields a client may set on a patient.
-#[derive(Clone, Debug, Default, serde::Deserialize)]
+#[derive(Clone, Debug, Default, serde::Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PatientFields {
     pub name: Option<String>,
@@ -540,7 +540,7 @@ pub struct ResultRow {
 }
 
 /// What a new session starts with; everything has a default.
-#[derive(Clone, Debug, Default, serde::Deserialize)]
+#[derive(Clone, Debug, Default, serde::Deserialize, utoipa::ToSchema)]
 #[serde(default)]
 pub struct NewSession {
     pub patient_id: Option<i64>,
