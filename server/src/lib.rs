@@ -7,7 +7,8 @@
 //! * [`accuracy`] — orientation error against a reference (BROAD metric);
 //! * [`csv`] — the CSV layouts shared by the offline tools;
 //! * [`offline`] — `gonio fuse` and the other offline commands;
-//! * [`sim`] — the simulated subject and the virtual devices.
+//! * [`sim`] — the simulated subject and the virtual devices;
+//! * [`validation`] — joint angles offline and their validation against the encoder.
 #![allow(clippy::needless_range_loop)]
 pub mod accuracy;
 pub mod acquisition;
@@ -21,3 +22,4 @@ pub mod pipeline;
 pub mod recorder;
 pub mod sim;
 pub mod store;
+pub mod validation;

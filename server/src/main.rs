@@ -34,6 +34,37 @@ enum Command {
     Sim(SimArgs),
     /// The server: devices, live joint angles, recording, API, dashboard.
     Serve(ServeArgs),
+    /// Offline joint angle from two boards' CSVs (`gonio fuse` layout, one
+    /// time base): `t,angle_deg`, relative to the first seconds' pose.
+    Joint {
+        #[arg(long)]
+        upper: PathBuf,
+        #[arg(long)]
+        forearm: PathBuf,
+        #[arg(long, default_value = "gonio", value_parser = parse_algorithm)]
+        algorithm: Algorithm,
+        #[arg(long, default_value = "total")]
+        method: String,
+        /// The still reference pose at the start, seconds.
+        #[arg(long = "rest-seconds", default_value_t = 8.0)]
+        rest_seconds: f64,
+    },
+    /// The thesis' validation on recording folders (`gonio sim --record`
+    /// layout): RMSE against the encoder per repetition, block and session,
+    /// and the table over subjects.
+    Validate {
+        dirs: Vec<PathBuf>,
+        /// One algorithm, or `all`.
+        #[arg(long, default_value = "all")]
+        algorithm: String,
+        #[arg(long, default_value = "total")]
+        method: String,
+        #[arg(long = "rest-seconds", default_value_t = 8.0)]
+        rest_seconds: f64,
+        /// Also write the table as CSV here (and FILE.json with every figure).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Write a stored session into a folder: one CSV per stream (units in
     /// the headers) and session.json, straight from the database.
     Export {
@@ -163,6 +194,57 @@ fn default_web() -> PathBuf {
     } else {
         PathBuf::from("web")
     }
+}
+
+fn validate(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: Option<PathBuf>) -> Result<(), String> {
+    use std::collections::BTreeMap;
+    let algorithms: Vec<Algorithm> =
+        if algorithm == "all" { Algorithm::ALL.to_vec() } else { vec![parse_algorithm(algorithm)?] };
+    // row label → RMSE of each subject
+    let mut table: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut details = Vec::new();
+    for dir in dirs {
+        let meta: serde_json::Value = std::fs::read_to_string(dir.join("meta.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_default();
+        let sc = &meta["scenario"];
+        let placement = sc["placement"].as_str().unwrap_or("P1");
+        let incl = sc["inclination_deg"].as_f64().unwrap_or(0.0);
+        let plane = if sc["plane"] == "Frontal" { "f" } else { "" };
+        let free = if sc["mounting"] == "Free" { "-free" } else { "" };
+        let suffix = if incl != 0.0 { format!("-{incl:.0}{plane}") } else { String::new() };
+        for &a in &algorithms {
+            let f = gonio::validation::validate_folder(dir, a, method, rest_s)
+                .map_err(|e| format!("{}: {e}", dir.display()))?;
+            for (b, fig) in f.blocks.iter().enumerate() {
+                let label = format!("V{}-{placement}{suffix}{free}_{}", b + 1, a.name());
+                table.entry(label).or_default().push(fig.rmse_deg);
+            }
+            details.push(serde_json::json!({ "dir": dir.display().to_string(), "figures": f }));
+        }
+    }
+    let stats = |v: &[f64]| {
+        let n = v.len() as f64;
+        let m = v.iter().sum::<f64>() / n;
+        let sd = if v.len() > 1 { (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
+        (m, sd)
+    };
+    println!("| configuration | method | mean RMSE (°) | std | subjects |");
+    println!("|---|---|---|---|---|");
+    let mut csv = String::from("configuration,method,mean_rmse_deg,std_rmse_deg,subjects\n");
+    for (label, v) in &table {
+        let (m, sd) = stats(v);
+        println!("| {label} | {method} | {m:.2} | {sd:.2} | {} |", v.len());
+        csv.push_str(&format!("{label},{method},{m:.4},{sd:.4},{}\n", v.len()));
+    }
+    if let Some(out) = out {
+        std::fs::write(&out, csv).map_err(|e| format!("{}: {e}", out.display()))?;
+        let json = out.with_extension("json");
+        std::fs::write(&json, serde_json::to_string_pretty(&details).unwrap_or_default())
+            .map_err(|e| format!("{}: {e}", json.display()))?;
+    }
+    Ok(())
 }
 
 fn export(id: i64, out: &std::path::Path, db: Option<PathBuf>) -> Result<(), String> {
@@ -302,6 +384,26 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Serve(args) => serve(args),
         Command::Export { session_id, format: _, out, db } => export(session_id, &out, db),
+        Command::Joint { upper, forearm, algorithm, method, rest_seconds } => {
+            let u = gonio::validation::read_imu_csv(&upper)?;
+            let f = gonio::validation::read_imu_csv(&forearm)?;
+            let angles = gonio::validation::joint_angles(&u, &f, algorithm, &method, rest_seconds)?;
+            let mut out = String::from("t,angle_deg\n");
+            let mut b = ryu::Buffer::new();
+            for (t, a) in angles {
+                out.push_str(b.format(t));
+                out.push(',');
+                out.push_str(b.format(a));
+                out.push('\n');
+            }
+            match io::stdout().lock().write_all(out.as_bytes()) {
+                Err(e) if e.kind() == io::ErrorKind::BrokenPipe => Ok(()),
+                r => r.map_err(|e| format!("writing output: {e}")),
+            }
+        }
+        Command::Validate { dirs, algorithm, method, rest_seconds, out } => {
+            validate(&dirs, &algorithm, &method, rest_seconds, out)
+        }
         Command::Sim(args) => {
             let Some(dir) = &args.record else {
                 return run_live_sim(&args);

@@ -99,6 +99,9 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
             }),
         )
         .route("/api/{*rest}", axum::routing::any(|| async { ApiError::not_found("no such API route") }))
+        .method_not_allowed_fallback(|| async {
+            ApiError::new(StatusCode::METHOD_NOT_ALLOWED, "method not allowed on this route")
+        })
         .layer(DefaultBodyLimit::max(MAX_BODY))
         .with_state(state);
     match web_dir {

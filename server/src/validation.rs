@@ -1,0 +1,377 @@
+//! The thesis' validation against the encoder (§4.3): joint angles from a
+//! recording's board data through the very pipeline the server runs live,
+//! the encoder aligned to them (its own clock: offset by cross-correlation)
+//! and resampled onto their time stamps, the repetitions found as the
+//! thesis did (peaks and the nearest minima around them, rest excluded),
+//! grouped into the protocol's velocity blocks, and RMSE, mean and maximum
+//! error and correlation per repetition, per block and per session.
+
+use std::path::Path;
+
+use gonio_firmware::fusion::{Algorithm, AnyFilter, OrientationFilter};
+use serde::Serialize;
+
+use crate::csv::NumericRows;
+use crate::pipeline::{method_by_name, BoardSample, Pairer};
+
+/// One board's CSV (`t,gx,gy,gz,ax,ay,az`).
+pub fn read_imu_csv(path: &Path) -> Result<Vec<[f64; 7]>, String> {
+    let f = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut rows = NumericRows::new(std::io::BufReader::new(f), crate::offline::fuse::INPUT_COLUMNS)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut out = Vec::new();
+    while let Some(r) = rows.next_row() {
+        out.push(r.map_err(|e| format!("{}: {e}", path.display()))?);
+    }
+    Ok(out)
+}
+
+/// `t,angle_deg` CSV.
+pub fn read_angle_csv(path: &Path) -> Result<Vec<(f64, f64)>, String> {
+    let f = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut rows = NumericRows::new(std::io::BufReader::new(f), ["t", "angle_deg"])
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut out = Vec::new();
+    while let Some(r) = rows.next_row() {
+        let [t, a] = r.map_err(|e| format!("{}: {e}", path.display()))?;
+        out.push((t, a));
+    }
+    Ok(out)
+}
+
+/// Orientation of every row with a board filter, as the board would.
+fn fuse(rows: &[[f64; 7]], algorithm: Algorithm) -> Vec<BoardSample> {
+    let mut f = AnyFilter::new(algorithm, algorithm.default_params());
+    let mut prev: Option<f64> = None;
+    rows.iter()
+        .map(|r| {
+            let dt = prev.map_or(0.01, |p| (r[0] - p) as f32);
+            prev = Some(r[0]);
+            let g = [r[1] as f32, r[2] as f32, r[3] as f32];
+            let a = [r[4] as f32, r[5] as f32, r[6] as f32];
+            f.update(g, a, dt);
+            BoardSample::new(r[0], f.quaternion().to_array(), g, a)
+        })
+        .collect()
+}
+
+/// `gonio joint`: the joint angle of two boards' data on a common time
+/// base, relative to the pose of the first `rest_s` seconds.
+pub fn joint_angles(
+    upper: &[[f64; 7]],
+    forearm: &[[f64; 7]],
+    algorithm: Algorithm,
+    method: &str,
+    rest_s: f64,
+) -> Result<Vec<(f64, f64)>, String> {
+    let mut m = method_by_name(method)
+        .ok_or_else(|| format!("unknown method `{method}` ({})", crate::pipeline::METHODS.join(", ")))?;
+    let mut pairer = Pairer::default();
+    for s in fuse(upper, algorithm) {
+        pairer.push_upper(s);
+    }
+    for s in fuse(forearm, algorithm) {
+        pairer.push_forearm(s);
+    }
+    let mut pairs = Vec::new();
+    pairer.drain(&mut pairs);
+    let t0 = pairs.first().ok_or("no overlapping samples from the two boards")?.1.t;
+    let reference: Vec<_> = pairs.iter().copied().filter(|p| p.1.t < t0 + rest_s).collect();
+    m.set_reference(&reference).map_err(|e| format!("reference pose (first {rest_s} s): {e}"))?;
+    Ok(pairs.iter().map(|(u, f)| (f.t, m.update(u, f).angle_deg)).collect())
+}
+
+/// Linear interpolation of `series` (sorted by t) at `t`.
+fn interp(series: &[(f64, f64)], t: f64) -> Option<f64> {
+    let i = series.partition_point(|s| s.0 < t);
+    if i == 0 || i >= series.len() {
+        return None;
+    }
+    let (a, b) = (series[i - 1], series[i]);
+    Some(a.1 + (b.1 - a.1) * (t - a.0) / (b.0 - a.0))
+}
+
+/// Encoder time offset (seconds to add to encoder times) that best matches
+/// the IMU angle, by cross-correlation over ±`max_lag` in 5 ms steps.
+pub fn align(imu: &[(f64, f64)], encoder: &[(f64, f64)], max_lag: f64) -> f64 {
+    let step = 0.005;
+    let n = (max_lag / step) as i64;
+    let sample: Vec<(f64, f64)> = imu.iter().step_by(2).copied().collect();
+    let mut best = (f64::MAX, 0.0);
+    for k in -n..=n {
+        let lag = k as f64 * step;
+        let (mut se, mut count) = (0.0, 0usize);
+        for &(t, a) in &sample {
+            if let Some(e) = interp(encoder, t - lag) {
+                // Sum of squared differences of the de-meaned signals is the
+                // cross-correlation criterion without normalisation issues.
+                se += (a - e).powi(2);
+                count += 1;
+            }
+        }
+        if count > sample.len() / 2 {
+            let mse = se / count as f64;
+            if mse < best.0 {
+                best = (mse, lag);
+            }
+        }
+    }
+    best.1
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Repetition {
+    pub block: usize,
+    pub start_s: f64,
+    pub peak_s: f64,
+    pub end_s: f64,
+    pub rom_deg: f64,
+    pub peak_velocity_dps: f64,
+    pub duration_s: f64,
+}
+
+/// Repetitions of a reference angle signal (sampled regularly enough): a
+/// peak is a maximum at least `min_rom` above the minima around it; its
+/// repetition runs from the nearest minimum before to the nearest after.
+/// Repetitions more than `rest_gap_s` apart start a new block.
+pub fn segment(signal: &[(f64, f64)], min_rom: f64, rest_gap_s: f64) -> Vec<Repetition> {
+    if signal.len() < 3 {
+        return Vec::new();
+    }
+    // Light smoothing (≈ 50 ms) so quantisation steps make no extrema.
+    let w = 5usize;
+    let sm: Vec<f64> = (0..signal.len())
+        .map(|i| {
+            let lo = i.saturating_sub(w);
+            let hi = (i + w + 1).min(signal.len());
+            signal[lo..hi].iter().map(|s| s.1).sum::<f64>() / (hi - lo) as f64
+        })
+        .collect();
+    // Alternating extrema with a hysteresis of min_rom / 2.
+    let h = min_rom / 2.0;
+    let mut ext: Vec<(usize, bool)> = Vec::new(); // (index, is_max)
+    let (mut cand, mut rising) = (0usize, true);
+    for i in 1..sm.len() {
+        if rising {
+            if sm[i] > sm[cand] {
+                cand = i;
+            } else if sm[cand] - sm[i] > h {
+                ext.push((cand, true));
+                cand = i;
+                rising = false;
+            }
+        } else if sm[i] < sm[cand] {
+            cand = i;
+        } else if sm[i] - sm[cand] > h {
+            ext.push((cand, false));
+            cand = i;
+            rising = true;
+        }
+    }
+    // The last trough is not followed by a rise: it ends the signal.
+    if !rising {
+        ext.push((cand, false));
+    }
+    let mut reps = Vec::new();
+    let mut block = 0usize;
+    let mut last_end: Option<f64> = None;
+    for (k, &(p, is_max)) in ext.iter().enumerate() {
+        if !is_max {
+            continue;
+        }
+        let before = ext[..k]
+            .iter()
+            .rev()
+            .find(|e| !e.1)
+            .map(|e| e.0)
+            .unwrap_or_else(|| (0..p).min_by(|&a, &b| sm[a].total_cmp(&sm[b])).unwrap_or(0));
+        let Some(after) = ext[k + 1..].iter().find(|e| !e.1).map(|e| e.0) else { continue };
+        let rom = sm[p] - sm[before].max(sm[after]);
+        if rom < min_rom {
+            continue;
+        }
+        // Excluding rest: a trough that is a long still period is trimmed
+        // to where the movement leaves it (5 % of the ROM above the minimum).
+        let leave = |from: usize, dir: isize| {
+            let base = sm[from];
+            let mut i = from as isize;
+            while i + dir >= 0 && ((i + dir) as usize) < sm.len() && (sm[(i + dir) as usize] - base) < 0.05 * rom {
+                i += dir;
+            }
+            i as usize
+        };
+        let s = leave(before, 1);
+        let e = leave(after, -1);
+        let (ts, te) = (signal[s].0, signal[e].0);
+        if let Some(le) = last_end {
+            if ts - le > rest_gap_s {
+                block += 1;
+            }
+        }
+        last_end = Some(te);
+        let v =
+            (s..e).map(|i| (sm[i + 1] - sm[i]).abs() / (signal[i + 1].0 - signal[i].0).max(1e-6)).fold(0.0, f64::max);
+        reps.push(Repetition {
+            block,
+            start_s: ts,
+            peak_s: signal[p].0,
+            end_s: te,
+            rom_deg: rom,
+            peak_velocity_dps: v,
+            duration_s: te - ts,
+        });
+    }
+    reps
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Figures {
+    pub rmse_deg: f64,
+    pub mean_error_deg: f64,
+    pub max_error_deg: f64,
+    pub correlation: f64,
+    pub samples: usize,
+}
+
+/// Error figures of `imu` against `reference`, paired sample by sample.
+pub fn figures(pairs: &[(f64, f64)]) -> Figures {
+    let n = pairs.len();
+    if n == 0 {
+        return Figures::default();
+    }
+    let nf = n as f64;
+    let err: Vec<f64> = pairs.iter().map(|(a, e)| a - e).collect();
+    let rmse = (err.iter().map(|e| e * e).sum::<f64>() / nf).sqrt();
+    let mean = err.iter().sum::<f64>() / nf;
+    let max = err.iter().map(|e| e.abs()).fold(0.0, f64::max);
+    let (ma, me) = (pairs.iter().map(|p| p.0).sum::<f64>() / nf, pairs.iter().map(|p| p.1).sum::<f64>() / nf);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (a, e) in pairs {
+        sab += (a - ma) * (e - me);
+        saa += (a - ma).powi(2);
+        sbb += (e - me).powi(2);
+    }
+    let corr = if saa > 0.0 && sbb > 0.0 { sab / (saa * sbb).sqrt() } else { 0.0 };
+    Figures { rmse_deg: rmse, mean_error_deg: mean, max_error_deg: max, correlation: corr, samples: n }
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SessionFigures {
+    pub algorithm: String,
+    pub method: String,
+    pub encoder_offset_s: f64,
+    pub repetitions: Vec<(Repetition, Figures)>,
+    pub blocks: Vec<Figures>,
+    pub session: Figures,
+}
+
+/// The whole analysis of one recording folder (`gonio sim --record` layout).
+pub fn validate_folder(dir: &Path, algorithm: Algorithm, method: &str, rest_s: f64) -> Result<SessionFigures, String> {
+    let upper = read_imu_csv(&dir.join("upper.csv"))?;
+    let forearm = read_imu_csv(&dir.join("forearm.csv"))?;
+    let encoder = read_angle_csv(&dir.join("encoder.csv"))?;
+    let imu = joint_angles(&upper, &forearm, algorithm, method, rest_s)?;
+    let offset = align(&imu, &encoder, 0.5);
+    let shifted: Vec<(f64, f64)> = encoder.iter().map(|&(t, a)| (t + offset, a)).collect();
+    let reps = segment(&shifted, 30.0, 2.5);
+    let paired = |t0: f64, t1: f64| -> Vec<(f64, f64)> {
+        imu.iter()
+            .filter(|(t, _)| *t >= t0 && *t <= t1)
+            .filter_map(|&(t, a)| interp(&shifted, t).map(|e| (a, e)))
+            .collect()
+    };
+    let repetitions: Vec<(Repetition, Figures)> =
+        reps.iter().map(|r| (*r, figures(&paired(r.start_s, r.end_s)))).collect();
+    let nblocks = reps.iter().map(|r| r.block + 1).max().unwrap_or(0);
+    let blocks = (0..nblocks)
+        .map(|b| {
+            let all: Vec<(f64, f64)> =
+                reps.iter().filter(|r| r.block == b).flat_map(|r| paired(r.start_s, r.end_s)).collect();
+            figures(&all)
+        })
+        .collect();
+    let all: Vec<(f64, f64)> = reps.iter().flat_map(|r| paired(r.start_s, r.end_s)).collect();
+    Ok(SessionFigures {
+        algorithm: algorithm.name().into(),
+        method: method.into(),
+        encoder_offset_s: offset,
+        repetitions,
+        blocks,
+        session: figures(&all),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// (block, start, end) of each synthetic repetition.
+    type Truth = Vec<(f64, f64, f64)>;
+
+    /// Known repetitions: 3 blocks of 4 cosine repetitions, rests between.
+    fn synthetic() -> (Vec<(f64, f64)>, Truth) {
+        let mut sig = Vec::new();
+        let mut truth = Vec::new();
+        let mut t = 0.0;
+        let dt = 0.005;
+        let rest = |sig: &mut Vec<(f64, f64)>, t: &mut f64, d: f64| {
+            let end = *t + d;
+            while *t < end {
+                sig.push((*t, 10.0));
+                *t += dt;
+            }
+        };
+        rest(&mut sig, &mut t, 5.0);
+        for (block, period) in [6.0, 5.0, 2.4].into_iter().enumerate() {
+            for _ in 0..4 {
+                let start = t;
+                while t < start + period {
+                    let s = (t - start) / period;
+                    sig.push((t, 10.0 + 60.0 * (1.0 - (std::f64::consts::TAU * s).cos())));
+                    t += dt;
+                }
+                truth.push((block as f64, start, start + period));
+            }
+            rest(&mut sig, &mut t, 5.0);
+        }
+        (sig, truth)
+    }
+
+    #[test]
+    fn segmentation_finds_known_repetitions_and_blocks() {
+        let (sig, truth) = synthetic();
+        let reps = segment(&sig, 30.0, 2.5);
+        assert_eq!(reps.len(), truth.len(), "{reps:?}");
+        for (r, (b, s, e)) in reps.iter().zip(&truth) {
+            assert_eq!(r.block as f64, *b);
+            // Boundaries within the 5 %-of-ROM trimming of the true ones.
+            assert!(
+                (r.start_s - s).abs() < 0.15 * (e - s) && (r.end_s - e).abs() < 0.15 * (e - s),
+                "{r:?} vs {s}..{e}"
+            );
+            assert!((r.rom_deg - 120.0).abs() < 2.0, "{r:?}");
+            // Peak velocity of 60·(1 − cos) over period P: 60·2π/P.
+            let v = 60.0 * std::f64::consts::TAU / (e - s);
+            assert!((r.peak_velocity_dps / v - 1.0).abs() < 0.05, "{} vs {v}", r.peak_velocity_dps);
+        }
+    }
+
+    #[test]
+    fn figures_against_hand_computed_values() {
+        let f = figures(&[(1.0, 0.0), (2.0, 0.0), (3.0, 6.0)]);
+        // Errors 1, 2, −3: RMSE √(14/3), mean 0, max 3.
+        assert!((f.rmse_deg - (14.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert!(f.mean_error_deg.abs() < 1e-12);
+        assert_eq!(f.max_error_deg, 3.0);
+        // Correlation of (1,2,3) with (0,0,6): 6/(√2·√24) = 0.866…
+        assert!((f.correlation - 0.866_025_403_784).abs() < 1e-9);
+    }
+
+    #[test]
+    fn alignment_recovers_a_clock_offset() {
+        let (sig, _) = synthetic();
+        let enc: Vec<(f64, f64)> = sig.iter().map(|&(t, a)| (t - 0.137, a)).collect();
+        let lag = align(&sig, &enc, 0.5);
+        assert!((lag - 0.137).abs() <= 0.005, "{lag}");
+    }
+}
