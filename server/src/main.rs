@@ -65,6 +65,14 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Online backup of the database into a new file (safe while the server
+    /// records). Restore: stop the server, copy the backup over the database.
+    Backup {
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+        #[arg(long)]
+        db: Option<PathBuf>,
+    },
     /// Write a stored session into a folder: one CSV per stream (units in
     /// the headers) and session.json, straight from the database.
     Export {
@@ -384,6 +392,16 @@ fn run(cli: Cli) -> Result<(), String> {
         }
         Command::Serve(args) => serve(args),
         Command::Export { session_id, format: _, out, db } => export(session_id, &out, db),
+        Command::Backup { out, db } => {
+            let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;
+            rt.block_on(async {
+                let db = db.unwrap_or_else(default_db);
+                let store = gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))?;
+                store.backup(&out).await.map_err(|e| e.to_string())?;
+                println!("backed up {} into {}", db.display(), out.display());
+                Ok(())
+            })
+        }
         Command::Joint { upper, forearm, algorithm, method, rest_seconds } => {
             let u = gonio::validation::read_imu_csv(&upper)?;
             let f = gonio::validation::read_imu_csv(&forearm)?;

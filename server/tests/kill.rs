@@ -79,6 +79,11 @@ fn sigkill_mid_recording_loses_at_most_the_last_second() {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     rt.block_on(async {
         let store = gonio::store::Store::open(&db).await.unwrap();
+        // An online backup of what survived opens as a database of its own.
+        let copy = tmp.path().join("backup.db");
+        store.backup(&copy).await.unwrap();
+        let restored = gonio::store::Store::open(&copy).await.unwrap();
+        assert_eq!(restored.stream_counts(1).await.unwrap(), store.stream_counts(1).await.unwrap());
         let status = store.session_status(1).await.unwrap();
         assert_eq!(status, "interrupted", "the restart marks the killed session");
         for stream in ["upper", "forearm", "joint"] {

@@ -255,6 +255,17 @@ impl Store {
         Ok(())
     }
 
+    /// An online backup into a new file (`VACUUM INTO`): a consistent copy
+    /// while the server keeps recording. Restore = stop the server, put the
+    /// copy in place of the database file (and remove its -wal/-shm files).
+    pub async fn backup(&self, to: &Path) -> StoreResult<()> {
+        if to.exists() {
+            return Err(StoreError::Other(format!("{} exists; choose a new file", to.display())));
+        }
+        sqlx::query("VACUUM INTO $1").bind(to.to_string_lossy().into_owned()).execute(&self.pool).await?;
+        Ok(())
+    }
+
     /// At start-up nothing is recording: a session still marked so was cut
     /// short by a crash or a kill. Returns how many were.
     pub async fn mark_interrupted(&self) -> StoreResult<u64> {
