@@ -30,7 +30,8 @@ function draw(canvas, series, colors, range) {
   const y = (v) => h - 4 - ((v - lo) / (hi - lo)) * (h - 8);
   const x = (t) => ((t - (now - WINDOW_S)) / WINDOW_S) * w;
   g.strokeStyle = "#eee"; g.fillStyle = "#999"; g.font = "12px system-ui";
-  for (let v = Math.ceil(lo / 30) * 30; v <= hi; v += 30) {
+  const step = hi - lo > 200 ? 90 : 30;
+  for (let v = Math.ceil(lo / step) * step; v <= hi; v += step) {
     g.beginPath(); g.moveTo(0, y(v)); g.lineTo(w, y(v)); g.stroke(); g.fillText(v + "°", 4, y(v) - 2);
   }
   series.forEach((s, k) => s.v.forEach((col, i) => {
@@ -118,13 +119,64 @@ $("btn-reference").onclick = async () => {
   $("message").textContent = `Reference set (offset ${v.offset_deg.toFixed(1)}°).`;
 };
 $("btn-start").onclick = async () => {
-  const v = await post("/api/acquisition/start", {});
+  const pid = $("patient").value;
+  const v = await post("/api/acquisition/start", {
+    patient_id: pid ? Number(pid) : null,
+    configuration: $("configuration").value,
+    inclination_deg: Number($("inclination").value),
+    notes: $("notes").value,
+  });
   $("message").textContent = `Recording session ${v.session_id}.`;
+  loadSessions();
 };
 $("btn-stop").onclick = async () => {
   const v = await post("/api/acquisition/stop");
   $("message").textContent = `Session ${v.session_id} saved (${v.rows_written} rows).`;
+  loadSessions();
 };
+
+let patients = [];
+async function loadPatients() {
+  const v = await (await fetch("/api/patients?limit=500")).json();
+  patients = v.items;
+  const keep = $("patient").value;
+  $("patient").innerHTML = `<option value="">— none —</option>` +
+    patients.map((p) => `<option value="${p.id}">${escapeHtml(p.name)}</option>`).join("");
+  $("patient").value = keep;
+}
+$("btn-add-patient").onclick = async () => {
+  const name = $("new-patient").value.trim();
+  if (!name) { $("message").textContent = "Type a name or a pseudonymous code first."; return; }
+  const p = await post("/api/patients", { name });
+  $("new-patient").value = "";
+  await loadPatients();
+  $("patient").value = String(p.id);
+};
+
+function escapeHtml(s) {
+  return String(s).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
+}
+
+async function loadSessions() {
+  const v = await (await fetch("/api/sessions?limit=20")).json();
+  const names = Object.fromEntries(patients.map((p) => [p.id, p.name]));
+  const rows = await Promise.all(v.items.map(async (s) => {
+    const res = await (await fetch(`/api/sessions/${s.id}/results`)).json();
+    const sess = res.items.find((r) => r.segment === "session");
+    const rmse = sess ? `${sess.rmse_deg.toFixed(2)}°` : `<button data-validate="${s.id}">Validate</button>`;
+    const links = ["joint", "upper", "forearm", "encoder"]
+      .map((st) => `<a href="/api/sessions/${s.id}/export?format=csv&stream=${st}" download>${st}</a>`).join(" ");
+    return `<tr><td>${s.id}</td><td>${escapeHtml(names[s.patient_id] || "–")}</td><td>${s.started_at.slice(0, 19).replace("T", " ")}</td>` +
+      `<td>${s.status}</td><td>${s.configuration} ${s.inclination_deg}°</td><td>${rmse}</td><td>${links}</td></tr>`;
+  }));
+  $("sessions").innerHTML = rows.join("");
+}
+$("sessions").onclick = async (e) => {
+  const id = e.target.dataset && e.target.dataset.validate;
+  if (!id) return;
+  try { await post(`/api/sessions/${id}/validate`); } finally { loadSessions(); }
+};
+loadPatients().then(loadSessions);
 $("algorithm").onchange = (e) => post("/api/acquisition/algorithm", { algorithm: e.target.value });
 $("btn-connect").onclick = () => post("/api/devices", { port: $("port").value });
 $("devices").onclick = async (e) => {

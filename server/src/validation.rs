@@ -271,7 +271,12 @@ pub fn validate_folder(dir: &Path, algorithm: Algorithm, method: &str, rest_s: f
     let forearm = read_imu_csv(&dir.join("forearm.csv"))?;
     let encoder = read_angle_csv(&dir.join("encoder.csv"))?;
     let imu = joint_angles(&upper, &forearm, algorithm, method, rest_s)?;
-    let offset = align(&imu, &encoder, 0.5);
+    Ok(analyse(&imu, &encoder, algorithm.name(), method))
+}
+
+/// The analysis of joint angles against the encoder, both `(t, degrees)`.
+pub fn analyse(imu: &[(f64, f64)], encoder: &[(f64, f64)], algorithm: &str, method: &str) -> SessionFigures {
+    let offset = align(imu, encoder, 0.5);
     let shifted: Vec<(f64, f64)> = encoder.iter().map(|&(t, a)| (t + offset, a)).collect();
     let reps = segment(&shifted, 30.0, 2.5);
     let paired = |t0: f64, t1: f64| -> Vec<(f64, f64)> {
@@ -291,14 +296,60 @@ pub fn validate_folder(dir: &Path, algorithm: Algorithm, method: &str, rest_s: f
         })
         .collect();
     let all: Vec<(f64, f64)> = reps.iter().flat_map(|r| paired(r.start_s, r.end_s)).collect();
-    Ok(SessionFigures {
-        algorithm: algorithm.name().into(),
+    SessionFigures {
+        algorithm: algorithm.into(),
         method: method.into(),
         encoder_offset_s: offset,
         repetitions,
         blocks,
         session: figures(&all),
-    })
+    }
+}
+
+/// Validates a stored session from its recorded joint angles and encoder,
+/// and stores the figures as its results (replacing earlier ones of the
+/// same algorithm and method).
+pub async fn validate_session(store: &crate::store::Store, id: i64) -> Result<SessionFigures, String> {
+    use crate::store::Record;
+    let session = store.session(id).await.map_err(|e| e.to_string())?;
+    let joint: Vec<(f64, f64)> = store
+        .read_stream(id, "joint")
+        .await
+        .map_err(|e| e.to_string())?
+        .iter()
+        .filter_map(|r| if let Record::Joint(j) = r { Some((j.t, f64::from(j.angle_deg))) } else { None })
+        .collect();
+    let encoder: Vec<(f64, f64)> = store
+        .read_stream(id, "encoder")
+        .await
+        .map_err(|e| e.to_string())?
+        .iter()
+        .filter_map(|r| {
+            let Record::Encoder(e) = r else { return None };
+            let mut deg = f64::from(e.position) * 360.0 / 4096.0;
+            if deg > 180.0 {
+                deg -= 360.0;
+            }
+            Some((e.t, deg))
+        })
+        .collect();
+    if joint.is_empty() || encoder.is_empty() {
+        return Err(format!(
+            "session {id} has no {} to validate",
+            if joint.is_empty() { "joint angles" } else { "encoder data" }
+        ));
+    }
+    let f = analyse(&joint, &encoder, &session.algorithm, &session.method);
+    let mut rows =
+        vec![("session".to_string(), f.session, serde_json::json!({ "encoder_offset_s": f.encoder_offset_s }))];
+    for (b, fig) in f.blocks.iter().enumerate() {
+        rows.push((format!("block-{}", b + 1), *fig, serde_json::json!({})));
+    }
+    for (k, (r, fig)) in f.repetitions.iter().enumerate() {
+        rows.push((format!("rep-{}", k + 1), *fig, serde_json::json!(r)));
+    }
+    store.replace_results(id, &f.algorithm, &f.method, &rows).await.map_err(|e| e.to_string())?;
+    Ok(f)
 }
 
 #[cfg(test)]

@@ -257,6 +257,7 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
         "POST /api/devices/gyro-calibration",
         "POST /api/patients",
         "POST /api/sessions",
+        "POST /api/sessions/{id}/validate",
         "PUT /api/devices/role",
         "PUT /api/patients/{id}",
         "PUT /api/sessions/{id}",
@@ -279,4 +280,55 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
             assert!(op["responses"].as_object().is_some_and(|r| !r.is_empty()), "{method} {path} has no responses");
         }
     }
+}
+
+#[tokio::test]
+async fn validating_a_stored_session_stores_its_results() {
+    let (r, store, _t) = setup().await;
+    let (_, s) = call(&r, "POST", "/api/sessions", Some(json!({}))).await;
+    let sid = s["id"].as_i64().unwrap();
+    let (st, v) = call(&r, "POST", &format!("/api/sessions/{sid}/validate"), None).await;
+    assert_eq!(st, StatusCode::UNPROCESSABLE_ENTITY, "nothing recorded yet: {v}");
+    // 3 s rest, 4 repetitions of 4 s (0→120°), 3 s rest; the IMU reads 2°
+    // high throughout.
+    let angle = |t: f64| {
+        if (3.0..19.0).contains(&t) {
+            60.0 * (1.0 - (std::f64::consts::TAU * (t - 3.0) / 4.0).cos())
+        } else {
+            0.0
+        }
+    };
+    let joint: Vec<Record> = (0..2200)
+        .map(|i| {
+            let t = f64::from(i) / 100.0;
+            Record::Joint(JointRecord { t, angle_deg: (angle(t) + 2.0) as f32, euler_deg: [0.0; 3], flags: 1 })
+        })
+        .collect();
+    let enc: Vec<Record> = (0..4400)
+        .map(|i| {
+            let t = f64::from(i) / 200.0;
+            let counts = (angle(t) / 360.0 * 4096.0).round() as i64;
+            Record::Encoder(EncoderRecord { t, time_us: i * 5000, position: counts.rem_euclid(4096) as u16 })
+        })
+        .collect();
+    let chunks = vec![
+        Chunk { session_id: sid, stream: "joint".into(), seq: 1, records: joint },
+        Chunk { session_id: sid, stream: "encoder".into(), seq: 1, records: enc },
+    ];
+    store.write_chunks(&chunks).await.unwrap();
+    let (st, v) = call(&r, "POST", &format!("/api/sessions/{sid}/validate"), None).await;
+    assert_eq!(st, StatusCode::OK, "{v}");
+    assert_eq!(v["repetitions"].as_array().unwrap().len(), 4, "{v}");
+    let (_, res) = call(&r, "GET", &format!("/api/sessions/{sid}/results"), None).await;
+    let items = res["items"].as_array().unwrap();
+    let session = items.iter().find(|i| i["segment"] == "session").unwrap();
+    // The 2° bias, plus the encoder's 12-bit quantisation (0.088°).
+    assert!((session["rmse_deg"].as_f64().unwrap() - 2.0).abs() < 0.05, "{session}");
+    assert!((session["mean_error_deg"].as_f64().unwrap() - 2.0).abs() < 0.05);
+    assert!(session["correlation"].as_f64().unwrap() > 0.999);
+    assert_eq!(items.iter().filter(|i| i["segment"].as_str().unwrap().starts_with("rep-")).count(), 4);
+    // Validating again replaces, it does not duplicate.
+    call(&r, "POST", &format!("/api/sessions/{sid}/validate"), None).await;
+    let (_, again) = call(&r, "GET", &format!("/api/sessions/{sid}/results"), None).await;
+    assert_eq!(again["items"].as_array().unwrap().len(), items.len());
 }

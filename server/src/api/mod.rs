@@ -72,6 +72,7 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(records::list_sessions, records::create_session))
         .routes(routes!(records::get_session, records::update_session, records::delete_session))
         .routes(routes!(records::results))
+        .routes(routes!(records::validate))
         .routes(routes!(export::export));
     let (router, mut doc) = OpenApiRouter::new().nest("/api", api).split_for_parts();
     doc.paths.paths.insert(

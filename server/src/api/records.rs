@@ -225,3 +225,10 @@ pub async fn results(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResul
     s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
     Ok(Json(json!({ "session_id": id, "items": s.store.results(id).await? })))
 }
+
+#[utoipa::path(post, path = "/sessions/{id}/validate", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Figures against the encoder (per session, block, repetition), also stored as the session's results", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "No joint angles or no encoder data", body = super::error::ErrorBody)))]
+pub async fn validate(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
+    s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
+    let f = crate::validation::validate_session(&s.store, id).await.map_err(ApiError::unprocessable)?;
+    Ok(Json(json!(f)))
+}

@@ -483,6 +483,44 @@ impl Store {
         Ok(())
     }
 
+    /// Replaces a session's results of one algorithm × method.
+    pub async fn replace_results(
+        &self,
+        session_id: i64,
+        algorithm: &str,
+        method: &str,
+        rows: &[(String, crate::validation::Figures, serde_json::Value)],
+    ) -> StoreResult<()> {
+        let mut tx = self.pool.begin().await?;
+        sqlx::query("DELETE FROM results WHERE session_id = $1 AND algorithm = $2 AND method = $3")
+            .bind(session_id)
+            .bind(algorithm)
+            .bind(method)
+            .execute(&mut *tx)
+            .await?;
+        let at = now();
+        for (segment, f, details) in rows {
+            sqlx::query(
+                "INSERT INTO results (session_id, algorithm, method, segment, rmse_deg, mean_error_deg, max_error_deg, correlation, details, created_at) \
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)",
+            )
+            .bind(session_id)
+            .bind(algorithm)
+            .bind(method)
+            .bind(segment)
+            .bind(f.rmse_deg)
+            .bind(f.mean_error_deg)
+            .bind(f.max_error_deg)
+            .bind(f.correlation)
+            .bind(details.to_string())
+            .bind(&at)
+            .execute(&mut *tx)
+            .await?;
+        }
+        tx.commit().await?;
+        Ok(())
+    }
+
     pub async fn results(&self, session_id: i64) -> StoreResult<Vec<ResultRow>> {
         Ok(sqlx::query_as::<_, ResultRow>(
             "SELECT id, session_id, algorithm, method, segment, rmse_deg, mean_error_deg, max_error_deg, correlation, details, created_at \
