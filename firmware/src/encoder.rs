@@ -22,6 +22,17 @@ pub mod amt20 {
     pub const COUNTS: u16 = 4096;
 }
 
+/// A position relative to the zero in degrees, in (−180°, 180°]: the
+/// elbow extends a little past its zero as often as it flexes.
+pub fn position_degrees(position: u16) -> f64 {
+    let deg = f64::from(position % amt20::COUNTS) * 360.0 / f64::from(amt20::COUNTS);
+    if deg > 180.0 {
+        deg - 360.0
+    } else {
+        deg
+    }
+}
+
 /// Polls (each a 1-byte transfer) before giving up on an answer.
 const MAX_POLLS: usize = 100;
 

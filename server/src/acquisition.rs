@@ -147,6 +147,35 @@ struct Device {
     freq: Option<(f64, f64, u64)>,
 }
 
+impl Device {
+    /// Counts samples lost on the line from the sequence numbers.
+    fn note_seq(&mut self, seq: u32) {
+        if let Some(last) = self.last_seq {
+            let gap = seq.wrapping_sub(last).wrapping_sub(1);
+            // A huge "gap" is a restarted board, not a loss.
+            if gap > 0 && gap < 1_000_000 {
+                self.status.dropped_samples += u64::from(gap);
+            }
+        }
+        self.last_seq = Some(seq);
+    }
+
+    /// The rate figure, over device time, refreshed every ~2 s.
+    fn note_rate(&mut self, t_dev: f64) {
+        let w = &mut self.rate_window;
+        if w.2 == 0 {
+            *w = (t_dev, t_dev, 1);
+        } else {
+            w.1 = t_dev;
+            w.2 += 1;
+            if w.1 - w.0 >= 2.0 {
+                self.status.rate_hz = (w.2 - 1) as f64 / (w.1 - w.0);
+                *w = (t_dev, t_dev, 1);
+            }
+        }
+    }
+}
+
 struct Collect {
     until: f64,
     pairs: Vec<(BoardSample, BoardSample)>,
@@ -666,30 +695,13 @@ impl Hub {
     fn sample(&mut self, port: &str, s: gonio_firmware::protocol::Sample, host_s: f64) {
         let Some(d) = self.devices.get_mut(port) else { return };
         let Some(setup) = d.setup else { return };
-        if let Some(last) = d.last_seq {
-            let gap = s.seq.wrapping_sub(last).wrapping_sub(1);
-            if gap > 0 && gap < 1_000_000 {
-                d.status.dropped_samples += u64::from(gap);
-            }
-        }
-        d.last_seq = Some(s.seq);
+        d.note_seq(s.seq);
         if s.flags & sf::TICKS_VALID == 0 {
             return;
         }
         let t_dev = gonio_firmware::time::seconds(d.unwrap.unwrap(s.ticks), setup.freq_fine);
         let t = d.sync.observe(t_dev, host_s);
-        // Rate over device time, refreshed every ~2 s.
-        let w = &mut d.rate_window;
-        if w.2 == 0 {
-            *w = (t_dev, t_dev, 1);
-        } else {
-            w.1 = t_dev;
-            w.2 += 1;
-            if w.1 - w.0 >= 2.0 {
-                d.status.rate_hz = (w.2 - 1) as f64 / (w.1 - w.0);
-                *w = (t_dev, t_dev, 1);
-            }
-        }
+        d.note_rate(t_dev);
         if let Some(f) = &mut d.freq {
             f.1 = t_dev;
             f.2 += 1;
@@ -744,30 +756,11 @@ impl Hub {
 
     fn encoder_sample(&mut self, port: &str, e: gonio_firmware::protocol::EncoderSample, host_s: f64) {
         let Some(d) = self.devices.get_mut(port) else { return };
-        if let Some(last) = d.last_seq {
-            let gap = e.seq.wrapping_sub(last).wrapping_sub(1);
-            if gap > 0 && gap < 1_000_000 {
-                d.status.dropped_samples += u64::from(gap);
-            }
-        }
-        d.last_seq = Some(e.seq);
+        d.note_seq(e.seq);
         let t_dev = d.unwrap.unwrap(e.time_us) as f64 * 1e-6;
         let t = d.sync.observe(t_dev, host_s);
-        let w = &mut d.rate_window;
-        if w.2 == 0 {
-            *w = (t_dev, t_dev, 1);
-        } else {
-            w.1 = t_dev;
-            w.2 += 1;
-            if w.1 - w.0 >= 2.0 {
-                d.status.rate_hz = (w.2 - 1) as f64 / (w.1 - w.0);
-                *w = (t_dev, t_dev, 1);
-            }
-        }
-        let mut deg = f64::from(e.position) * 360.0 / 4096.0;
-        if deg > 180.0 {
-            deg -= 360.0;
-        }
+        d.note_rate(t_dev);
+        let deg = gonio_firmware::encoder::position_degrees(e.position);
         if let Some(r) = &self.recording {
             let rec = EncoderRecord { t, time_us: e.time_us, position: e.position };
             let _ = r.recorder.tx.send(RecMsg::Row { stream: "encoder", record: Record::Encoder(rec) });

@@ -80,10 +80,7 @@ pub fn csv_rows(records: &[Record], setup: Option<&ProcessingSetup>, out: &mut S
                 }
             }
             Record::Encoder(e) => {
-                let mut deg = f64::from(e.position) * 360.0 / 4096.0;
-                if deg > 180.0 {
-                    deg -= 360.0;
-                }
+                let deg = gonio_firmware::encoder::position_degrees(e.position);
                 writeln!(out, "{:.6},{},{},{deg:.4}", e.t, e.time_us, e.position)
             }
             Record::Joint(j) => writeln!(

@@ -326,10 +326,7 @@ pub async fn validate_session(store: &crate::store::Store, id: i64) -> Result<Se
         .iter()
         .filter_map(|r| {
             let Record::Encoder(e) = r else { return None };
-            let mut deg = f64::from(e.position) * 360.0 / 4096.0;
-            if deg > 180.0 {
-                deg -= 360.0;
-            }
+            let deg = gonio_firmware::encoder::position_degrees(e.position);
             Some((e.t, deg))
         })
         .collect();

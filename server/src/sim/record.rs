@@ -258,10 +258,7 @@ pub fn record(seed: u64, scenario: Scenario, host_setup: HostSetup) -> Result<Re
             let Report::Encoder(e) = r else { continue };
             let first = *enc_first.get_or_insert(e.time_us);
             let t = enc_unwrap.unwrap(e.time_us.wrapping_sub(first)) as f64 * 1e-6;
-            let mut deg = f64::from(e.position) * 360.0 / 4096.0;
-            if deg > 180.0 {
-                deg -= 360.0;
-            }
+            let deg = gonio_firmware::encoder::position_degrees(e.position);
             encoder_rows.push((t, deg));
         }
         // Truth at 100 Hz on the true time base (t = 0 at Start).
