@@ -145,6 +145,9 @@ struct Device {
     gyro_waiter: Option<Reply<Value>>,
     /// Timestamps collected by a frequency measurement: (first, last, n).
     freq: Option<(f64, f64, u64)>,
+    /// Restarted for a recording, its Config not back yet: its samples
+    /// belong to the filter run before, which the recording cannot replay.
+    awaiting_restart: bool,
 }
 
 impl Device {
@@ -190,6 +193,9 @@ struct FreqMeasure {
 struct Recording {
     session_id: i64,
     recorder: Recorder,
+    /// Joint angles are recorded once both boards restarted; then the
+    /// pipeline starts afresh and its state is stored with the session.
+    joints_started: bool,
 }
 
 struct Hub {
@@ -319,6 +325,7 @@ impl Hub {
                         rate_window: (0.0, 0.0, 0),
                         gyro_waiter: None,
                         freq: None,
+                        awaiting_restart: false,
                     },
                 );
                 let _ = reply.send(Ok(()));
@@ -488,7 +495,21 @@ impl Hub {
                     return;
                 }
                 let _ = self.store.set_session_status(id, "recording").await;
-                self.recording = Some(Recording { session_id: id, recorder: recorder::start(self.store.clone(), id) });
+                // The thesis' Start: the boards restart their filters, so the
+                // recording holds every sample the orientation came from.
+                for d in self.devices.values_mut().filter(|d| d.kind == Some(DeviceKind::Imu)) {
+                    d.awaiting_restart = true;
+                    let link = d.link.clone();
+                    tokio::spawn(async move {
+                        let _ = link.ack(|seq| Command::Stop { seq }).await;
+                        let _ = link.ack(|seq| Command::Start { seq }).await;
+                    });
+                }
+                self.recording = Some(Recording {
+                    session_id: id,
+                    recorder: recorder::start(self.store.clone(), id),
+                    joints_started: false,
+                });
                 self.publish(json!({ "type": "recording", "state": "started", "session_id": id }));
                 let _ = reply.send(Ok(json!({ "session_id": id })));
             }
@@ -630,6 +651,7 @@ impl Hub {
                 });
             }
             Report::Config(c) => {
+                d.awaiting_restart = false;
                 d.setup = ProcessingSetup::from_report(&c);
                 d.status.algorithm = Some(c.algorithm.name().into());
                 d.config_json = Some(json!({
@@ -700,7 +722,7 @@ impl Hub {
             return;
         }
         let t_dev = gonio_firmware::time::seconds(d.unwrap.unwrap(s.ticks), setup.freq_fine);
-        let t = d.sync.observe(t_dev, host_s);
+        let t = crate::pipeline::quantize_time(d.sync.observe(t_dev, host_s));
         d.note_rate(t_dev);
         if let Some(f) = &mut d.freq {
             f.1 = t_dev;
@@ -709,7 +731,8 @@ impl Hub {
             d.freq = Some((t_dev, t_dev, 1));
         }
         let role = d.role;
-        if let Some(r) = &self.recording {
+        let restarted = !d.awaiting_restart;
+        if let (Some(r), true) = (&self.recording, restarted) {
             let stream = match role {
                 Some(Role::UpperArm) => Some("upper"),
                 Some(Role::Forearm) => Some("forearm"),
@@ -730,6 +753,26 @@ impl Hub {
             Some(Role::Forearm) => self.pipeline.pairer.push_forearm(bs),
             _ => return,
         }
+        // Both boards restarted for the recording: the pipeline starts
+        // afresh, and what it starts from is stored with the session.
+        let both_restarted = !self.devices.values().any(|d| d.kind == Some(DeviceKind::Imu) && d.awaiting_restart);
+        if let Some(r) = &mut self.recording {
+            if both_restarted && !r.joints_started {
+                r.joints_started = true;
+                self.pipeline.pairer = Default::default();
+                self.pipeline.method.begin_recording();
+                let state = self.pipeline.method.state().to_string();
+                let (store, id) = (self.store.clone(), r.session_id);
+                tokio::spawn(async move {
+                    let _ = store.set_method_state(id, &state).await;
+                });
+                if role == Some(Role::UpperArm) {
+                    self.pipeline.pairer.push_upper(bs);
+                } else {
+                    self.pipeline.pairer.push_forearm(bs);
+                }
+            }
+        }
         self.joints.clear();
         let mut joints = std::mem::take(&mut self.joints);
         self.pipeline.step(&mut joints);
@@ -737,7 +780,7 @@ impl Hub {
             if let Some(c) = &mut self.reference {
                 c.pairs.push((*u, *f));
             }
-            if let Some(r) = &self.recording {
+            if let Some(r) = self.recording.as_ref().filter(|r| r.joints_started) {
                 let rec = JointRecord {
                     t: j.t,
                     angle_deg: j.angle_deg as f32,
@@ -758,7 +801,7 @@ impl Hub {
         let Some(d) = self.devices.get_mut(port) else { return };
         d.note_seq(e.seq);
         let t_dev = d.unwrap.unwrap(e.time_us) as f64 * 1e-6;
-        let t = d.sync.observe(t_dev, host_s);
+        let t = crate::pipeline::quantize_time(d.sync.observe(t_dev, host_s));
         d.note_rate(t_dev);
         let deg = gonio_firmware::encoder::position_degrees(e.position);
         if let Some(r) = &self.recording {

@@ -306,6 +306,71 @@ pub fn analyse(imu: &[(f64, f64)], encoder: &[(f64, f64)], algorithm: &str, meth
     }
 }
 
+/// Re-processes a stored session from its raw samples: the boards' own
+/// calibration and fusion code on the recorded counts and timestamps (with
+/// the recorded algorithm, or `algorithm` instead), then the pipeline from
+/// the method state stored at the recording's start. With the recorded
+/// algorithm this gives back exactly the angles recorded live.
+pub async fn reprocess_session(
+    store: &crate::store::Store,
+    id: i64,
+    algorithm: Option<Algorithm>,
+) -> Result<Vec<crate::pipeline::JointSample>, String> {
+    use gonio_firmware::processing::{ProcessingSetup, SampleProcessor};
+    use gonio_firmware::protocol::sample_flags as sf;
+    let session = store.session(id).await.map_err(|e| e.to_string())?;
+    let mut method = method_by_name(&session.method).ok_or_else(|| format!("unknown method `{}`", session.method))?;
+    let state: serde_json::Value =
+        serde_json::from_str(&store.method_state(id).await.map_err(|e| e.to_string())?).unwrap_or_default();
+    if !state.as_object().is_some_and(|o| o.is_empty()) {
+        method.restore(&state)?;
+    }
+    let mut streams = Vec::new();
+    for stream in ["upper", "forearm"] {
+        let recorded = crate::export::setup_for(&session.devices, stream)
+            .ok_or_else(|| format!("session {id}: no board set-up stored for {stream}"))?;
+        let setup = match algorithm {
+            Some(a) => {
+                ProcessingSetup::new(recorded.config, recorded.freq_fine, recorded.calibration, a, a.default_params())
+            }
+            None => recorded,
+        };
+        let mut proc = SampleProcessor::new(setup);
+        let mut out = Vec::new();
+        for r in store.read_stream(id, stream).await.map_err(|e| e.to_string())? {
+            let crate::store::Record::Imu(x) = r else { continue };
+            let valid = |bit: u8| x.flags & bit != 0;
+            let p = proc.process(
+                valid(sf::TICKS_VALID).then_some(x.ticks),
+                valid(sf::GYRO_VALID).then_some(x.gyro),
+                valid(sf::ACCEL_VALID).then_some(x.accel),
+            );
+            if valid(sf::TICKS_VALID) && valid(sf::GYRO_VALID) && valid(sf::ACCEL_VALID) {
+                let (g, a) = setup.physical(x.gyro, x.accel);
+                out.push(BoardSample::new(x.t, p.quat.to_array(), g, a));
+            }
+        }
+        streams.push(out);
+    }
+    // Both streams in time order, paired as they arrived live.
+    let mut pipeline = crate::pipeline::Pipeline::new(method);
+    let (upper, forearm) = (&streams[0], &streams[1]);
+    let (mut i, mut j) = (0, 0);
+    let mut joints = Vec::new();
+    while i < upper.len() || j < forearm.len() {
+        let take_upper = j >= forearm.len() || (i < upper.len() && upper[i].t <= forearm[j].t);
+        if take_upper {
+            pipeline.pairer.push_upper(upper[i]);
+            i += 1;
+        } else {
+            pipeline.pairer.push_forearm(forearm[j]);
+            j += 1;
+        }
+        pipeline.step(&mut joints);
+    }
+    Ok(joints.into_iter().map(|(j, _, _)| j).collect())
+}
+
 /// Validates a stored session from its recorded joint angles and encoder,
 /// and stores the figures as its results (replacing earlier ones of the
 /// same algorithm and method).

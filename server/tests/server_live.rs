@@ -158,6 +158,24 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
         joints.len()
     );
     assert!(s.store.read_stream(session, "encoder").await.unwrap().len() > 600);
+
+    // Offline re-processing from the raw samples, with the boards' own code
+    // and the stored method state, gives back exactly the live angles.
+    let offline = gonio::validation::reprocess_session(&s.store, session, None).await.unwrap();
+    let live: Vec<_> = joints.iter().filter_map(|r| if let Record::Joint(j) = r { Some(*j) } else { None }).collect();
+    assert_eq!(offline.len(), live.len(), "offline {} vs live {}", offline.len(), live.len());
+    for (o, l) in offline.iter().zip(&live) {
+        assert_eq!(o.t.to_bits(), l.t.to_bits());
+        assert_eq!((o.angle_deg as f32).to_bits(), l.angle_deg.to_bits(), "t {}", l.t);
+        assert_eq!(o.euler_deg.map(|v| (v as f32).to_bits()), l.euler_deg.map(f32::to_bits));
+        assert_eq!(o.flags, l.flags);
+    }
+    // Another algorithm on the same raw data: other numbers, same length.
+    let other =
+        gonio::validation::reprocess_session(&s.store, session, Some(gonio_firmware::fusion::Algorithm::Madgwick))
+            .await
+            .unwrap();
+    assert_eq!(other.len(), live.len());
     drop(rig);
 }
 

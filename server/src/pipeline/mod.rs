@@ -73,6 +73,17 @@ pub trait JointMethod: Send {
     fn update(&mut self, upper: &BoardSample, forearm: &BoardSample) -> JointSample;
     /// The reference offset in degrees, if set.
     fn reference_deg(&self) -> Option<f64>;
+    /// A recording starts: drop half-finished windows, keep the reference.
+    fn begin_recording(&mut self);
+    /// Everything that decides the next outputs, for re-processing.
+    fn state(&self) -> serde_json::Value;
+    fn restore(&mut self, state: &serde_json::Value) -> Result<(), String>;
+}
+
+/// Host times on a microsecond grid: the recorder stores them exactly so,
+/// and a re-processed session sees the very times the live pipeline saw.
+pub fn quantize_time(t: f64) -> f64 {
+    (t * 1e6).round() / 1e6
 }
 
 /// Pairs the two boards' streams: every forearm sample gets the upper-arm

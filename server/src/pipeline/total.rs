@@ -16,7 +16,7 @@ use super::{joint_flags, BoardSample, JointMethod, JointSample, Q, V};
 pub const STILL_GYRO_RAD_S: f64 = 0.05;
 pub const WINDOW_S: f64 = 0.5;
 
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Line {
     n: f64,
     st: f64,
@@ -59,13 +59,15 @@ fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
-#[derive(Default)]
+#[derive(Default, serde::Serialize, serde::Deserialize)]
 pub struct Total {
     offset_deg: Option<f64>,
     /// Relative heading (forearm − upper) in the reference pose.
     ref_heading: f64,
     drift: Line,
+    #[serde(skip)]
     window: Vec<(f64, f64, bool)>,
+    #[serde(skip)]
     window_start: Option<f64>,
     /// Unwrapping of the relative heading.
     last_heading: Option<f64>,
@@ -182,5 +184,19 @@ impl JointMethod for Total {
 
     fn reference_deg(&self) -> Option<f64> {
         self.offset_deg
+    }
+
+    fn begin_recording(&mut self) {
+        self.window.clear();
+        self.window_start = None;
+    }
+
+    fn state(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or_default()
+    }
+
+    fn restore(&mut self, state: &serde_json::Value) -> Result<(), String> {
+        *self = serde_json::from_value(state.clone()).map_err(|e| format!("method state: {e}"))?;
+        Ok(())
     }
 }

@@ -1,16 +1,18 @@
 //! The packed records inside a `chunks.data` blob. One chunk holds about a
-//! second of one stream; times are f32 offsets from the chunk's `t_first`
-//! (µs resolution over a chunk), which keeps an hour of a two-board session
-//! with its encoder and angles near 35 MB.
+//! second of one stream. Times are on a microsecond grid (the hub puts them
+//! there, see `pipeline::quantize_time`): `dt` is the offset in µs from the
+//! chunk's `t_first`, so a record's time decodes to exactly the value the
+//! live pipeline used, and an hour of a two-board session with its encoder
+//! and angles stays near 35 MB.
 //!
 //! ```text
 //! chunk  = version:u8 kind:u8 record*
-//! imu    = dt:f32 seq:u32 ticks:u32 flags:u8 gyro:[i16;3] accel:[i16;3]   (25 B)
-//! encoder= dt:f32 time_us:u32 position:u16                               (10 B)
-//! joint  = dt:f32 angle_deg:f32 euler_deg:[f32;3] flags:u8               (21 B)
+//! imu    = dt_us:u32 seq:u32 ticks:u32 flags:u8 gyro:[i16;3] accel:[i16;3]   (25 B)
+//! encoder= dt_us:u32 time_us:u32 position:u16                               (10 B)
+//! joint  = dt_us:u32 angle_deg:f32 euler_deg:[f32;3] flags:u8               (21 B)
 //! ```
 
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
@@ -74,13 +76,13 @@ impl Record {
 /// Packs records of one kind, times relative to the first.
 pub fn encode(records: &[Record]) -> Vec<u8> {
     let Some(first) = records.first() else { return vec![VERSION, 0] };
-    let t0 = first.t();
+    let t0 = micros(first.t());
     let mut out = Vec::with_capacity(2 + records.len() * 25);
     out.push(VERSION);
     out.push(first.kind() as u8);
     for r in records {
         debug_assert_eq!(r.kind(), first.kind());
-        out.extend_from_slice(&((r.t() - t0) as f32).to_le_bytes());
+        out.extend_from_slice(&((micros(r.t()) - t0).clamp(0, i64::from(u32::MAX)) as u32).to_le_bytes());
         match r {
             Record::Imu(r) => {
                 out.extend_from_slice(&r.seq.to_le_bytes());
@@ -106,6 +108,10 @@ pub fn encode(records: &[Record]) -> Vec<u8> {
     out
 }
 
+fn micros(t: f64) -> i64 {
+    (t * 1e6).round() as i64
+}
+
 /// Unpacks a chunk whose first record is at `t_first`.
 pub fn decode(data: &[u8], t_first: f64) -> Result<Vec<Record>, String> {
     let [version, kind, body @ ..] = data else { return Err("chunk shorter than its header".into()) };
@@ -123,12 +129,14 @@ pub fn decode(data: &[u8], t_first: f64) -> Result<Vec<Record>, String> {
         return Err(format!("chunk body of {} bytes is not a whole number of {size}-byte records", body.len()));
     }
     let f32_at = |b: &[u8], i: usize| f32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    let t0 = micros(t_first);
     let u32_at = |b: &[u8], i: usize| u32::from_le_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
     let i16_at = |b: &[u8], i: usize| i16::from_le_bytes([b[i], b[i + 1]]);
     Ok(body
         .chunks_exact(size)
         .map(|b| {
-            let t = t_first + f64::from(f32_at(b, 0));
+            // The same arithmetic as `pipeline::quantize_time`: same bits.
+            let t = (t0 + i64::from(u32_at(b, 0))) as f64 / 1e6;
             match *kind {
                 1 => Record::Imu(ImuRecord {
                     t,
@@ -172,5 +180,18 @@ mod tests {
         assert!((b.t - 100.009615).abs() < 1e-5);
         assert!(decode(&blob[..blob.len() - 1], 100.0).is_err());
         assert!(decode(&[9, 1], 0.0).is_err());
+        // Times on the µs grid come back bit for bit.
+        let t = crate::pipeline::quantize_time(1_234.567_891_234);
+        let r = Record::Joint(JointRecord { t, angle_deg: 1.0, euler_deg: [0.0; 3], flags: 0 });
+        let r2 = Record::Joint(JointRecord {
+            t: crate::pipeline::quantize_time(t + 0.009_615_3),
+            angle_deg: 1.0,
+            euler_deg: [0.0; 3],
+            flags: 0,
+        });
+        let blob = encode(&[r, r2]);
+        let back = decode(&blob, t).unwrap();
+        assert_eq!(back[0].t().to_bits(), r.t().to_bits());
+        assert_eq!(back[1].t().to_bits(), r2.t().to_bits());
     }
 }

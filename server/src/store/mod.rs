@@ -188,6 +188,21 @@ impl Store {
         Ok(())
     }
 
+    /// The joint-angle method's state at the start of the recording.
+    pub async fn set_method_state(&self, id: i64, state_json: &str) -> StoreResult<()> {
+        sqlx::query("UPDATE sessions SET method_state = $1 WHERE id = $2")
+            .bind(state_json)
+            .bind(id)
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    pub async fn method_state(&self, id: i64) -> StoreResult<String> {
+        let row = sqlx::query("SELECT method_state FROM sessions WHERE id = $1").bind(id).fetch_one(&self.pool).await?;
+        Ok(row.try_get(0)?)
+    }
+
     /// Appends a device fault to the session's record (it goes on).
     pub async fn add_session_fault(&self, id: i64, fault_json: &str) -> StoreResult<()> {
         let row = sqlx::query("SELECT faults FROM sessions WHERE id = $1").bind(id).fetch_one(&self.pool).await?;
