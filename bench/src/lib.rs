@@ -134,3 +134,73 @@ pub fn all_estimators(rate: f64) -> Vec<Box<dyn Estimator>> {
     v.push(Box::new(Vqf::new(rate)));
     v
 }
+
+/// A one-hour two-board session written the way the recorder writes it
+/// (one transaction of ~1 s chunks per second): 2 × 104 Hz raw samples of a
+/// slow flexion, the 104 Hz joint angles, the 200 Hz encoder, and the board
+/// set-ups a real session stores. Returns the session id and the number of
+/// board samples.
+pub async fn synthetic_hour(store: &gonio::store::Store) -> (i64, u64) {
+    use gonio::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
+    use gonio::store::{Chunk, NewSession, Record};
+    let new = NewSession {
+        configuration: "P1".into(),
+        method: "total".into(),
+        algorithm: "gonio".into(),
+        ..Default::default()
+    };
+    let id = store.create_session(&new).await.unwrap();
+    let seconds = 3600;
+    let mut board_samples = 0u64;
+    let mut seqs = [0i64; 4];
+    for s in 0..seconds {
+        let mut chunks = Vec::new();
+        for (k, stream) in ["upper", "forearm"].into_iter().enumerate() {
+            let recs: Vec<Record> = (0..104)
+                .map(|i| {
+                    let n = (s * 104 + i) as u32;
+                    let t = f64::from(n) / 104.0 + k as f64 * 0.003;
+                    let w = (t * 0.7).sin();
+                    Record::Imu(ImuRecord {
+                        t,
+                        seq: n,
+                        ticks: n.wrapping_mul(385),
+                        flags: 7,
+                        gyro: [(w * 3000.0) as i16, (w * 800.0) as i16, -12],
+                        accel: [(w * 4000.0) as i16, 310, 7900],
+                    })
+                })
+                .collect();
+            board_samples += recs.len() as u64;
+            seqs[k] += 1;
+            chunks.push(Chunk { session_id: id, stream: stream.into(), seq: seqs[k], records: recs });
+        }
+        let joint: Vec<Record> = (0..104)
+            .map(|i| {
+                let t = f64::from(s * 104 + i) / 104.0;
+                let a = 60.0 + 55.0 * (t * 0.7).sin();
+                Record::Joint(JointRecord { t, angle_deg: a as f32, euler_deg: [a as f32, 1.5, -2.0], flags: 3 })
+            })
+            .collect();
+        seqs[2] += 1;
+        chunks.push(Chunk { session_id: id, stream: "joint".into(), seq: seqs[2], records: joint });
+        let enc: Vec<Record> = (0..200)
+            .map(|i| {
+                let t = f64::from(s * 200 + i) / 200.0;
+                let a = 60.0 + 55.0 * (t * 0.7).sin();
+                Record::Encoder(EncoderRecord { t, time_us: (t * 1e6) as u32, position: (a / 360.0 * 4096.0) as u16 })
+            })
+            .collect();
+        seqs[3] += 1;
+        chunks.push(Chunk { session_id: id, stream: "encoder".into(), seq: seqs[3], records: enc });
+        store.write_chunks(&chunks).await.unwrap();
+    }
+    let config = serde_json::json!({
+        "odr": 4, "accel_range": 0, "gyro_range": 0, "watermark": 2, "freq_fine": 3, "algorithm": "gonio",
+        "params": [3.0, 80.0, 2.0, 0.5], "gyro_bias": [0.0, 0.0, 0.0],
+        "accel_matrix": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], "accel_offset": [0.0, 0.0, 0.0],
+    });
+    let devices = serde_json::json!({ "upper_arm": { "config": config }, "forearm": { "config": config } });
+    store.set_session_setup(id, &devices.to_string(), None).await.unwrap();
+    (id, board_samples)
+}

@@ -64,6 +64,12 @@ enum Command {
         /// Also write the table as CSV here (and FILE.json with every figure).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Validate stored sessions (by id) instead of folders; their
+        /// figures are stored as their results.
+        #[arg(long = "session", value_name = "ID")]
+        sessions: Vec<i64>,
+        #[arg(long)]
+        db: Option<PathBuf>,
     },
     /// Online backup of the database into a new file (safe while the server
     /// records). Restore: stop the server, copy the backup over the database.
@@ -419,7 +425,31 @@ fn run(cli: Cli) -> Result<(), String> {
                 r => r.map_err(|e| format!("writing output: {e}")),
             }
         }
-        Command::Validate { dirs, algorithm, method, rest_seconds, out } => {
+        Command::Validate { sessions, db, .. } if !sessions.is_empty() => {
+            let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;
+            rt.block_on(async {
+                let db = db.unwrap_or_else(default_db);
+                let store = gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))?;
+                println!("| session | algorithm | method | repetitions | RMSE (°) | mean error (°) | correlation |");
+                println!("|---|---|---|---|---|---|---|");
+                for id in sessions {
+                    let f = gonio::validation::validate_session(&store, id)
+                        .await
+                        .map_err(|e| format!("session {id}: {e}"))?;
+                    println!(
+                        "| {id} | {} | {} | {} | {:.2} | {:.2} | {:.4} |",
+                        f.algorithm,
+                        f.method,
+                        f.repetitions.len(),
+                        f.session.rmse_deg,
+                        f.session.mean_error_deg,
+                        f.session.correlation
+                    );
+                }
+                Ok(())
+            })
+        }
+        Command::Validate { dirs, algorithm, method, rest_seconds, out, .. } => {
             validate(&dirs, &algorithm, &method, rest_seconds, out)
         }
         Command::Sim(args) => {

@@ -96,7 +96,10 @@ fn interp(series: &[(f64, f64)], t: f64) -> Option<f64> {
 pub fn align(imu: &[(f64, f64)], encoder: &[(f64, f64)], max_lag: f64) -> f64 {
     let step = 0.005;
     let n = (max_lag / step) as i64;
-    let sample: Vec<(f64, f64)> = imu.iter().step_by(2).copied().collect();
+    // A few thousand samples spread over the recording decide the lag as
+    // well as all of them, at a cost independent of its length.
+    let stride = (imu.len() / 6000).max(1);
+    let sample: Vec<(f64, f64)> = imu.iter().step_by(stride).copied().collect();
     let mut best = (f64::MAX, 0.0);
     for k in -n..=n {
         let lag = k as f64 * step;
@@ -279,23 +282,22 @@ pub fn analyse(imu: &[(f64, f64)], encoder: &[(f64, f64)], algorithm: &str, meth
     let offset = align(imu, encoder, 0.5);
     let shifted: Vec<(f64, f64)> = encoder.iter().map(|&(t, a)| (t + offset, a)).collect();
     let reps = segment(&shifted, 30.0, 2.5);
+    // imu is in time order: a repetition's samples are one slice of it.
     let paired = |t0: f64, t1: f64| -> Vec<(f64, f64)> {
-        imu.iter()
-            .filter(|(t, _)| *t >= t0 && *t <= t1)
-            .filter_map(|&(t, a)| interp(&shifted, t).map(|e| (a, e)))
-            .collect()
+        let (i, j) = (imu.partition_point(|s| s.0 < t0), imu.partition_point(|s| s.0 <= t1));
+        imu[i..j].iter().filter_map(|&(t, a)| interp(&shifted, t).map(|e| (a, e))).collect()
     };
-    let repetitions: Vec<(Repetition, Figures)> =
-        reps.iter().map(|r| (*r, figures(&paired(r.start_s, r.end_s)))).collect();
+    let per_rep: Vec<Vec<(f64, f64)>> = reps.iter().map(|r| paired(r.start_s, r.end_s)).collect();
+    let repetitions: Vec<(Repetition, Figures)> = reps.iter().zip(&per_rep).map(|(r, p)| (*r, figures(p))).collect();
     let nblocks = reps.iter().map(|r| r.block + 1).max().unwrap_or(0);
     let blocks = (0..nblocks)
         .map(|b| {
             let all: Vec<(f64, f64)> =
-                reps.iter().filter(|r| r.block == b).flat_map(|r| paired(r.start_s, r.end_s)).collect();
+                reps.iter().zip(&per_rep).filter(|(r, _)| r.block == b).flat_map(|(_, p)| p.iter().copied()).collect();
             figures(&all)
         })
         .collect();
-    let all: Vec<(f64, f64)> = reps.iter().flat_map(|r| paired(r.start_s, r.end_s)).collect();
+    let all: Vec<(f64, f64)> = per_rep.concat();
     SessionFigures {
         algorithm: algorithm.into(),
         method: method.into(),

@@ -1,5 +1,6 @@
 //! `gonio validate`'s analysis on a simulated recording: repetitions and
 //! blocks found, figures within what the thesis' method gets.
+#![allow(clippy::needless_range_loop)]
 
 use gonio::sim::arm::Scenario;
 use gonio::sim::record::{record, HostSetup};
@@ -29,3 +30,32 @@ fn a_simulated_session_validates_like_the_thesis_reports() {
         assert!(f.session.correlation > 0.97, "{:?}", f.session);
     }
 }
+
+/// A small cohort (3 subjects, 3 repetitions per block, P1 at 0°) through
+/// the whole chain; the per-block means were measured when this was
+/// written and must stay within 1.5° of it.
+#[test]
+fn a_small_cohort_keeps_its_figures() {
+    let measured = [MEASURED_V1, MEASURED_V2, MEASURED_V3];
+    let mut sums = [0.0f64; 3];
+    for seed in [21, 22, 23] {
+        let tmp = tempfile::tempdir().unwrap();
+        record(seed, Scenario { reps: 3, ..Scenario::default() }, HostSetup::default())
+            .unwrap()
+            .write(tmp.path())
+            .unwrap();
+        let f = validate_folder(tmp.path(), Algorithm::Madgwick, "total", 8.0).unwrap();
+        assert_eq!(f.blocks.len(), 3, "seed {seed}");
+        for b in 0..3 {
+            sums[b] += f.blocks[b].rmse_deg / 3.0;
+        }
+    }
+    println!("per-block mean RMSE: {sums:?}");
+    for b in 0..3 {
+        assert!((sums[b] - measured[b]).abs() < 1.5, "V{}: {:.2}° now, {:.2}° measured", b + 1, sums[b], measured[b]);
+    }
+}
+
+const MEASURED_V1: f64 = 6.95;
+const MEASURED_V2: f64 = 6.98;
+const MEASURED_V3: f64 = 6.84;

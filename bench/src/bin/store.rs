@@ -7,8 +7,7 @@
 
 use std::time::Instant;
 
-use gonio::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
-use gonio::store::{Chunk, NewSession, Record, Store};
+use gonio::store::Store;
 
 fn peak_rss_kb() -> u64 {
     std::fs::read_to_string("/proc/self/status")
@@ -24,53 +23,8 @@ async fn main() {
     let tmp = tempfile::tempdir().unwrap();
     let path = tmp.path().join("hour.db");
     let store = Store::open(&path).await.unwrap();
-    let id = store.create_session(&NewSession { configuration: "P1".into(), ..Default::default() }).await.unwrap();
-    let seconds = 3600;
     let t0 = Instant::now();
-    let mut board_samples = 0u64;
-    let mut seqs = [0i64; 4];
-    for s in 0..seconds {
-        let mut chunks = Vec::new();
-        for (k, stream) in ["upper", "forearm"].into_iter().enumerate() {
-            let recs: Vec<Record> = (0..104)
-                .map(|i| {
-                    let n = (s * 104 + i) as u32;
-                    let t = f64::from(n) / 104.0 + k as f64 * 0.003;
-                    let w = (t * 0.7).sin();
-                    Record::Imu(ImuRecord {
-                        t,
-                        seq: n,
-                        ticks: n.wrapping_mul(385),
-                        flags: 7,
-                        gyro: [(w * 3000.0) as i16, (w * 800.0) as i16, -12],
-                        accel: [(w * 4000.0) as i16, 310, 7900],
-                    })
-                })
-                .collect();
-            board_samples += recs.len() as u64;
-            seqs[k] += 1;
-            chunks.push(Chunk { session_id: id, stream: stream.into(), seq: seqs[k], records: recs });
-        }
-        let joint: Vec<Record> = (0..104)
-            .map(|i| {
-                let t = f64::from(s * 104 + i) / 104.0;
-                let a = 60.0 + 55.0 * (t * 0.7).sin();
-                Record::Joint(JointRecord { t, angle_deg: a as f32, euler_deg: [a as f32, 1.5, -2.0], flags: 3 })
-            })
-            .collect();
-        seqs[2] += 1;
-        chunks.push(Chunk { session_id: id, stream: "joint".into(), seq: seqs[2], records: joint });
-        let enc: Vec<Record> = (0..200)
-            .map(|i| {
-                let t = f64::from(s * 200 + i) / 200.0;
-                let a = 60.0 + 55.0 * (t * 0.7).sin();
-                Record::Encoder(EncoderRecord { t, time_us: (t * 1e6) as u32, position: (a / 360.0 * 4096.0) as u16 })
-            })
-            .collect();
-        seqs[3] += 1;
-        chunks.push(Chunk { session_id: id, stream: "encoder".into(), seq: seqs[3], records: enc });
-        store.write_chunks(&chunks).await.unwrap();
-    }
+    let (id, board_samples) = gonio_bench::synthetic_hour(&store).await;
     let write_s = t0.elapsed().as_secs_f64();
     let size = |p: &std::path::Path| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
     // Checkpoint so the size is the database's, not database + WAL.
