@@ -791,7 +791,9 @@ impl Hub {
             }
             self.publish(json!({
                 "type": "joint", "t": j.t, "angle_deg": j.angle_deg, "euler_deg": j.euler_deg,
-                "flags": j.flags, "method": self.method, "recording": self.recording.is_some(),
+                "flags": j.flags, "method": self.method,
+                // True exactly for the angles that go into the recording.
+                "recording": self.recording.as_ref().is_some_and(|r| r.joints_started),
             }));
         }
         self.joints = joints;
