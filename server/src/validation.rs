@@ -8,7 +8,7 @@
 
 use std::path::Path;
 
-use gonio_firmware::fusion::{Algorithm, AnyFilter, OrientationFilter};
+use gonio_firmware::fusion::Algorithm;
 use serde::Serialize;
 
 use crate::csv::NumericRows;
@@ -40,17 +40,16 @@ pub fn read_angle_csv(path: &Path) -> Result<Vec<(f64, f64)>, String> {
 }
 
 /// Orientation of every row with a board filter, as the board would.
-fn fuse(rows: &[[f64; 7]], algorithm: Algorithm) -> Vec<BoardSample> {
-    let mut f = AnyFilter::new(algorithm, algorithm.default_params());
-    let mut prev: Option<f64> = None;
+fn fuse(rows: &[[f64; 7]], algorithm: Algorithm) -> Result<Vec<BoardSample>, String> {
+    let mut f = crate::offline::fuse::RowFilter::new(algorithm, algorithm.default_params());
     rows.iter()
-        .map(|r| {
-            let dt = prev.map_or(0.01, |p| (r[0] - p) as f32);
-            prev = Some(r[0]);
+        .enumerate()
+        .map(|(i, r)| {
+            // Row i is line i + 2 of its file (the header is line 1).
+            let q = f.step(r).map_err(|e| format!("line {}: {e}", i + 2))?;
             let g = [r[1] as f32, r[2] as f32, r[3] as f32];
             let a = [r[4] as f32, r[5] as f32, r[6] as f32];
-            f.update(g, a, dt);
-            BoardSample::new(r[0], f.quaternion().to_array(), g, a)
+            Ok(BoardSample::new(r[0], q.to_array(), g, a))
         })
         .collect()
 }
@@ -67,10 +66,10 @@ pub fn joint_angles(
     let mut m = method_by_name(method)
         .ok_or_else(|| format!("unknown method `{method}` ({})", crate::pipeline::METHODS.join(", ")))?;
     let mut pairer = Pairer::default();
-    for s in fuse(upper, algorithm) {
+    for s in fuse(upper, algorithm).map_err(|e| format!("upper: {e}"))? {
         pairer.push_upper(s);
     }
-    for s in fuse(forearm, algorithm) {
+    for s in fuse(forearm, algorithm).map_err(|e| format!("forearm: {e}"))? {
         pairer.push_forearm(s);
     }
     let mut pairs = Vec::new();

@@ -30,29 +30,45 @@ pub fn parse_params(algorithm: Algorithm, settings: &[String]) -> Result<[f32; 4
     Ok(params)
 }
 
-/// Runs the filter over every row and returns the whole output CSV, so a
-/// malformed row leaves nothing half-written.
-pub fn fuse(input: impl BufRead, algorithm: Algorithm, params: [f32; 4]) -> Result<Vec<u8>, CsvError> {
-    let mut rows = NumericRows::new(input, INPUT_COLUMNS)?;
-    let mut filter = AnyFilter::new(algorithm, params);
-    let mut out = Vec::with_capacity(1 << 20);
-    out.extend_from_slice(OUTPUT_HEADER.as_bytes());
-    let mut buf = ryu::Buffer::new();
-    let mut prev_t: Option<f64> = None;
-    while let Some(row) = rows.next_row() {
-        let [t, gx, gy, gz, ax, ay, az] = row?;
-        let dt = match prev_t {
-            Some(p) if t < p => {
-                return Err(CsvError { line: rows.line(), reason: format!("time goes backwards ({t} after {p})") })
-            }
+/// A board filter fed `t,gx,gy,gz,ax,ay,az` rows: the dt between rows,
+/// time that never goes backwards. `gonio fuse` and `gonio joint` share it.
+pub struct RowFilter {
+    filter: AnyFilter,
+    prev_t: Option<f64>,
+}
+
+impl RowFilter {
+    pub fn new(algorithm: Algorithm, params: [f32; 4]) -> Self {
+        RowFilter { filter: AnyFilter::new(algorithm, params), prev_t: None }
+    }
+
+    /// The orientation after this row, or why the row's time is invalid.
+    pub fn step(&mut self, row: &[f64; 7]) -> Result<gonio_firmware::math::Quat, String> {
+        let [t, gx, gy, gz, ax, ay, az] = *row;
+        let dt = match self.prev_t {
+            Some(p) if t < p => return Err(format!("time goes backwards ({t} after {p})")),
             Some(p) => (t - p) as f32,
             // The first row initialises the inclination; its dt is unused.
             None => 0.01,
         };
-        prev_t = Some(t);
-        filter.update([gx as f32, gy as f32, gz as f32], [ax as f32, ay as f32, az as f32], dt);
-        let q = filter.quaternion();
-        push_f64(&mut out, t, &mut buf);
+        self.prev_t = Some(t);
+        self.filter.update([gx as f32, gy as f32, gz as f32], [ax as f32, ay as f32, az as f32], dt);
+        Ok(self.filter.quaternion())
+    }
+}
+
+/// Runs the filter over every row and returns the whole output CSV, so a
+/// malformed row leaves nothing half-written.
+pub fn fuse(input: impl BufRead, algorithm: Algorithm, params: [f32; 4]) -> Result<Vec<u8>, CsvError> {
+    let mut rows = NumericRows::new(input, INPUT_COLUMNS)?;
+    let mut filter = RowFilter::new(algorithm, params);
+    let mut out = Vec::with_capacity(1 << 20);
+    out.extend_from_slice(OUTPUT_HEADER.as_bytes());
+    let mut buf = ryu::Buffer::new();
+    while let Some(row) = rows.next_row() {
+        let row = row?;
+        let q = filter.step(&row).map_err(|reason| CsvError { line: rows.line(), reason })?;
+        push_f64(&mut out, row[0], &mut buf);
         for v in [q.w, q.x, q.y, q.z] {
             out.push(b',');
             out.extend_from_slice(buf.format(v).as_bytes());

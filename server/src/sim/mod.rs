@@ -8,3 +8,13 @@ pub mod imu;
 pub mod pty;
 pub mod record;
 pub mod rng;
+
+/// Device ids of a simulated subject's boards: IMU `k` (0 upper, 1 forearm)
+/// and the encoder bridge; the same in recordings and on live ports.
+pub fn imu_id(seed: u64, k: u32) -> u32 {
+    0x6000_0000 | ((seed as u32 & 0xFFFF) << 4) | k
+}
+
+pub fn encoder_id(seed: u64) -> u32 {
+    0x7000_0000 | (seed as u32 & 0xFFFF)
+}

@@ -43,7 +43,7 @@ pub struct LineFaults {
     pub stalled: bool,
 }
 
-/// What a test has asked of a device since it last looked.
+/// What the line faults did so far (bytes sent, dropped, flipped).
 #[derive(Debug, Default)]
 pub struct FaultCounters {
     pub dropped: AtomicU64,
@@ -341,7 +341,7 @@ impl VirtualRig {
                 let mut model = ImuModel::new(arm.clone(), seg, errors.clone(), noise.clone(), t0);
                 model.looping = true;
                 let mut out = Vec::new();
-                let id = 0x6000_0000 | (seed as u32 & 0xFFFF) << 4 | k as u32;
+                let id = super::imu_id(seed, k as u32);
                 let mut b = VirtualImuBoard::new(model, errors.freq_fine, id, &mut out);
                 b.sensor().set_clock_residual_ppm(errors.clock_residual_ppm);
                 Box::new(BootThenRun { board: b, boot: out })
@@ -356,7 +356,7 @@ impl VirtualRig {
             dir,
             Box::new(move || {
                 let mut out = Vec::new();
-                let mut board = VirtualEncoderBoard::new(0x7000_0000 | seed as u32 & 0xFFFF, &mut out);
+                let mut board = VirtualEncoderBoard::new(super::encoder_id(seed), &mut out);
                 board.clock_ppm = ppm;
                 Box::new(BootThenRun { board: Encoder { board, arm: enc_arm.clone(), looping: true }, boot: out })
             }),

@@ -152,7 +152,7 @@ pub fn record(seed: u64, scenario: Scenario, host_setup: HostSetup) -> Result<Re
         let errors = SensorErrors::generate(&mut root.fork(10 + k as u64));
         let model = ImuModel::new(arm.clone(), seg, errors.clone(), root.fork(20 + k as u64), prep);
         let mut out = Vec::new();
-        let id = 0x6000_0000 | (seed as u32 & 0xFFFF) << 4 | k as u32;
+        let id = super::imu_id(seed, k as u32);
         let mut b = VirtualImuBoard::new(model, errors.freq_fine, id, &mut out);
         b.sensor().set_clock_residual_ppm(errors.clock_residual_ppm);
         let mut h = Host::new();
@@ -178,7 +178,7 @@ pub fn record(seed: u64, scenario: Scenario, host_setup: HostSetup) -> Result<Re
         errs.push(errors);
     }
     let mut enc_out = Vec::new();
-    let mut encoder = VirtualEncoderBoard::new(0x7000_0000 | seed as u32 & 0xFFFF, &mut enc_out);
+    let mut encoder = VirtualEncoderBoard::new(super::encoder_id(seed), &mut enc_out);
     encoder.clock_ppm = 40.0 * root.fork(30).normal();
     let enc_gain = 1.0 + 0.005 * root.fork(31).normal();
     let mut enc_host = Host::new();
@@ -314,8 +314,8 @@ pub fn record(seed: u64, scenario: Scenario, host_setup: HostSetup) -> Result<Re
         scenario,
         subject,
         host: host_setup,
-        upper: board_meta(0, &upper, 0x6000_0000 | (seed as u32 & 0xFFFF) << 4),
-        forearm: board_meta(1, &forearm, 0x6000_0000 | (seed as u32 & 0xFFFF) << 4 | 1),
+        upper: board_meta(0, &upper, super::imu_id(seed, 0)),
+        forearm: board_meta(1, &forearm, super::imu_id(seed, 1)),
         encoder_clock_ppm: encoder.clock_ppm,
         encoder_rate_hz: enc_rate,
         duration_s: arm.duration_s,

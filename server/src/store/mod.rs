@@ -249,18 +249,14 @@ impl Store {
 
     /// Every record of one stream, in order.
     pub async fn read_stream(&self, session_id: i64, stream: &str) -> StoreResult<Vec<Record>> {
-        let rows = sqlx::query("SELECT t_first, data FROM chunks WHERE session_id = $1 AND stream = $2 ORDER BY seq")
-            .bind(session_id)
-            .bind(stream)
-            .fetch_all(&self.pool)
-            .await?;
         let mut out = Vec::new();
-        for r in rows {
-            let t: f64 = r.try_get(0)?;
-            let data: Vec<u8> = r.try_get(1)?;
-            out.extend(chunk::decode(&data, t).map_err(StoreError::Other)?);
+        let mut after = 0;
+        loop {
+            let page = self.stream_page(session_id, stream, after, 256).await?;
+            let Some(last) = page.last() else { return Ok(out) };
+            after = last.0;
+            out.extend(page.into_iter().flat_map(|(_, recs)| recs));
         }
-        Ok(out)
     }
 
     /// Moves the WAL into the database file (after it, the file alone is
