@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# The simulated 7-subject cohort of the README's validation table: every
-# subject in P1 and P2, arm at 0°, 45° and 90° (sagittal), all three
-# velocities, recorded with `gonio sim --record` and analysed with
-# `gonio validate` (all algorithms, method total).
-#   scripts/cohort.sh [OUT_DIR]   (default: target/cohort)
+# The simulated cohort of the README's validation tables: 7 subjects, each
+# in P1 and P2, protocol and free board placement, the arm at 0°, 45° and
+# 90° in the sagittal and the frontal plane, all three velocities; recorded
+# with `gonio sim --record` and analysed with `gonio validate` (all four
+# fusion algorithms, both joint-angle methods).
+#   scripts/cohort.sh [OUT_DIR]   (default: target/cohort; ~6 min on 2 cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-target/cohort}
@@ -12,13 +13,20 @@ gonio=target/release/gonio
 mkdir -p "$out"
 dirs=()
 for p in p1 p2; do
-  for incl in 0 45 90; do
-    for seed in 1 2 3 4 5 6 7; do
-      d="$out/$p-$incl-s$seed"
-      "$gonio" sim --record "$d" --seed "$seed" --placement "$p" --inclination "$incl" > /dev/null
-      dirs+=("$d")
+  for m in protocol free; do
+    for pose in sagittal:0 sagittal:45 sagittal:90 frontal:45 frontal:90; do
+      plane=${pose%%:*} incl=${pose##*:}
+      for seed in 1 2 3 4 5 6 7; do
+        d="$out/$p-$m-$plane-$incl-s$seed"
+        dirs+=("$d")
+        [ -f "$d/meta.json" ] && continue
+        while [ "$(jobs -rp | wc -l)" -ge "$(nproc)" ]; do wait -n; done
+        "$gonio" sim --record "$d" --seed "$seed" --placement "$p" --mounting "$m" \
+          --plane "$plane" --inclination "$incl" > /dev/null &
+      done
     done
-    echo "recorded $p at ${incl}°" >&2
+    echo "recording $p, $m placement" >&2
   done
 done
-"$gonio" validate "${dirs[@]}" --out "$out/table.csv"
+wait
+"$gonio" validate "${dirs[@]}" --method all --out "$out/table.csv"

@@ -66,6 +66,17 @@ function showStatus(s) {
   $("btn-stop").disabled = !s.recording;
   $("method").textContent = s.method;
   if (document.activeElement !== $("algorithm")) $("algorithm").value = s.algorithm;
+  if (document.activeElement !== $("joint-method")) $("joint-method").value = s.method;
+  methodStatus = s.method_status || null;
+}
+let methodStatus = null;
+
+// Why a value is provisional, and what to do about it.
+function trustMessage(flags) {
+  if (!(flags & 1)) return "Not calibrated yet: run the relative calibration with the arm still, extended.";
+  const st = methodStatus || {};
+  const moved = st.movement_s ? ` (${st.movement_s.toFixed(0)} s of movement so far)` : "";
+  return `Learning the elbow's axis: flex and extend the elbow fully a few times${moved}.`;
 }
 
 function connect() {
@@ -85,7 +96,7 @@ function connect() {
         $("rom").textContent = (rom[1] - rom[0]).toFixed(0);
       }
       $("trust").hidden = !(m.flags & 4);
-      $("trust").textContent = "Not calibrated yet: run the relative calibration with the arm still, extended.";
+      if (m.flags & 4) $("trust").textContent = trustMessage(m.flags);
     } else if (m.type === "encoder") {
       encoder.push(m.t, [m.angle_deg]); dirty = true;
     } else if (m.type === "status") {
@@ -178,6 +189,7 @@ $("sessions").onclick = async (e) => {
 };
 loadPatients().then(loadSessions);
 $("algorithm").onchange = (e) => post("/api/acquisition/algorithm", { algorithm: e.target.value });
+$("joint-method").onchange = (e) => post("/api/acquisition/method", { method: e.target.value });
 $("btn-connect").onclick = () => post("/api/devices", { port: $("port").value });
 $("devices").onclick = async (e) => {
   const port = e.target.dataset && e.target.dataset.cal;

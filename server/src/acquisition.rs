@@ -102,6 +102,9 @@ pub struct Snapshot {
     pub algorithm: String,
     pub method: String,
     pub reference_deg: Option<f64>,
+    /// The method's account of its estimate (for `flexion`: whether the
+    /// axis has converged, how much movement it has seen).
+    pub method_status: serde_json::Value,
     pub recording: Option<recorder::RecorderStatus>,
     pub live_clients: usize,
 }
@@ -210,6 +213,9 @@ struct Hub {
     pipeline: Pipeline,
     method: String,
     reference: Option<Collect>,
+    /// The pairs of the last accepted reference pose: a method chosen
+    /// afterwards starts from the same pose.
+    reference_pairs: Vec<(BoardSample, BoardSample)>,
     frequency: Option<FreqMeasure>,
     recording: Option<Recording>,
     live: broadcast::Sender<Arc<str>>,
@@ -233,9 +239,10 @@ pub fn start(store: Store, setup: BoardSetup, clock: Clock) -> HubHandle {
         devices: HashMap::new(),
         algorithm,
         params: algorithm.default_params(),
-        pipeline: Pipeline::new(method_by_name("total").expect("total exists")),
-        method: "total".into(),
+        pipeline: Pipeline::new(method_by_name("flexion").expect("flexion exists")),
+        method: "flexion".into(),
         reference: None,
+        reference_pairs: Vec::new(),
         frequency: None,
         recording: None,
         live: live.clone(),
@@ -422,7 +429,10 @@ impl Hub {
                 });
             }
             HubCmd::SetMethod { method, reply } => match method_by_name(&method) {
-                Some(m) => {
+                Some(mut m) => {
+                    if !self.reference_pairs.is_empty() {
+                        let _ = m.set_reference(&self.reference_pairs);
+                    }
                     self.pipeline.method = m;
                     self.method = method;
                     let _ = reply.send(Ok(()));
@@ -824,6 +834,7 @@ impl Hub {
                 .map(|offset| json!({ "offset_deg": offset, "pairs": c.pairs.len(), "method": self.method }));
             if let Ok(v) = &result {
                 self.publish(json!({ "type": "reference", "result": v }));
+                self.reference_pairs = c.pairs.clone();
             }
             let _ = c.reply.send(result);
         } else if let Some(c) = &self.reference {
@@ -851,6 +862,7 @@ impl Hub {
             algorithm: self.algorithm.name().into(),
             method: self.method.clone(),
             reference_deg: self.pipeline.method.reference_deg(),
+            method_status: self.pipeline.method.status(),
             recording: self.recording.as_ref().map(|r| r.recorder.status.borrow().clone()),
             live_clients: self.live.receiver_count(),
         };

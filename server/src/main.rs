@@ -35,7 +35,8 @@ enum Command {
     /// The server: devices, live joint angles, recording, API, dashboard.
     Serve(ServeArgs),
     /// Offline joint angle from two boards' CSVs (`gonio fuse` layout, one
-    /// time base): `t,angle_deg`, relative to the first seconds' pose.
+    /// time base), relative to the first seconds' pose:
+    /// `t,angle_deg,euler1_deg,euler2_deg,euler3_deg,trusted`.
     Joint {
         #[arg(long)]
         upper: PathBuf,
@@ -43,7 +44,7 @@ enum Command {
         forearm: PathBuf,
         #[arg(long, default_value = "gonio", value_parser = parse_algorithm)]
         algorithm: Algorithm,
-        #[arg(long, default_value = "total")]
+        #[arg(long, default_value = "flexion")]
         method: String,
         /// The still reference pose at the start, seconds.
         #[arg(long = "rest-seconds", default_value_t = 8.0)]
@@ -57,7 +58,8 @@ enum Command {
         /// One algorithm, or `all`.
         #[arg(long, default_value = "all")]
         algorithm: String,
-        #[arg(long, default_value = "total")]
+        /// A joint-angle method, several (comma-separated), or `all`.
+        #[arg(long, default_value = "all")]
         method: String,
         #[arg(long = "rest-seconds", default_value_t = 8.0)]
         rest_seconds: f64,
@@ -214,10 +216,19 @@ fn validate(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: O
     use std::collections::BTreeMap;
     let algorithms: Vec<Algorithm> =
         if algorithm == "all" { Algorithm::ALL.to_vec() } else { vec![parse_algorithm(algorithm)?] };
-    // row label → RMSE of each subject
-    let mut table: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let methods: Vec<&str> =
+        if method == "all" { gonio::pipeline::METHODS.to_vec() } else { method.split(',').map(str::trim).collect() };
+    /// Per cell: each subject's RMSE, untrusted share and convergence.
+    #[derive(Default)]
+    struct Cell {
+        rmse: Vec<f64>,
+        untrusted: Vec<f64>,
+        converged_s: Vec<f64>,
+    }
+    let mut table: BTreeMap<(String, &str), Cell> = BTreeMap::new();
+    let mut convergence = Vec::new();
     let mut details = Vec::new();
-    for dir in dirs {
+    for (k, dir) in dirs.iter().enumerate() {
         let meta: serde_json::Value = std::fs::read_to_string(dir.join("meta.json"))
             .ok()
             .and_then(|t| serde_json::from_str(&t).ok())
@@ -228,14 +239,27 @@ fn validate(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: O
         let plane = if sc["plane"] == "Frontal" { "f" } else { "" };
         let free = if sc["mounting"] == "Free" { "-free" } else { "" };
         let suffix = if incl != 0.0 { format!("-{incl:.0}{plane}") } else { String::new() };
-        for &a in &algorithms {
-            let f = gonio::validation::validate_folder(dir, a, method, rest_s)
-                .map_err(|e| format!("{}: {e}", dir.display()))?;
-            for (b, fig) in f.blocks.iter().enumerate() {
-                let label = format!("V{}-{placement}{suffix}{free}_{}", b + 1, a.name());
-                table.entry(label).or_default().push(fig.rmse_deg);
+        for &m in &methods {
+            for &a in &algorithms {
+                let f = gonio::validation::validate_folder(dir, a, m, rest_s)
+                    .map_err(|e| format!("{}: {e}", dir.display()))?;
+                for (b, fig) in f.blocks.iter().enumerate() {
+                    let label = format!("V{}-{placement}{suffix}{free}_{}", b + 1, a.name());
+                    let cell = table.entry((label, m)).or_default();
+                    cell.rmse.push(fig.rmse_deg);
+                    cell.untrusted.push(f.untrusted_fraction);
+                    if let Some(c) = f.method_status["converged_after_s"].as_f64() {
+                        cell.converged_s.push(c);
+                    }
+                }
+                if let Some(c) = f.method_status["converged_after_s"].as_f64() {
+                    convergence.push(c);
+                }
+                details.push(serde_json::json!({ "dir": dir.display().to_string(), "figures": f }));
             }
-            details.push(serde_json::json!({ "dir": dir.display().to_string(), "figures": f }));
+        }
+        if dirs.len() >= 10 && (k + 1) % 10 == 0 {
+            eprintln!("validated {} of {} recordings", k + 1, dirs.len());
         }
     }
     let stats = |v: &[f64]| {
@@ -244,13 +268,46 @@ fn validate(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: O
         let sd = if v.len() > 1 { (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
         (m, sd)
     };
-    println!("| configuration | method | mean RMSE (°) | std | subjects |");
-    println!("|---|---|---|---|---|");
-    let mut csv = String::from("configuration,method,mean_rmse_deg,std_rmse_deg,subjects\n");
-    for (label, v) in &table {
-        let (m, sd) = stats(v);
-        println!("| {label} | {method} | {m:.2} | {sd:.2} | {} |", v.len());
-        csv.push_str(&format!("{label},{method},{m:.4},{sd:.4},{}\n", v.len()));
+    // Markdown: one row per configuration, one column per method and
+    // algorithm, "mean ± std (worst)" over the subjects; the CSV has
+    // every figure per cell.
+    let mut columns: Vec<(&str, &str)> = Vec::new();
+    for &m in &methods {
+        for a in &algorithms {
+            columns.push((m, a.name()));
+        }
+    }
+    let mut rows: BTreeMap<String, BTreeMap<(&str, &str), String>> = BTreeMap::new();
+    let mut csv = String::from(
+        "configuration,algorithm,method,mean_rmse_deg,std_rmse_deg,worst_rmse_deg,subjects,untrusted_fraction,converged_after_s\n",
+    );
+    for ((label, method), c) in &table {
+        let (m, sd) = stats(&c.rmse);
+        let worst = c.rmse.iter().copied().fold(0.0, f64::max);
+        let (u, _) = stats(&c.untrusted);
+        let conv = if c.converged_s.is_empty() { String::new() } else { format!("{:.1}", stats(&c.converged_s).0) };
+        let (config, alg) = label.rsplit_once('_').unwrap_or((label, ""));
+        csv.push_str(&format!("{config},{alg},{method},{m:.4},{sd:.4},{worst:.4},{},{u:.4},{conv}\n", c.rmse.len()));
+        let alg = algorithms.iter().map(|a| a.name()).find(|n| *n == alg).unwrap_or("");
+        rows.entry(config.to_string()).or_default().insert((method, alg), format!("{m:.2} ± {sd:.2} ({worst:.2})"));
+    }
+    let header: Vec<String> = columns.iter().map(|(m, a)| format!("{m} {a}")).collect();
+    println!("| configuration | {} |", header.join(" | "));
+    println!("|---|{}", "---|".repeat(columns.len()));
+    for (config, cells) in &rows {
+        let v: Vec<&str> = columns.iter().map(|k| cells.get(k).map_or("–", String::as_str)).collect();
+        println!("| {config} | {} |", v.join(" | "));
+    }
+    if !convergence.is_empty() {
+        convergence.sort_by(f64::total_cmp);
+        let q = |p: f64| convergence[((convergence.len() - 1) as f64 * p).round() as usize];
+        println!(
+            "\nAxis convergence, seconds of movement: median {:.1}, 90th percentile {:.1}, max {:.1} ({} sessions)",
+            q(0.5),
+            q(0.9),
+            q(1.0),
+            convergence.len()
+        );
     }
     if let Some(out) = out {
         std::fs::write(&out, csv).map_err(|e| format!("{}: {e}", out.display()))?;
@@ -411,14 +468,18 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Joint { upper, forearm, algorithm, method, rest_seconds } => {
             let u = gonio::validation::read_imu_csv(&upper)?;
             let f = gonio::validation::read_imu_csv(&forearm)?;
-            let angles = gonio::validation::joint_angles(&u, &f, algorithm, &method, rest_seconds)?;
-            let mut out = String::from("t,angle_deg\n");
+            let run = gonio::validation::joint_angles(&u, &f, algorithm, &method, rest_seconds)?;
+            // Euler angles: the method's three components (for `flexion`,
+            // ISB flexion, carrying, pronation); trusted 0 marks values
+            // the method does not stand by yet.
+            let mut out = String::from("t,angle_deg,euler1_deg,euler2_deg,euler3_deg,trusted\n");
             let mut b = ryu::Buffer::new();
-            for (t, a) in angles {
-                out.push_str(b.format(t));
-                out.push(',');
-                out.push_str(b.format(a));
-                out.push('\n');
+            for j in &run.samples {
+                for v in [j.t, j.angle_deg, j.euler_deg[0], j.euler_deg[1], j.euler_deg[2]] {
+                    out.push_str(b.format(v));
+                    out.push(',');
+                }
+                out.push_str(if j.flags & gonio::pipeline::joint_flags::UNTRUSTED == 0 { "1\n" } else { "0\n" });
             }
             match io::stdout().lock().write_all(out.as_bytes()) {
                 Err(e) if e.kind() == io::ErrorKind::BrokenPipe => Ok(()),

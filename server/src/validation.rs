@@ -12,7 +12,7 @@ use gonio_firmware::fusion::Algorithm;
 use serde::Serialize;
 
 use crate::csv::NumericRows;
-use crate::pipeline::{method_by_name, BoardSample, Pairer};
+use crate::pipeline::{joint_flags, method_by_name, BoardSample, JointSample, Pairer};
 
 /// One board's CSV (`t,gx,gy,gz,ax,ay,az`).
 pub fn read_imu_csv(path: &Path) -> Result<Vec<[f64; 7]>, String> {
@@ -40,7 +40,7 @@ pub fn read_angle_csv(path: &Path) -> Result<Vec<(f64, f64)>, String> {
 }
 
 /// Orientation of every row with a board filter, as the board would.
-fn fuse(rows: &[[f64; 7]], algorithm: Algorithm) -> Result<Vec<BoardSample>, String> {
+pub fn fuse(rows: &[[f64; 7]], algorithm: Algorithm) -> Result<Vec<BoardSample>, String> {
     let mut f = crate::offline::fuse::RowFilter::new(algorithm, algorithm.default_params());
     rows.iter()
         .enumerate()
@@ -54,6 +54,20 @@ fn fuse(rows: &[[f64; 7]], algorithm: Algorithm) -> Result<Vec<BoardSample>, Str
         .collect()
 }
 
+/// What a method made of a recording: every joint sample, and the
+/// method's own account of itself at the end (see [`JointMethod::status`]).
+pub struct JointRun {
+    pub samples: Vec<JointSample>,
+    pub status: serde_json::Value,
+}
+
+impl JointRun {
+    /// `(t, angle, trusted)` for [`analyse`].
+    pub fn points(&self) -> Vec<(f64, f64, bool)> {
+        self.samples.iter().map(|j| (j.t, j.angle_deg, j.flags & joint_flags::UNTRUSTED == 0)).collect()
+    }
+}
+
 /// `gonio joint`: the joint angle of two boards' data on a common time
 /// base, relative to the pose of the first `rest_s` seconds.
 pub fn joint_angles(
@@ -62,7 +76,7 @@ pub fn joint_angles(
     algorithm: Algorithm,
     method: &str,
     rest_s: f64,
-) -> Result<Vec<(f64, f64)>, String> {
+) -> Result<JointRun, String> {
     let mut m = method_by_name(method)
         .ok_or_else(|| format!("unknown method `{method}` ({})", crate::pipeline::METHODS.join(", ")))?;
     let mut pairer = Pairer::default();
@@ -77,7 +91,8 @@ pub fn joint_angles(
     let t0 = pairs.first().ok_or("no overlapping samples from the two boards")?.1.t;
     let reference: Vec<_> = pairs.iter().copied().filter(|p| p.1.t < t0 + rest_s).collect();
     m.set_reference(&reference).map_err(|e| format!("reference pose (first {rest_s} s): {e}"))?;
-    Ok(pairs.iter().map(|(u, f)| (f.t, m.update(u, f).angle_deg)).collect())
+    let samples = pairs.iter().map(|(u, f)| m.update(u, f)).collect();
+    Ok(JointRun { samples, status: m.status() })
 }
 
 /// Linear interpolation of `series` (sorted by t) at `t`.
@@ -265,6 +280,11 @@ pub struct SessionFigures {
     pub repetitions: Vec<(Repetition, Figures)>,
     pub blocks: Vec<Figures>,
     pub session: Figures,
+    /// Share of the repetitions' samples the method flagged untrusted
+    /// (left out of the figures: the dashboard shows them as provisional).
+    pub untrusted_fraction: f64,
+    /// The method's account of itself (e.g. when its axis converged).
+    pub method_status: serde_json::Value,
 }
 
 /// The whole analysis of one recording folder (`gonio sim --record` layout).
@@ -272,19 +292,27 @@ pub fn validate_folder(dir: &Path, algorithm: Algorithm, method: &str, rest_s: f
     let upper = read_imu_csv(&dir.join("upper.csv"))?;
     let forearm = read_imu_csv(&dir.join("forearm.csv"))?;
     let encoder = read_angle_csv(&dir.join("encoder.csv"))?;
-    let imu = joint_angles(&upper, &forearm, algorithm, method, rest_s)?;
-    Ok(analyse(&imu, &encoder, algorithm.name(), method))
+    let run = joint_angles(&upper, &forearm, algorithm, method, rest_s)?;
+    let mut f = analyse(&run.points(), &encoder, algorithm.name(), method);
+    f.method_status = run.status;
+    Ok(f)
 }
 
-/// The analysis of joint angles against the encoder, both `(t, degrees)`.
-pub fn analyse(imu: &[(f64, f64)], encoder: &[(f64, f64)], algorithm: &str, method: &str) -> SessionFigures {
-    let offset = align(imu, encoder, 0.5);
+/// The analysis of joint angles `(t, degrees, trusted)` against the
+/// encoder `(t, degrees)`. All samples decide the encoder's time offset;
+/// only trusted ones count in the figures.
+pub fn analyse(imu: &[(f64, f64, bool)], encoder: &[(f64, f64)], algorithm: &str, method: &str) -> SessionFigures {
+    let all_points: Vec<(f64, f64)> = imu.iter().map(|p| (p.0, p.1)).collect();
+    let offset = align(&all_points, encoder, 0.5);
     let shifted: Vec<(f64, f64)> = encoder.iter().map(|&(t, a)| (t + offset, a)).collect();
     let reps = segment(&shifted, 30.0, 2.5);
+    let (mut total, mut untrusted) = (0usize, 0usize);
     // imu is in time order: a repetition's samples are one slice of it.
-    let paired = |t0: f64, t1: f64| -> Vec<(f64, f64)> {
+    let mut paired = |t0: f64, t1: f64| -> Vec<(f64, f64)> {
         let (i, j) = (imu.partition_point(|s| s.0 < t0), imu.partition_point(|s| s.0 <= t1));
-        imu[i..j].iter().filter_map(|&(t, a)| interp(&shifted, t).map(|e| (a, e))).collect()
+        total += j - i;
+        untrusted += imu[i..j].iter().filter(|s| !s.2).count();
+        imu[i..j].iter().filter(|s| s.2).filter_map(|&(t, a, _)| interp(&shifted, t).map(|e| (a, e))).collect()
     };
     let per_rep: Vec<Vec<(f64, f64)>> = reps.iter().map(|r| paired(r.start_s, r.end_s)).collect();
     let repetitions: Vec<(Repetition, Figures)> = reps.iter().zip(&per_rep).map(|(r, p)| (*r, figures(p))).collect();
@@ -304,6 +332,8 @@ pub fn analyse(imu: &[(f64, f64)], encoder: &[(f64, f64)], algorithm: &str, meth
         repetitions,
         blocks,
         session: figures(&all),
+        untrusted_fraction: if total > 0 { untrusted as f64 / total as f64 } else { 0.0 },
+        method_status: serde_json::Value::Null,
     }
 }
 
@@ -378,12 +408,15 @@ pub async fn reprocess_session(
 pub async fn validate_session(store: &crate::store::Store, id: i64) -> Result<SessionFigures, String> {
     use crate::store::Record;
     let session = store.session(id).await.map_err(|e| e.to_string())?;
-    let joint: Vec<(f64, f64)> = store
+    let joint: Vec<(f64, f64, bool)> = store
         .read_stream(id, "joint")
         .await
         .map_err(|e| e.to_string())?
         .iter()
-        .filter_map(|r| if let Record::Joint(j) = r { Some((j.t, f64::from(j.angle_deg))) } else { None })
+        .filter_map(|r| {
+            let Record::Joint(j) = r else { return None };
+            Some((j.t, f64::from(j.angle_deg), j.flags & joint_flags::UNTRUSTED == 0))
+        })
         .collect();
     let encoder: Vec<(f64, f64)> = store
         .read_stream(id, "encoder")
@@ -403,8 +436,11 @@ pub async fn validate_session(store: &crate::store::Store, id: i64) -> Result<Se
         ));
     }
     let f = analyse(&joint, &encoder, &session.algorithm, &session.method);
-    let mut rows =
-        vec![("session".to_string(), f.session, serde_json::json!({ "encoder_offset_s": f.encoder_offset_s }))];
+    let mut rows = vec![(
+        "session".to_string(),
+        f.session,
+        serde_json::json!({ "encoder_offset_s": f.encoder_offset_s, "untrusted_fraction": f.untrusted_fraction }),
+    )];
     for (b, fig) in f.blocks.iter().enumerate() {
         rows.push((format!("block-{}", b + 1), *fig, serde_json::json!({})));
     }

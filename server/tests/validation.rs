@@ -59,3 +59,49 @@ fn a_small_cohort_keeps_its_figures() {
 const MEASURED_V1: f64 = 6.95;
 const MEASURED_V2: f64 = 6.98;
 const MEASURED_V3: f64 = 6.84;
+
+/// The `flexion` method where the thesis' angle fails (arm raised, boards
+/// strapped on anyhow): two short sessions through the whole chain. The
+/// session RMSEs were measured when this was written and must stay within
+/// 0.75° of it; the method must converge and stay trusted.
+#[test]
+fn flexion_keeps_its_figures_with_the_arm_raised_and_free_placement() {
+    use gonio::sim::arm::{Mounting, Placement, Plane};
+    let cases = [
+        (31, Placement::P1, Plane::Frontal, 45.0, Algorithm::Madgwick, MEASURED_FLEXION[0]),
+        (32, Placement::P2, Plane::Sagittal, 90.0, Algorithm::Gonio, MEASURED_FLEXION[1]),
+    ];
+    for (seed, placement, plane, incl, algorithm, measured) in cases {
+        let tmp = tempfile::tempdir().unwrap();
+        let scenario = Scenario {
+            reps: 3,
+            placement,
+            plane,
+            inclination_deg: incl,
+            mounting: Mounting::Free,
+            ..Scenario::default()
+        };
+        record(seed, scenario, HostSetup::default()).unwrap().write(tmp.path()).unwrap();
+        let total = validate_folder(tmp.path(), algorithm, "total", 8.0).unwrap();
+        let f = validate_folder(tmp.path(), algorithm, "flexion", 8.0).unwrap();
+        println!(
+            "seed {seed}: flexion {:.2}° ({:.0} % untrusted, converged after {} s), total {:.2}°",
+            f.session.rmse_deg,
+            f.untrusted_fraction * 100.0,
+            f.method_status["converged_after_s"],
+            total.session.rmse_deg
+        );
+        assert_eq!(f.repetitions.len(), 9);
+        assert!(f.method_status["trusted"].as_bool().unwrap(), "{}", f.method_status);
+        assert!(f.untrusted_fraction < 0.35, "{}", f.untrusted_fraction);
+        assert!(
+            (f.session.rmse_deg - measured).abs() < 0.75,
+            "{:.2}° now, {measured:.2}° measured",
+            f.session.rmse_deg
+        );
+        // Where the thesis' angle is off by tens of degrees.
+        assert!(total.session.rmse_deg > 3.0 * f.session.rmse_deg, "total {:?}", total.session);
+    }
+}
+
+const MEASURED_FLEXION: [f64; 2] = [0.85, 1.38];

@@ -162,7 +162,7 @@ pub async fn create_session(
         (&mut n.protocol, "validation"),
         (&mut n.configuration, "P1"),
         (&mut n.algorithm, "gonio"),
-        (&mut n.method, "total"),
+        (&mut n.method, "flexion"),
     ] {
         if field.is_empty() {
             *field = default.into();

@@ -7,8 +7,10 @@
 //! 3. a [`JointMethod`] turns the pair into angles: [`total::Total`] is the
 //!    thesis' method (relative quaternion q_upper⁻¹ ⊗ q_forearm, total angle
 //!    2·acos|w| minus the relative-calibration offset, Euler angles, yaw
-//!    de-drift at rest); other methods plug in beside it.
+//!    de-drift at rest); [`flexion::Flexion`] is the anatomical flexion
+//!    angle on the estimated hinge axis, drift-free.
 
+pub mod flexion;
 pub mod sync;
 pub mod total;
 
@@ -78,6 +80,11 @@ pub trait JointMethod: Send {
     /// Everything that decides the next outputs, for re-processing.
     fn state(&self) -> serde_json::Value;
     fn restore(&mut self, state: &serde_json::Value) -> Result<(), String>;
+    /// What the method can say about its own estimate, for displays and
+    /// reports (e.g. whether its axis has converged).
+    fn status(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
 }
 
 /// Host times on a microsecond grid: the recorder stores them exactly so,
@@ -185,12 +192,30 @@ impl Pipeline {
     }
 }
 
-/// A method by name (`total`; the flexion method joins here).
+/// A method by name.
 pub fn method_by_name(name: &str) -> Option<Box<dyn JointMethod>> {
     match name {
         "total" => Some(Box::new(total::Total::default())),
+        "flexion" => Some(Box::new(flexion::Flexion::default())),
         _ => None,
     }
 }
 
-pub const METHODS: [&str; 1] = ["total"];
+pub const METHODS: [&str; 2] = ["total", "flexion"];
+
+/// A reference pose needs the arm still: at most a tenth of the samples
+/// may move.
+pub fn check_still(pairs: &[(BoardSample, BoardSample)]) -> Result<(), String> {
+    if pairs.is_empty() {
+        return Err("no samples from both boards during the reference period".into());
+    }
+    let limit = total::STILL_GYRO_RAD_S * 2.0;
+    let moving = pairs.iter().filter(|(u, f)| u.gyro.norm() > limit || f.gyro.norm() > limit).count();
+    if moving * 10 > pairs.len() {
+        return Err(format!(
+            "the arm moved during the reference period ({moving} of {} samples moving): keep still and repeat",
+            pairs.len()
+        ));
+    }
+    Ok(())
+}

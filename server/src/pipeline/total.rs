@@ -110,19 +110,7 @@ impl JointMethod for Total {
     }
 
     fn set_reference(&mut self, pairs: &[(BoardSample, BoardSample)]) -> Result<f64, String> {
-        if pairs.is_empty() {
-            return Err("no samples from both boards during the reference period".into());
-        }
-        let moving = pairs
-            .iter()
-            .filter(|(u, f)| u.gyro.norm() > STILL_GYRO_RAD_S * 2.0 || f.gyro.norm() > STILL_GYRO_RAD_S * 2.0)
-            .count();
-        if moving * 10 > pairs.len() {
-            return Err(format!(
-                "the arm moved during the reference period ({moving} of {} samples moving): keep still and repeat",
-                pairs.len()
-            ));
-        }
+        super::check_still(pairs)?;
         // A fresh reference: the drift line restarts from this pose.
         self.drift = Line::default();
         self.last_heading = None;

@@ -1,0 +1,224 @@
+//! The elbow's flexion axis in both sensor frames, and the boards' relative
+//! heading, from the hinge constraint (Seel et al. 2014; Laidig et al.
+//! 2017): the flexion axis is one line in space, so the upper-arm board's
+//! axis j1 and the forearm board's axis j2, both turned into the earth
+//! frame, coincide — once the forearm's heading is turned by the boards'
+//! unknown relative heading δ about the vertical:
+//!
+//!   R_u·j1 = Rz(δ)·R_f·j2        for every sample.
+//!
+//! For a fixed δ, the unit vectors minimising Σ‖R_u·j1 − Rz(δ)·R_f·j2‖² =
+//! 2N − 2·j1ᵀ·M(δ)·j2, with M(δ) = Σ R_uᵀ·Rz(δ)·R_f, are M(δ)'s first
+//! singular pair, and the cost is 2·(N − σ₁). As
+//! Rz(δ) = zzᵀ + cos δ·(I − zzᵀ) + sin δ·[z]×,
+//! M(δ) = C + cos δ·A + sin δ·B: three 3×3 running sums
+//! hold everything the fit needs, however long the recording. δ is then a
+//! one-dimensional search. δ is observable only as far as the upper arm
+//! rotates about non-vertical axes: with the upper arm still, every δ fits
+//! (and the flexion angle is the same for all of them); with the axis
+//! vertical (arm abducted 90°) none is better. A weak prior keeps δ where it
+//! was then, and the reference pose absorbs it.
+
+use nalgebra::Matrix3;
+
+use crate::pipeline::{Q, V};
+
+/// Sums for the hinge fit, with forgetting so the estimate follows the
+/// straps shifting slowly over a long session.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct HingeSums {
+    a: Matrix3<f64>,
+    b: Matrix3<f64>,
+    c: Matrix3<f64>,
+    /// Σ weights (the effective number of samples).
+    w: f64,
+}
+
+/// One fit of the axes.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HingeFit {
+    /// Flexion axis, upper-arm sensor frame (unit).
+    pub j1: V,
+    /// Flexion axis, forearm sensor frame (unit), at δ.
+    pub j2: V,
+    /// Relative heading to apply to the forearm board, rad.
+    pub delta: f64,
+    /// (σ₁ − σ₂)/N: how well the data single the axis out (0 for no
+    /// movement; ~0.1 for a 90° flexion).
+    pub gap: f64,
+    /// RMS distance of the two axes in the earth frame, rad (~0 for a
+    /// hinge; grows with soft tissue and pronation).
+    pub residual: f64,
+    /// Curvature of the normalised cost in δ: how observable the heading
+    /// is. It grows with the upper arm's own rotations (with the upper arm
+    /// still, any heading fits, and none changes the flexion angle) and
+    /// vanishes with the axis vertical.
+    pub heading_information: f64,
+}
+
+fn skew_z() -> Matrix3<f64> {
+    Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+impl HingeSums {
+    /// Adds one sample (orientations sensor → earth; the forearm's already
+    /// corrected for the heading drift measured at rest).
+    pub fn add(&mut self, qu: &Q, qf: &Q, forget: f64) {
+        let ru = qu.to_rotation_matrix().into_inner();
+        let rf = qf.to_rotation_matrix().into_inner();
+        let zz = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+        let rut = ru.transpose();
+        let zzf = zz * rf;
+        self.a = self.a * forget + rut * (rf - zzf);
+        self.b = self.b * forget + rut * (skew_z() * rf);
+        self.c = self.c * forget + rut * zzf;
+        self.w = self.w * forget + 1.0;
+    }
+
+    pub fn weight(&self) -> f64 {
+        self.w
+    }
+
+    fn m(&self, delta: f64) -> Matrix3<f64> {
+        self.c + self.a * delta.cos() + self.b * delta.sin()
+    }
+
+    /// Singular values (descending) and the first pair.
+    fn svd(&self, delta: f64) -> ([f64; 3], V, V) {
+        let svd = self.m(delta).svd(true, true);
+        let mut idx = [0usize, 1, 2];
+        idx.sort_by(|&i, &j| svd.singular_values[j].total_cmp(&svd.singular_values[i]));
+        let s = idx.map(|i| svd.singular_values[i]);
+        let u = svd.u.expect("requested").column(idx[0]).into_owned();
+        let vt = svd.v_t.expect("requested").row(idx[0]).transpose();
+        (s, u, vt)
+    }
+
+    /// Normalised score of δ: σ₁/N, less a weak pull towards `prior`.
+    fn score(&self, delta: f64, prior: f64, pull: f64) -> f64 {
+        self.svd(delta).0[0] / self.w - 0.5 * pull * wrap(delta - prior).powi(2)
+    }
+
+    /// The best axes and heading, `prior` being the heading so far. `pull`
+    /// is the prior's weight against the data's curvature (≈ 1 for a
+    /// horizontal axis).
+    pub fn fit(&self, prior: f64, pull: f64) -> Option<HingeFit> {
+        if self.w < 1.0 {
+            return None;
+        }
+        // Coarse grid, then golden-section refinement around the best.
+        let steps = 72;
+        let mut best = (f64::MIN, prior);
+        for k in 0..steps {
+            let d = prior + wrap(k as f64 * std::f64::consts::TAU / steps as f64);
+            let s = self.score(d, prior, pull);
+            if s > best.0 {
+                best = (s, d);
+            }
+        }
+        let h = std::f64::consts::TAU / steps as f64;
+        let (mut lo, mut hi) = (best.1 - h, best.1 + h);
+        let g = 0.618_033_988_749_895;
+        let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        let (mut f1, mut f2) = (self.score(x1, prior, pull), self.score(x2, prior, pull));
+        for _ in 0..30 {
+            if f1 > f2 {
+                hi = x2;
+                x2 = x1;
+                f2 = f1;
+                x1 = hi - g * (hi - lo);
+                f1 = self.score(x1, prior, pull);
+            } else {
+                lo = x1;
+                x1 = x2;
+                f1 = f2;
+                x2 = lo + g * (hi - lo);
+                f2 = self.score(x2, prior, pull);
+            }
+        }
+        let delta = wrap(0.5 * (lo + hi));
+        let (s, j1, j2) = self.svd(delta);
+        let e = 0.02;
+        let f = |d: f64| self.svd(d).0[0] / self.w;
+        let curvature = (2.0 * f(delta) - f(delta + e) - f(delta - e)) / (e * e);
+        Some(HingeFit {
+            j1: j1.normalize(),
+            j2: j2.normalize(),
+            delta,
+            gap: (s[0] - s[1]) / self.w,
+            residual: (2.0 * (1.0 - (s[0] / self.w).min(1.0))).sqrt(),
+            heading_information: curvature.max(0.0),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rot(axis: V, deg: f64) -> Q {
+        Q::from_scaled_axis(axis.normalize() * deg.to_radians())
+    }
+
+    /// A hinge about `axis_e` (earth), the upper board at `mu`, the forearm
+    /// board at `mf` (sensor → segment), forearm heading off by `delta`.
+    fn hinge_sums(axis_e: V, mu: Q, mf: Q, delta_deg: f64, wobble: bool) -> HingeSums {
+        let mut s = HingeSums::default();
+        for k in 0..600 {
+            let t = k as f64 * 0.01;
+            let theta = 60.0 * (1.0 - (t * 2.0).cos());
+            // The upper arm swings about another axis (or stays still):
+            // only its movement makes the heading observable.
+            let w = if wobble { rot(V::new(1.0, 0.3, 0.0), 25.0 * (t * 3.1).sin()) } else { Q::identity() };
+            let upper_seg = w;
+            let forearm_seg = w * rot(axis_e, theta);
+            let qu = upper_seg * mu;
+            let qf = rot(V::z(), -delta_deg) * forearm_seg * mf;
+            s.add(&qu, &qf, 1.0);
+        }
+        s
+    }
+
+    #[test]
+    fn finds_a_horizontal_axis_and_the_heading_from_arbitrary_mountings() {
+        let axis = V::new(0.0, -1.0, 0.0);
+        let mu = rot(V::new(0.3, -1.0, 0.5), 130.0);
+        let mf = rot(V::new(-0.7, 0.2, 1.0), 75.0);
+        let s = hinge_sums(axis, mu, mf, 40.0, true);
+        let fit = s.fit(0.0, 1e-6).unwrap();
+        let j1_true = mu.inverse() * axis;
+        let j2_true = mf.inverse() * axis;
+        let sign = fit.j1.dot(&j1_true).signum();
+        assert!((fit.j1 * sign - j1_true).norm() < 1e-3, "{fit:?} vs {j1_true:?}");
+        assert!((fit.j2 * sign - j2_true).norm() < 1e-3, "{:?} vs {j2_true:?}", fit.j2);
+        assert!((fit.delta.to_degrees() - 40.0).abs() < 0.1, "{}", fit.delta.to_degrees());
+        assert!(fit.heading_information > 0.005, "{}", fit.heading_information);
+        assert!(fit.gap > 0.05 && fit.residual < 1e-3);
+    }
+
+    #[test]
+    fn a_vertical_axis_leaves_the_heading_at_its_prior() {
+        let s = hinge_sums(V::z(), rot(V::x(), 20.0), rot(V::y(), -35.0), 25.0, false);
+        let fit = s.fit(0.3, 1e-6).unwrap();
+        assert!(fit.heading_information < 1e-6, "{}", fit.heading_information);
+        assert!((fit.delta - 0.3).abs() < 1e-3, "{}", fit.delta);
+        // The forearm axis is still found exactly; the upper one up to the
+        // unobservable heading, which keeps it vertical in the earth frame.
+        let j2_true = rot(V::y(), -35.0).inverse() * V::z();
+        assert!((fit.j2 * fit.j2.dot(&j2_true).signum() - j2_true).norm() < 1e-3);
+    }
+
+    #[test]
+    fn no_movement_does_not_single_out_an_axis() {
+        let mut s = HingeSums::default();
+        for _ in 0..500 {
+            s.add(&rot(V::x(), 10.0), &rot(V::y(), 50.0), 1.0);
+        }
+        assert!(s.fit(0.0, 1e-6).unwrap().gap < 1e-9);
+        assert!(HingeSums::default().fit(0.0, 0.01).is_none());
+    }
+}

@@ -1,0 +1,399 @@
+//! `flexion`: the elbow's anatomical flexion/extension (and pronation/
+//! supination), drift-free, whatever the arm's elevation and however the
+//! boards sit on the segments.
+//!
+//! 1. [`axes`]: the flexion axis in each board's frame and the boards'
+//!    relative heading, from the hinge constraint over the movements so far
+//!    (refitted every second of movement, so it is refined online);
+//! 2. [`heading`]: the relative heading drift where the constraint cannot
+//!    see it (axis vertical), from the still periods;
+//! 3. the angles: anatomical frames built on the axes (upper arm: Z along
+//!    the flexion axis; forearm: Y perpendicular to it), the relative
+//!    orientation decomposed Z–X′–Y″ as ISB recommends for the elbow (Wu et
+//!    al. 2005): flexion (Z), carrying/varus–valgus (X′), pronation (Y″), each
+//!    relative to the reference pose, as the encoder is. Flexion is positive
+//!    in the direction the elbow moves from the reference (extension).
+//!
+//! Until the axis has converged (enough range of movement, two stable
+//! refits in a row) the values are flagged untrusted.
+
+pub mod axes;
+pub mod heading;
+
+use nalgebra::Matrix3;
+
+use self::axes::{HingeFit, HingeSums};
+use self::heading::HeadingDrift;
+use super::{joint_flags, BoardSample, JointMethod, JointSample, Q, V};
+
+/// A forearm faster than this, rad/s, is a movement sample for the fit.
+pub const MOVING_RAD_S: f64 = 0.35;
+/// Refit after this many new movement samples (~1 s at 104 Hz).
+const REFIT_EVERY: u32 = 100;
+/// Old movement fades from the fit with this time constant, s of movement.
+const FORGET_S: f64 = 180.0;
+/// The prior's weight on the heading (see [`HingeSums::fit`]).
+const HEADING_PULL: f64 = 1e-6;
+/// Range of flexion the fit must have seen before it is trusted, degrees.
+pub const MIN_RANGE_DEG: f64 = 30.0;
+/// A refit that moves an axis by less than this is stable, degrees.
+const STABLE_DEG: f64 = 2.0;
+/// After convergence, a refit moving an axis by more than this means the
+/// board moved on the skin: the estimate converges again.
+const JUMP_DEG: f64 = 10.0;
+/// Time constant of the hinge's heading tracking, s (with the axis
+/// horizontal; longer as it tilts towards the vertical).
+const TRACK_S: f64 = 10.0;
+/// Time constant of the pull of the gyroscope-integrated angle towards
+/// the orientation-based one, s, with the axis horizontal.
+const BLEND_S: f64 = 1.0;
+
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
+struct Reference {
+    qu: Q,
+    qf: Q,
+    /// Heading drift correction at the reference.
+    correction: f64,
+    /// Set by the therapist (false: the first pose seen, provisionally).
+    confirmed: bool,
+}
+
+#[derive(Default, serde::Serialize, serde::Deserialize)]
+pub struct Flexion {
+    sums: HingeSums,
+    fit: Option<HingeFit>,
+    drift: HeadingDrift,
+    /// Sensor axes the frames' second axes are built from: chosen once
+    /// (the least aligned with the flexion axis), so the frames move
+    /// continuously as the axis is refined.
+    upper_seed: Option<usize>,
+    forearm_seed: Option<usize>,
+    reference: Option<Reference>,
+    /// Heading drift seen by the hinge constraint in movement, rad: the
+    /// instantaneous misalignment of the two boards' axes about the
+    /// vertical, low-passed. A constant heading is the fit's δ; this follows
+    /// its changes, which a fit of constant δ cannot.
+    tracked: f64,
+    since_fit: u32,
+    stable_fits: u32,
+    /// The boards' residual gyroscope biases (sensor frames), the mean
+    /// reading over the last long still period.
+    bias: [V; 2],
+    #[serde(default)]
+    still_sum: Option<(f64, [V; 2], f64)>,
+    /// Flexion integrated from the gyroscopes about the axes, degrees,
+    /// pulled towards the orientation-based angle as fast as that one is
+    /// drift-free (see [`Flexion::blend`]).
+    blended: Option<f64>,
+    /// Seconds of movement seen, and when the estimate became trusted.
+    moving_s: f64,
+    pub converged_after_s: Option<f64>,
+    /// ∫θ dt over movement since the reference: its sign fixes the sign of
+    /// the axis (movement from extension is flexion).
+    sign_integral: f64,
+    sign_s: f64,
+    range: Option<(f64, f64)>,
+    last_t: Option<f64>,
+}
+
+fn mean_q(qs: impl Iterator<Item = Q>) -> Option<Q> {
+    let mut sum = nalgebra::Vector4::zeros();
+    let mut first: Option<nalgebra::Vector4<f64>> = None;
+    for q in qs {
+        let v = q.into_inner().coords;
+        let f = *first.get_or_insert(v);
+        sum += if v.dot(&f) < 0.0 { -v } else { v };
+    }
+    first.map(|_| Q::new_normalize(nalgebra::Quaternion::from(sum)))
+}
+
+/// A unit vector perpendicular to `axis`, built from sensor axis `seed`.
+fn perpendicular(axis: &V, seed: usize) -> V {
+    let e = V::ith(seed, 1.0);
+    (e - axis * axis.dot(&e)).normalize()
+}
+
+fn least_aligned(axis: &V) -> usize {
+    (0..3).min_by(|&i, &j| axis[i].abs().total_cmp(&axis[j].abs())).unwrap_or(0)
+}
+
+fn wrap_deg(a: f64) -> f64 {
+    (a + 180.0).rem_euclid(360.0) - 180.0
+}
+
+impl Flexion {
+    fn forearm_turned(&self, qf: &Q, correction: f64) -> Q {
+        let delta = self.fit.map_or(0.0, |f| f.delta);
+        Q::from_axis_angle(&V::z_axis(), delta + correction) * qf
+    }
+
+    /// ISB Z–X′–Y″ angles (degrees) of the relative orientation, absolute
+    /// (not yet relative to the reference).
+    fn isb(&self, fit: &HingeFit, qu: &Q, qf_turned: &Q) -> [f64; 3] {
+        let (j1, j2) = (fit.j1, fit.j2);
+        let x_u = perpendicular(&j1, self.upper_seed.unwrap_or(0));
+        let upper = Matrix3::from_columns(&[x_u, j1.cross(&x_u), j1]);
+        let y_f = perpendicular(&j2, self.forearm_seed.unwrap_or(0));
+        let forearm = Matrix3::from_columns(&[y_f.cross(&j2), y_f, j2]);
+        let rel = (qu.inverse() * qf_turned).to_rotation_matrix().into_inner();
+        let r = upper.transpose() * rel * forearm;
+        // R = Rz(a)·Rx(b)·Ry(c): R01 = −sa·cb, R11 = ca·cb, R21 = sb,
+        // R20 = −cb·sc, R22 = cb·cc.
+        let a = (-r[(0, 1)]).atan2(r[(1, 1)]);
+        let b = r[(2, 1)].clamp(-1.0, 1.0).asin();
+        let c = (-r[(2, 0)]).atan2(r[(2, 2)]);
+        [a.to_degrees(), b.to_degrees(), c.to_degrees()]
+    }
+
+    /// The angles relative to the reference, if there is a fit.
+    fn angles(&self, qu: &Q, qf: &Q, correction: f64) -> Option<[f64; 3]> {
+        let (fit, r) = (self.fit.as_ref()?, self.reference.as_ref()?);
+        let now = self.isb(fit, qu, &self.forearm_turned(qf, correction));
+        let at_ref = self.isb(fit, &r.qu, &self.forearm_turned(&r.qf, r.correction));
+        Some([0, 1, 2].map(|i| wrap_deg(now[i] - at_ref[i])))
+    }
+
+    /// One step of the heading tracking: the angle about the vertical that
+    /// would bring the forearm's axis onto the upper arm's, weighted by how
+    /// horizontal both are (a vertical axis says nothing about heading).
+    fn track(&mut self, fit: &HingeFit, qu: &Q, qf: &Q, correction: f64, dt: f64) {
+        let a = qu * fit.j1;
+        let b = Q::from_axis_angle(&V::z_axis(), fit.delta + correction + self.tracked) * qf * fit.j2;
+        let (ah, bh) = (V::new(a.x, a.y, 0.0), V::new(b.x, b.y, 0.0));
+        let w = ah.norm() * bh.norm();
+        if w < 1e-6 {
+            return;
+        }
+        let mismatch = bh.cross(&ah).z.atan2(bh.dot(&ah));
+        self.tracked += (dt / TRACK_S) * w * w * mismatch;
+    }
+
+    /// The residual gyroscope biases: the mean reading of each board over a
+    /// still period of at least [`heading::MIN_STILL_S`].
+    fn learn_bias(&mut self, u: &BoardSample, f: &BoardSample, still: bool) {
+        if still {
+            let (t0, sum, n) = self.still_sum.get_or_insert((u.t, [V::zeros(); 2], 0.0));
+            let _ = t0;
+            sum[0] += u.gyro;
+            sum[1] += f.gyro;
+            *n += 1.0;
+        } else if let Some((t0, sum, n)) = self.still_sum.take() {
+            if u.t - t0 >= heading::MIN_STILL_S && n > 0.0 {
+                self.bias = [sum[0] / n, sum[1] / n];
+            }
+        }
+    }
+
+    /// Flexion from two sources: the gyroscopes about the axes (θ̇ =
+    /// ω_f·j2 − ω_u·j1 for a hinge, any orientation, drifting only with
+    /// the residual bias) and the orientations (drift-free as far as the
+    /// axis is horizontal, where the filters' heading drift barely turns
+    /// about it). The first carries the angle, the second pulls it, with a
+    /// strength that falls to zero as the axis turns vertical.
+    fn blend(&mut self, fit: &HingeFit, u: &BoardSample, f: &BoardSample, from_orientation: f64, dt: f64) -> f64 {
+        // Until the axis has converged, integrating about it means little.
+        let (Some(prev), Some(_)) = (self.blended, self.converged_after_s) else {
+            self.blended = Some(from_orientation);
+            return from_orientation;
+        };
+        let rate = (f.gyro - self.bias[1]).dot(&fit.j2) - (u.gyro - self.bias[0]).dot(&fit.j1);
+        let predicted = prev + rate.to_degrees() * dt;
+        let a = u.q * fit.j1;
+        let horizontal = a.x * a.x + a.y * a.y;
+        let gain = (horizontal * dt / BLEND_S).min(1.0);
+        let next = wrap_deg(predicted + gain * wrap_deg(from_orientation - predicted));
+        self.blended = Some(next);
+        next
+    }
+
+    fn refit(&mut self) {
+        let prior = self.fit.map_or(0.0, |f| f.delta);
+        let Some(mut new) = self.sums.fit(prior, HEADING_PULL) else { return };
+        match self.fit {
+            Some(old) => {
+                // A singular pair's sign is arbitrary: keep the old one.
+                if new.j1.dot(&old.j1) < 0.0 {
+                    new.j1 = -new.j1;
+                    new.j2 = -new.j2;
+                }
+                let angle = |a: &V, b: &V| a.dot(b).clamp(-1.0, 1.0).acos().to_degrees();
+                let moved = angle(&new.j1, &old.j1).max(angle(&new.j2, &old.j2));
+                // Once converged, soft tissue moves the refits by a degree or
+                // two: only a jump (a strap slipped) starts convergence again.
+                let limit = if self.converged_after_s.is_some() { JUMP_DEG } else { STABLE_DEG };
+                if moved < limit {
+                    self.stable_fits += 1;
+                } else {
+                    // A different axis: what was seen about the old one (its
+                    // range, the sign of its angles) says nothing now.
+                    self.stable_fits = 0;
+                    self.converged_after_s = None;
+                    self.sign_integral = 0.0;
+                    self.sign_s = 0.0;
+                    self.range = None;
+                }
+            }
+            None => {
+                self.upper_seed = Some(least_aligned(&new.j1));
+                self.forearm_seed = Some(least_aligned(&new.j2));
+            }
+        }
+        self.fit = Some(new);
+    }
+
+    fn flip(&mut self) {
+        if let Some(f) = &mut self.fit {
+            f.j1 = -f.j1;
+            f.j2 = -f.j2;
+        }
+        self.sign_integral = -self.sign_integral;
+        self.blended = self.blended.map(|b| -b);
+        self.range = self.range.map(|(lo, hi)| (-hi, -lo));
+    }
+
+    fn trusted(&self) -> bool {
+        let Some(fit) = &self.fit else { return false };
+        if self.converged_after_s.is_some() {
+            return self.reference.is_some_and(|r| r.confirmed);
+        }
+        self.reference.is_some_and(|r| r.confirmed)
+            && fit.gap >= 0.01
+            && self.stable_fits >= 2
+            && self.sign_s >= 1.0
+            && self.sign_integral > 0.0
+            && self.range.is_some_and(|(lo, hi)| hi - lo >= MIN_RANGE_DEG)
+    }
+
+    /// The axis estimate so far (for status displays and reports).
+    pub fn fit(&self) -> Option<&HingeFit> {
+        self.fit.as_ref()
+    }
+}
+
+impl JointMethod for Flexion {
+    fn name(&self) -> &'static str {
+        "flexion"
+    }
+
+    fn set_reference(&mut self, pairs: &[(BoardSample, BoardSample)]) -> Result<f64, String> {
+        super::check_still(pairs)?;
+        let qu = mean_q(pairs.iter().map(|p| p.0.q)).ok_or("no samples from both boards")?;
+        let qf = mean_q(pairs.iter().map(|p| p.1.q)).ok_or("no samples from both boards")?;
+        // The reference period is a long still period: the best measure of
+        // the drift rate there is, unless one is known already.
+        if self.drift.rate.is_none() {
+            let mut d = HeadingDrift::default();
+            for (u, f) in pairs {
+                d.update(u.t, &u.q, &f.q, true);
+            }
+            if let Some((u, f)) = pairs.last() {
+                d.update(u.t, &u.q, &f.q, false);
+            }
+            self.drift.rate = d.rate;
+        }
+        self.reference = Some(Reference { qu, qf, correction: self.drift.correction, confirmed: true });
+        self.sign_integral = 0.0;
+        self.sign_s = 0.0;
+        self.range = None;
+        self.blended = None;
+        Ok(0.0)
+    }
+
+    fn update(&mut self, u: &BoardSample, f: &BoardSample) -> JointSample {
+        let t = f.t;
+        let dt = self.last_t.map_or(0.0, |l| (t - l).clamp(0.0, 0.1));
+        self.last_t = Some(t);
+        let still = u.gyro.norm() < super::total::STILL_GYRO_RAD_S && f.gyro.norm() < super::total::STILL_GYRO_RAD_S;
+        let moving = f.gyro.norm() > MOVING_RAD_S;
+        let correction = self.drift.update(t, &u.q, &f.q, still);
+        self.learn_bias(u, f, still);
+        if let Some(fit) = self.fit {
+            self.track(&fit, &u.q, &f.q, correction, dt);
+        }
+        let correction = correction + self.tracked;
+        if self.reference.is_none() {
+            self.reference = Some(Reference { qu: u.q, qf: f.q, correction, confirmed: false });
+        }
+        if moving {
+            let qf = Q::from_axis_angle(&V::z_axis(), correction) * f.q;
+            self.sums.add(&u.q, &qf, (-dt / FORGET_S).exp());
+            self.moving_s += dt;
+            self.since_fit += 1;
+            if self.since_fit >= REFIT_EVERY {
+                self.since_fit = 0;
+                self.refit();
+            }
+        }
+        let mut flags = if still { joint_flags::STILL } else { 0 };
+        if self.reference.is_some_and(|r| r.confirmed) {
+            flags |= joint_flags::REFERENCED;
+        }
+        let Some(mut angles) = self.angles(&u.q, &f.q, correction) else {
+            // No axis yet: the rotation from the reference pose, provisional.
+            let r = self.reference.expect("set above");
+            let now = u.q.inverse() * f.q;
+            let then = r.qu.inverse() * r.qf;
+            let angle = (then.inverse() * now).angle().to_degrees();
+            return JointSample { t, angle_deg: angle, euler_deg: [0.0; 3], flags: flags | joint_flags::UNTRUSTED };
+        };
+        if moving && self.reference.is_some_and(|r| r.confirmed) {
+            self.sign_integral += angles[0] * dt;
+            self.sign_s += dt;
+            if self.sign_integral < 0.0 && self.sign_s >= 1.0 {
+                self.flip();
+                angles = self.angles(&u.q, &f.q, correction).expect("fit exists");
+            }
+        }
+        let fit = self.fit.expect("angles need a fit");
+        angles[0] = self.blend(&fit, u, f, angles[0], dt);
+        if moving && self.reference.is_some_and(|r| r.confirmed) {
+            let (lo, hi) = self.range.unwrap_or((angles[0], angles[0]));
+            self.range = Some((lo.min(angles[0]), hi.max(angles[0])));
+        }
+        if self.trusted() {
+            self.converged_after_s.get_or_insert(self.moving_s);
+        } else {
+            flags |= joint_flags::UNTRUSTED;
+        }
+        if self.drift.rate.is_some() || self.fit.is_some_and(|f| f.heading_information > 0.005) {
+            flags |= joint_flags::DEDRIFTED;
+        }
+        // Flexion runs from hyperextension (a little below 0) to ~150°:
+        // shown on that range, not wrapped at ±180°.
+        angles[0] = (angles[0] + 90.0).rem_euclid(360.0) - 90.0;
+        JointSample { t, angle_deg: angles[0], euler_deg: angles, flags }
+    }
+
+    fn reference_deg(&self) -> Option<f64> {
+        self.reference.filter(|r| r.confirmed).map(|_| 0.0)
+    }
+
+    fn begin_recording(&mut self) {}
+
+    fn status(&self) -> serde_json::Value {
+        let fit = self.fit.as_ref();
+        serde_json::json!({
+            "trusted": self.trusted(),
+            "movement_s": self.moving_s,
+            "converged_after_s": self.converged_after_s,
+            "range_deg": self.range.map(|(lo, hi)| hi - lo),
+            "axis_gap": fit.map(|f| f.gap),
+            "axis_residual_deg": fit.map(|f| f.residual.to_degrees()),
+            "heading_information": fit.map(|f| f.heading_information),
+            "heading_deg": fit.map(|f| f.delta.to_degrees()),
+            "tracked_deg": self.tracked.to_degrees(),
+            "drift_rate_dps": self.drift.rate.map(f64::to_degrees),
+            "upper_axis": fit.map(|f| [f.j1.x, f.j1.y, f.j1.z]),
+            "forearm_axis": fit.map(|f| [f.j2.x, f.j2.y, f.j2.z]),
+        })
+    }
+
+    fn state(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or_default()
+    }
+
+    fn restore(&mut self, state: &serde_json::Value) -> Result<(), String> {
+        *self = serde_json::from_value(state.clone()).map_err(|e| format!("method state: {e}"))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,188 @@
+//! The `flexion` method on synthetic hinges with known axes: the boards
+//! strapped on at arbitrary rotations, their headings apart and drifting,
+//! the axis horizontal or vertical, with and without pronation and a
+//! carrying angle. Truth is the hinge angle of the generator.
+
+use gonio::pipeline::flexion::Flexion;
+use gonio::pipeline::{joint_flags, BoardSample, JointMethod, Q, V};
+
+fn rot(axis: V, deg: f64) -> Q {
+    Q::from_scaled_axis(axis.normalize() * deg.to_radians())
+}
+
+struct Hinge {
+    /// Flexion axis in the earth frame (upper arm at rest).
+    axis: V,
+    /// Board mountings, sensor → segment.
+    mount_upper: Q,
+    mount_forearm: Q,
+    carrying_deg: f64,
+    /// Pronation of the forearm board's skin per degree of flexion.
+    pronation_per_deg: f64,
+    /// Relative heading of the forearm board's filter: offset and drift.
+    heading_offset_deg: f64,
+    heading_drift_dps: f64,
+    /// Residual gyroscope bias of the forearm board, °/s (sensor frame).
+    gyro_bias_dps: V,
+    /// Amplitude of the upper arm's own rotation, degrees: it is what
+    /// makes the boards' relative heading observable.
+    shoulder_deg: f64,
+}
+
+impl Hinge {
+    fn flexion(t: f64) -> f64 {
+        // 10 s still, then flexion cycles of 5 s up to 110°, 3 s rests every 4.
+        if t < 10.0 {
+            return 0.0;
+        }
+        let s = t - 10.0;
+        let cycle = s % 23.0;
+        if cycle > 20.0 {
+            return 0.0;
+        }
+        55.0 * (1.0 - (cycle * std::f64::consts::TAU / 5.0).cos())
+    }
+
+    /// (true orientations, filter orientations) at t.
+    fn pose(&self, t: f64) -> (Q, Q, Q, Q) {
+        let theta = Self::flexion(t);
+        // The upper arm moves a little once the movements start.
+        let wobble = rot(V::new(1.0, 0.4, 0.2), self.shoulder_deg * (t - 10.0).clamp(0.0, 2.0) / 2.0 * (t * 0.7).sin());
+        let upper_seg = wobble;
+        // Carrying angle: the forearm's long axis is tilted off the
+        // hinge's perpendicular; pronation turns the skin about it.
+        let long = rot(self.axis.cross(&V::z()).try_normalize(1e-9).unwrap_or(V::x()), self.carrying_deg) * V::z();
+        let forearm_seg = upper_seg * rot(self.axis, theta) * rot(long, self.pronation_per_deg * theta);
+        let qu = upper_seg * self.mount_upper;
+        let qf = forearm_seg * self.mount_forearm;
+        let heading = rot(V::z(), self.heading_offset_deg + self.heading_drift_dps * t);
+        (qu, qf, qu, heading * qf)
+    }
+
+    fn run(&self, seconds: f64) -> (Vec<(f64, f64, u8)>, Flexion) {
+        let dt = 1.0 / 104.0;
+        let mut m = Flexion::default();
+        let mut out = Vec::new();
+        let mut reference = Vec::new();
+        let mut t = 0.0;
+        while t < seconds {
+            let (qu0, qf0, qu, qf) = self.pose(t);
+            let (qu1, qf1, _, _) = self.pose(t + 1e-4);
+            let wu = (qu0.inverse() * qu1).scaled_axis() / 1e-4;
+            let wf = (qf0.inverse() * qf1).scaled_axis() / 1e-4 + self.gyro_bias_dps.map(f64::to_radians);
+            let g = V::new(0.0, 0.0, 9.81);
+            let u = BoardSample { t, q: qu, gyro: wu, accel: qu0.inverse() * g };
+            let f = BoardSample { t, q: qf, gyro: wf, accel: qf0.inverse() * g };
+            if t < 8.0 {
+                reference.push((u, f));
+            } else if reference.len() > 1 {
+                m.set_reference(&reference).unwrap();
+                reference.clear();
+            }
+            let j = m.update(&u, &f);
+            out.push((t, j.angle_deg - Self::flexion(t), j.flags));
+            t += dt;
+        }
+        (out, m)
+    }
+}
+
+fn default_hinge() -> Hinge {
+    Hinge {
+        axis: V::new(0.0, -1.0, 0.0),
+        mount_upper: rot(V::new(0.3, -1.0, 0.5), 130.0),
+        mount_forearm: rot(V::new(-0.7, 0.2, 1.0), 75.0),
+        carrying_deg: 0.0,
+        pronation_per_deg: 0.0,
+        heading_offset_deg: 70.0,
+        heading_drift_dps: 0.0,
+        gyro_bias_dps: V::zeros(),
+        shoulder_deg: 10.0,
+    }
+}
+
+/// RMS and worst error over trusted samples after `after_s`; the share of
+/// samples after that still untrusted.
+fn errors(out: &[(f64, f64, u8)], after_s: f64) -> (f64, f64, f64) {
+    let late: Vec<_> = out.iter().filter(|s| s.0 >= after_s).collect();
+    let trusted: Vec<f64> = late.iter().filter(|s| s.2 & joint_flags::UNTRUSTED == 0).map(|s| s.1).collect();
+    let rms = (trusted.iter().map(|e| e * e).sum::<f64>() / trusted.len().max(1) as f64).sqrt();
+    let worst = trusted.iter().fold(0.0f64, |a, e| a.max(e.abs()));
+    (rms, worst, 1.0 - trusted.len() as f64 / late.len() as f64)
+}
+
+#[test]
+fn pure_flexion_from_arbitrary_mountings_and_headings() {
+    let (out, m) = default_hinge().run(90.0);
+    let (rms, worst, untrusted) = errors(&out, 40.0);
+    assert!(rms < 0.3 && worst < 1.0, "rms {rms:.3}° worst {worst:.3}°");
+    assert_eq!(untrusted, 0.0);
+    // Converges within the first few cycles of movement.
+    let converged = m.converged_after_s.expect("converged");
+    assert!(converged < 15.0, "{converged} s of movement");
+    // Before that, the values are flagged, not passed off as good.
+    assert!(out.iter().take_while(|s| s.0 < 10.5).all(|s| s.2 & joint_flags::UNTRUSTED != 0));
+}
+
+#[test]
+fn a_still_upper_arm_needs_no_heading() {
+    // With the upper arm still the relative heading is unobservable, and
+    // it does not matter: every heading gives the same flexion.
+    let (out, _) = Hinge { shoulder_deg: 0.0, ..default_hinge() }.run(90.0);
+    let (rms, worst, _) = errors(&out, 40.0);
+    assert!(rms < 0.3 && worst < 1.0, "rms {rms:.3}° worst {worst:.3}°");
+}
+
+/// What the method cannot do: with the upper arm almost still, the
+/// relative heading is barely observable; the heading error ε it is left
+/// with turns the upper arm's small rotations φ into flexion error ~ε·φ.
+#[test]
+fn a_barely_moving_upper_arm_leaks_its_rotation_by_the_heading_error() {
+    let (out, m) = Hinge { shoulder_deg: 2.0, ..default_hinge() }.run(90.0);
+    let (rms, _, _) = errors(&out, 40.0);
+    let heading = m.status()["heading_deg"].as_f64().unwrap();
+    let eps = (heading + 70.0).to_radians().abs();
+    // φ = 2° at most: the error stays below ε·φ.
+    assert!(rms < eps * 2.0 + 0.3, "rms {rms:.3}° with a heading error of {:.1}°", eps.to_degrees());
+}
+
+#[test]
+fn flexion_with_pronation_and_a_carrying_angle() {
+    // 15° of skin pronation over the 110° flexion, 10° carrying angle: the
+    // pronation leaks into flexion by about sin(10°)·15° at worst.
+    let h = Hinge { carrying_deg: 10.0, pronation_per_deg: 15.0 / 110.0, ..default_hinge() };
+    let (out, _) = h.run(90.0);
+    let (rms, worst, untrusted) = errors(&out, 40.0);
+    assert!(rms < 1.5 && worst < 3.0, "rms {rms:.3}° worst {worst:.3}°");
+    assert_eq!(untrusted, 0.0);
+}
+
+#[test]
+fn vertical_axis_with_heading_drift_and_gyro_bias() {
+    // Arm abducted 90°: the flexion axis is vertical, heading is
+    // unobservable from the hinge, and the forearm filter drifts 0.05 °/s.
+    // The gyroscope path (bias learned at rest) carries the angle.
+    let h =
+        Hinge { axis: V::z(), heading_drift_dps: 0.05, gyro_bias_dps: V::new(0.02, -0.03, 0.01), ..default_hinge() };
+    let (out, _) = h.run(120.0);
+    let (rms, worst, _) = errors(&out, 40.0);
+    assert!(rms < 0.6 && worst < 1.5, "rms {rms:.3}° worst {worst:.3}°");
+}
+
+#[test]
+fn heading_drift_with_the_axis_horizontal_does_not_reach_flexion() {
+    let h = Hinge { heading_drift_dps: 0.1, ..default_hinge() };
+    let (out, _) = h.run(120.0);
+    let (rms, _, _) = errors(&out, 40.0);
+    assert!(rms < 0.5, "rms {rms:.3}°");
+}
+
+#[test]
+fn the_state_restores_exactly() {
+    let h = default_hinge();
+    let (_, m) = h.run(50.0);
+    let state = m.state();
+    let mut again = Flexion::default();
+    again.restore(&state).unwrap();
+    assert_eq!(again.state(), state);
+}
