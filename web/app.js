@@ -1,134 +1,256 @@
-// Gonio dashboard: one WebSocket for everything live, fetch() for the
-// buttons. Plots are drawn on canvases once per animation frame from
-// columnar ring buffers, so they stay smooth at the full data rate.
+// Gonio dashboard. One WebSocket carries everything live; fetch() drives
+// the buttons. The live plots are uPlot charts fed from columnar arrays and
+// redrawn once per animation frame (setData), so they keep up with the full
+// data rate however often samples arrive. Nothing here holds state the
+// server does not: a reload picks the session up where it is.
 "use strict";
 
 const WINDOW_S = 20;
 const $ = (id) => document.getElementById(id);
+const ROLE_NAMES = { upper_arm: "upper arm", forearm: "forearm", encoder: "encoder" };
+const OK_STATES = ["streaming", "connected", "calibrating", "connecting"];
+const GYRO_CAL_SAMPLES = 1000;
 
-class Series {
-  constructor(n) { this.t = []; this.v = Array.from({ length: n }, () => []); }
+function escapeHtml(s) {
+  return String(s).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
+}
+const fmt = (v, d = 1) => (v === null || v === undefined || Number.isNaN(v) ? "–" : Number(v).toFixed(d));
+
+// ---- live plots ----------------------------------------------------------
+
+/// Columns [t, ...values] trimmed to the last WINDOW_S seconds.
+class Columns {
+  constructor(n) { this.cols = Array.from({ length: n + 1 }, () => []); }
   push(t, values) {
-    this.t.push(t);
-    values.forEach((x, i) => this.v[i].push(x));
-    const cut = this.t.findIndex((x) => x >= t - WINDOW_S);
-    if (cut > 0) { this.t.splice(0, cut); this.v.forEach((c) => c.splice(0, cut)); }
+    this.cols[0].push(t);
+    values.forEach((v, i) => this.cols[i + 1].push(v));
+  }
+  trim(now) {
+    const t = this.cols[0];
+    let lo = 0, hi = t.length;
+    while (lo < hi) { const m = (lo + hi) >> 1; if (t[m] < now - WINDOW_S) lo = m + 1; else hi = m; }
+    if (lo > 0) this.cols.forEach((c) => c.splice(0, lo));
   }
 }
 
-const angle = new Series(1), encoder = new Series(1), euler = new Series(3);
-let rom = null, now = 0, dirty = false;
+// Encoder first, wide and light, so the angle drawn over it stays visible
+// where the two agree (which is most of the time).
+const live = new Columns(3);   // t, encoder, angle (provisional), angle (trusted)
+const euler = new Columns(3);  // t, three Euler angles
+let lastEncoder = null, now = 0, dirty = false;
 
-function draw(canvas, series, colors, range) {
-  const dpr = window.devicePixelRatio || 1;
-  const w = canvas.clientWidth, h = canvas.clientHeight;
-  if (canvas.width !== w * dpr) { canvas.width = w * dpr; canvas.height = h * dpr; }
-  const g = canvas.getContext("2d");
-  g.setTransform(dpr, 0, 0, dpr, 0, 0);
-  g.clearRect(0, 0, w, h);
-  let [lo, hi] = range;
-  const y = (v) => h - 4 - ((v - lo) / (hi - lo)) * (h - 8);
-  const x = (t) => ((t - (now - WINDOW_S)) / WINDOW_S) * w;
-  g.strokeStyle = "#eee"; g.fillStyle = "#999"; g.font = "12px system-ui";
-  const step = hi - lo > 200 ? 90 : 30;
-  for (let v = Math.ceil(lo / step) * step; v <= hi; v += step) {
-    g.beginPath(); g.moveTo(0, y(v)); g.lineTo(w, y(v)); g.stroke(); g.fillText(v + "°", 4, y(v) - 2);
-  }
-  series.forEach((s, k) => s.v.forEach((col, i) => {
-    g.strokeStyle = colors[k][i]; g.lineWidth = 2; g.beginPath();
-    col.forEach((v, j) => { const px = x(s.t[j]), py = y(v); j ? g.lineTo(px, py) : g.moveTo(px, py); });
-    g.stroke();
-  }));
+function plotSize(el) {
+  const w = el.clientWidth || 600;
+  return { width: w, height: el.classList.contains("small") ? 170 : 260 };
 }
+
+function makePlot(el, series, yRange) {
+  const opts = {
+    ...plotSize(el),
+    legend: { live: false },
+    cursor: { show: false },
+    scales: { x: { time: false }, y: { range: yRange } },
+    axes: [
+      { values: (u, ticks) => ticks.map((t) => `${(t - now).toFixed(0)} s`) },
+      { values: (u, ticks) => ticks.map((v) => `${v}°`), size: 56 },
+    ],
+    series: [{}, ...series.map((s) => ({ spanGaps: false, width: 2, ...s }))],
+  };
+  return new uPlot(opts, [[], ...series.map(() => [])], el);
+}
+
+const anglePlot = makePlot($("plot-angle"), [
+  { label: "encoder", stroke: "#f87171", width: 5 },
+  { label: "provisional", stroke: "#9ca3af", dash: [6, 4] },
+  { label: "angle", stroke: "#0b63c5" },
+], [-20, 160]);
+const eulerPlot = makePlot($("plot-euler"), [
+  { label: "Z / flexion", stroke: "#0b63c5" },
+  { label: "X′ / carrying", stroke: "#16a34a" },
+  { label: "Y″ / pronation", stroke: "#d97706" },
+], [-180, 180]);
 
 function frame() {
   if (dirty) {
-    draw($("plot-angle"), [angle, encoder], [["#0b63c5"], ["#e11d48"]], [-20, 160]);
-    draw($("plot-euler"), [euler], [["#0b63c5", "#16a34a", "#d97706"]], [-180, 180]);
+    live.trim(now); euler.trim(now);
+    anglePlot.setScale("x", { min: now - WINDOW_S, max: now });
+    anglePlot.setData(live.cols, false);
+    anglePlot.setScale("x", { min: now - WINDOW_S, max: now });
+    eulerPlot.setData(euler.cols, false);
+    eulerPlot.setScale("x", { min: now - WINDOW_S, max: now });
     dirty = false;
   }
   requestAnimationFrame(frame);
 }
 requestAnimationFrame(frame);
+window.addEventListener("resize", () => {
+  for (const [p, el] of [[anglePlot, $("plot-angle")], [eulerPlot, $("plot-euler")]]) p.setSize(plotSize(el));
+  if (sessionPlot) sessionPlot.setSize(plotSize($("plot-session")));
+});
 
-function showStatus(s) {
-  const rows = s.devices.map((d) => {
-    const bad = !["streaming", "connected", "calibrating"].includes(d.state);
-    const cal = d.gyro_calibration ? d.gyro_calibration.status : "–";
-    const calBtn = d.kind === "imu" ? ` <button data-cal="${d.port}">Calibrate gyro</button>` : "";
-    const hint = bad ? ` — ${d.last_error || ""}. Check the cable and the board's power; it reconnects by itself.` : "";
-    return `<tr><td>${d.port}</td><td>${d.role || "–"}</td><td class="${bad ? "bad" : ""}">${d.state}${hint}</td>` +
-      `<td>${d.rate_hz ? d.rate_hz.toFixed(1) + " Hz" : "–"}</td><td>${d.frame_errors}</td><td>${d.dropped_samples}</td><td>${cal}${calBtn}</td></tr>`;
-  });
-  $("devices").innerHTML = rows.join("");
-  $("rec").hidden = !s.recording;
-  $("btn-start").disabled = !!s.recording;
-  $("btn-stop").disabled = !s.recording;
-  $("method").textContent = s.method;
-  if (document.activeElement !== $("algorithm")) $("algorithm").value = s.algorithm;
-  if (document.activeElement !== $("joint-method")) $("joint-method").value = s.method;
-  methodStatus = s.method_status || null;
-}
-let methodStatus = null;
+// ---- live messages ------------------------------------------------------
 
-// Why a value is provisional, and what to do about it.
+let rom = null, methodStatus = null, status = null;
+
 function trustMessage(flags) {
-  if (!(flags & 1)) return "Not calibrated yet: run the relative calibration with the arm still, extended.";
+  if (!(flags & 1)) return "Not calibrated yet: run the relative calibration with the arm still and extended.";
   const st = methodStatus || {};
   const moved = st.movement_s ? ` (${st.movement_s.toFixed(0)} s of movement so far)` : "";
-  return `Learning the elbow's axis: flex and extend the elbow fully a few times${moved}.`;
+  return `Learning the elbow's axis: flex and extend the elbow fully a few times${moved}. Grey values are provisional.`;
+}
+
+function onJoint(m) {
+  now = m.t;
+  const trusted = !(m.flags & 4);
+  const enc = lastEncoder && now - lastEncoder.t < 0.3 ? lastEncoder.deg : null;
+  live.push(m.t, [enc, trusted ? null : m.angle_deg, trusted ? m.angle_deg : null]);
+  euler.push(m.t, m.euler_deg);
+  dirty = true;
+  $("angle").textContent = fmt(m.angle_deg);
+  $("angle").classList.toggle("provisional", !trusted);
+  if (trusted && m.flags & 1) {
+    rom = rom ? [Math.min(rom[0], m.angle_deg), Math.max(rom[1], m.angle_deg)] : [m.angle_deg, m.angle_deg];
+    $("rom").textContent = fmt(rom[1] - rom[0], 0);
+    $("rom-span").textContent = `${fmt(rom[0], 0)}° to ${fmt(rom[1], 0)}°`;
+  }
+  $("trust").hidden = trusted;
+  if (!trusted) $("trust").textContent = trustMessage(m.flags);
+}
+
+function deviceProblem(d) {
+  const who = d.role ? ROLE_NAMES[d.role] || d.role : d.port;
+  const what = d.state === "unplugged" ? "is unplugged" : d.state === "not answering" ? "stopped answering" : `reports ${d.state}`;
+  const rec = status && status.recording ? " The recording goes on and marks the gap." : "";
+  return `${who} (${d.port}) ${what}${d.last_error ? `: ${d.last_error}` : ""}. Check its cable and that the board is powered (LED on); it reconnects by itself.${rec}`;
+}
+
+function showStatus(s) {
+  status = s;
+  methodStatus = s.method_status || null;
+  renderDevices(s.devices);
+  const problems = s.devices.filter((d) => !OK_STATES.includes(d.state));
+  $("alert").hidden = problems.length === 0;
+  $("alert").textContent = problems.map(deviceProblem).join(" ");
+  const r = s.recording;
+  if (r && !$("patient").value && patients.length) adoptRecordingPatient(r.session_id);
+  $("rec").hidden = !r;
+  $("rec-info").textContent = r ? `session ${r.session_id}` : "";
+  $("btn-start").disabled = !!r;
+  $("btn-stop").disabled = !r;
+  $("method-label").textContent = s.method === "flexion" ? "elbow flexion" : "total angle (thesis)";
+  if (document.activeElement !== $("algorithm")) $("algorithm").value = s.algorithm;
+  if (document.activeElement !== $("joint-method")) $("joint-method").value = s.method;
+}
+
+let calibrating = new Set();
+/// Rows keyed by port, rebuilt only when what their controls show changes
+/// (role, kind, a calibration running); the live figures update in place,
+/// so a focused button or an open role menu survives the 2 Hz updates.
+function renderDevices(devices) {
+  const body = $("devices");
+  const seen = new Set();
+  devices.forEach((d, i) => {
+    seen.add(d.port);
+    const cal = d.gyro_calibration;
+    const sig = [d.kind, d.role, calibrating.has(d.port), cal && cal.status, cal && cal.std_dps && cal.std_dps.join()].join("|");
+    let tr = [...body.rows].find((r) => r.dataset.port === d.port);
+    if (!tr || tr.dataset.sig !== sig) {
+      const fresh = document.createElement("tr");
+      fresh.dataset.port = d.port;
+      fresh.dataset.sig = sig;
+      const roles = d.kind === "encoder" ? ["encoder"] : ["upper_arm", "forearm"];
+      const roleSel = `<select data-role="${escapeHtml(d.port)}" aria-label="Role of ${escapeHtml(d.port)}"><option value="">—</option>` +
+        roles.map((r) => `<option value="${r}" ${d.role === r ? "selected" : ""}>${ROLE_NAMES[r]}</option>`).join("") + `</select>`;
+      const calText = calibrating.has(d.port) ? "keep the board still (≈10 s)…"
+        : cal ? `${cal.status}${cal.std_dps ? `, noise ${fmt(Math.max(...cal.std_dps), 3)} °/s` : ""}` : "not calibrated";
+      const calBtn = d.kind === "imu"
+        ? ` <button data-cal="${escapeHtml(d.port)}" ${calibrating.has(d.port) ? "disabled" : ""} aria-label="Calibrate the gyroscope of ${escapeHtml(d.port)}">Calibrate</button>` : "";
+      fresh.innerHTML = `<td>${escapeHtml(d.port)}</td><td>${roleSel}</td><td data-f="state"></td><td data-f="rate"></td>` +
+        `<td data-f="errors" title="CRC and frame errors / lost samples"></td><td>${escapeHtml(calText)}${calBtn}</td>` +
+        `<td><button data-disconnect="${escapeHtml(d.port)}">Disconnect</button></td>`;
+      if (tr) {
+        if (tr.contains(document.activeElement) && document.activeElement.tagName === "SELECT") return;
+        tr.replaceWith(fresh);
+      } else {
+        body.insertBefore(fresh, body.rows[i] || null);
+      }
+      tr = fresh;
+    }
+    const state = tr.querySelector('[data-f="state"]');
+    state.textContent = d.state;
+    state.className = OK_STATES.includes(d.state) ? "" : "bad";
+    tr.querySelector('[data-f="rate"]').textContent = d.rate_hz ? `${fmt(d.rate_hz)} Hz` : "–";
+    tr.querySelector('[data-f="errors"]').textContent = `${d.crc_errors + d.frame_errors} / ${d.dropped_samples}`;
+  });
+  [...body.rows].filter((r) => !seen.has(r.dataset.port)).forEach((r) => r.remove());
 }
 
 function connect() {
   const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/api/live`);
   ws.onopen = () => { $("conn").textContent = "live"; $("conn").className = "pill ok"; };
   ws.onclose = () => {
-    $("conn").textContent = "disconnected — retrying"; $("conn").className = "pill bad";
+    $("conn").textContent = "server unreachable — retrying"; $("conn").className = "pill bad";
     setTimeout(connect, 1000);
   };
   ws.onmessage = (ev) => {
     const m = JSON.parse(ev.data);
-    if (m.type === "joint") {
-      now = m.t; angle.push(m.t, [m.angle_deg]); euler.push(m.t, m.euler_deg); dirty = true;
-      $("angle").textContent = m.angle_deg.toFixed(1);
-      if (m.flags & 1) {
-        rom = rom ? [Math.min(rom[0], m.angle_deg), Math.max(rom[1], m.angle_deg)] : [m.angle_deg, m.angle_deg];
-        $("rom").textContent = (rom[1] - rom[0]).toFixed(0);
+    switch (m.type) {
+      case "joint": onJoint(m); break;
+      case "encoder": lastEncoder = { t: m.t, deg: m.angle_deg }; break;
+      case "status": showStatus(m.status); break;
+      case "reference_progress": {
+        const total = Number($("reference-seconds").value);
+        $("reference-progress").hidden = false;
+        $("reference-progress").max = total;
+        $("reference-progress").value = total - m.remaining_s;
+        $("guidance").textContent = `Keep the arm still and fully extended… ${Math.ceil(m.remaining_s)} s`;
+        break;
       }
-      $("trust").hidden = !(m.flags & 4);
-      if (m.flags & 4) $("trust").textContent = trustMessage(m.flags);
-    } else if (m.type === "encoder") {
-      encoder.push(m.t, [m.angle_deg]); dirty = true;
-    } else if (m.type === "status") {
-      showStatus(m.status);
-    } else if (m.type === "reference_progress") {
-      $("guidance").textContent = `Keep the arm still and extended… ${Math.ceil(m.remaining_s)} s`;
-    } else if (m.type === "device_fault") {
-      $("message").textContent = `${m.port}: ${m.fault}`;
-    } else if (m.type === "lagged") {
-      $("message").textContent = `This screen fell behind and skipped ${m.missed} updates; the recording is complete.`;
+      case "device_fault": showMessage(`${m.port}: ${m.fault}`, true); break;
+      case "recording": loadSessions(); break;
+      case "lagged": showMessage(`This screen fell behind and skipped ${m.missed} updates; the recording is complete.`); break;
     }
   };
 }
-connect();
 
-async function post(path, body) {
-  $("message").textContent = "";
-  const r = await fetch(path, { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body || {}) });
-  const v = await r.json().catch(() => ({}));
-  if (!r.ok) { $("message").textContent = v.error || `error ${r.status}`; throw new Error(v.error); }
-  return v;
+// ---- buttons -------------------------------------------------------------
+
+function showMessage(text, bad = false) {
+  $("message").textContent = text;
+  $("message").classList.toggle("bad", bad);
 }
 
+async function call(method, path, body) {
+  const r = await fetch(path, {
+    method, headers: { "content-type": "application/json" }, body: body === undefined ? undefined : JSON.stringify(body),
+  });
+  const v = await r.json().catch(() => ({}));
+  if (!r.ok) { showMessage(v.error || `error ${r.status}`, true); throw new Error(v.error || r.status); }
+  return v;
+}
+const post = (path, body) => call("POST", path, body || {});
+const getJson = async (path) => (await fetch(path)).json();
+
 $("btn-frequency").onclick = async () => {
+  showMessage("Measuring the sampling frequency for 5 s…");
   const v = await post("/api/acquisition/frequency", { seconds: 5 });
-  $("message").textContent = v.boards.map((b) => `${b.role}: ${b.rate_hz ? b.rate_hz.toFixed(2) : "–"} Hz`).join(", ");
+  showMessage(v.boards.map((b) => `${ROLE_NAMES[b.role] || b.port}: ${b.rate_hz ? b.rate_hz.toFixed(2) : "–"} Hz`).join(", "));
 };
 $("btn-reference").onclick = async () => {
+  const seconds = Number($("reference-seconds").value);
   rom = null;
-  const v = await post("/api/acquisition/relative-calibration", { seconds: 30 }).finally(() => ($("guidance").textContent = ""));
-  $("message").textContent = `Reference set (offset ${v.offset_deg.toFixed(1)}°).`;
+  $("btn-reference").disabled = true;
+  $("guidance").textContent = `Keep the arm still and fully extended… ${seconds} s`;
+  try {
+    await post("/api/acquisition/relative-calibration", { seconds });
+    showMessage("Reference pose set: 0° is the pose just held.");
+  } finally {
+    $("btn-reference").disabled = false;
+    $("guidance").textContent = "";
+    $("reference-progress").hidden = true;
+  }
 };
+$("btn-rom-reset").onclick = () => { rom = null; $("rom").textContent = "–"; $("rom-span").textContent = "–"; };
 $("btn-start").onclick = async () => {
   const pid = $("patient").value;
   const v = await post("/api/acquisition/start", {
@@ -137,18 +259,53 @@ $("btn-start").onclick = async () => {
     inclination_deg: Number($("inclination").value),
     notes: $("notes").value,
   });
-  $("message").textContent = `Recording session ${v.session_id}.`;
+  rom = null;
+  showMessage(`Recording session ${v.session_id}.`);
   loadSessions();
 };
 $("btn-stop").onclick = async () => {
   const v = await post("/api/acquisition/stop");
-  $("message").textContent = `Session ${v.session_id} saved (${v.rows_written} rows).`;
-  loadSessions();
+  showMessage(`Session ${v.session_id} saved (${v.rows_written} rows).`);
+  await loadSessions();
+  openSession(v.session_id);
 };
+$("algorithm").onchange = (e) => post("/api/acquisition/algorithm", { algorithm: e.target.value });
+$("joint-method").onchange = (e) => post("/api/acquisition/method", { method: e.target.value });
+$("btn-connect").onclick = async () => {
+  await post("/api/devices", { port: $("port").value.trim() });
+  showMessage(`Connecting ${$("port").value.trim()}…`);
+};
+$("btn-ports").onclick = async () => {
+  const v = await getJson("/api/ports");
+  const ports = v.ports || v.items || v;
+  $("ports").innerHTML = (Array.isArray(ports) ? ports : []).map((p) => `<option value="${escapeHtml(p.port || p)}">`).join("");
+  showMessage(Array.isArray(ports) && ports.length ? `Found: ${ports.map((p) => p.port || p).join(", ")}` : "No serial ports found.");
+};
+$("devices").onclick = async (e) => {
+  const cal = e.target.dataset.cal, disc = e.target.dataset.disconnect;
+  if (cal) {
+    calibrating.add(cal);
+    if (status) renderDevices(status.devices);
+    try {
+      // 1000 samples: about 10 s at 104 Hz, still long enough for a bias
+      // below the noise (the firmware's own default, 4000, takes ~40 s).
+      const v = await post("/api/devices/gyro-calibration", { port: cal, samples: GYRO_CAL_SAMPLES });
+      showMessage(`${cal}: gyroscope calibration ${v.status || "done"}.`);
+    } finally { calibrating.delete(cal); }
+  } else if (disc) {
+    await post("/api/devices/disconnect", { port: disc });
+  }
+};
+$("devices").onchange = (e) => {
+  const port = e.target.dataset.role;
+  if (port && e.target.value) call("PUT", "/api/devices/role", { port, role: e.target.value });
+};
+
+// ---- patients, sessions, progress -------------------------------------
 
 let patients = [];
 async function loadPatients() {
-  const v = await (await fetch("/api/patients?limit=500")).json();
+  const v = await getJson("/api/patients?limit=500");
   patients = v.items;
   const keep = $("patient").value;
   $("patient").innerHTML = `<option value="">— none —</option>` +
@@ -157,50 +314,126 @@ async function loadPatients() {
 }
 $("btn-add-patient").onclick = async () => {
   const name = $("new-patient").value.trim();
-  if (!name) { $("message").textContent = "Type a name or a pseudonymous code first."; return; }
+  if (!name) { showMessage("Type a name or a pseudonymous code first.", true); return; }
   const p = await post("/api/patients", { name });
   $("new-patient").value = "";
   await loadPatients();
   $("patient").value = String(p.id);
+  $("patient").dispatchEvent(new Event("change"));
+};
+$("patient").onchange = () => {
+  sessionStorage.setItem("gonio.patient", $("patient").value);
+  loadSessions();
+  loadProgress();
 };
 
-function escapeHtml(s) {
-  return String(s).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
+/// After a reload mid-recording: the page shows the patient being recorded.
+let adopted = null;
+async function adoptRecordingPatient(sessionId) {
+  if (adopted === sessionId) return;
+  adopted = sessionId;
+  const s = await getJson(`/api/sessions/${sessionId}`);
+  if (s.patient_id && !$("patient").value) {
+    $("patient").value = String(s.patient_id);
+    $("patient").dispatchEvent(new Event("change"));
+  }
 }
 
 async function loadSessions() {
-  const v = await (await fetch("/api/sessions?limit=20")).json();
+  const pid = $("patient").value;
+  const v = await getJson(`/api/sessions?limit=50${pid ? `&patient_id=${pid}` : ""}`);
   const names = Object.fromEntries(patients.map((p) => [p.id, p.name]));
+  $("sessions-filter").textContent = pid ? `of ${names[pid] || "this patient"}` : "(all patients)";
   const rows = await Promise.all(v.items.map(async (s) => {
-    const res = await (await fetch(`/api/sessions/${s.id}/results`)).json();
-    const sess = res.items.find((r) => r.segment === "session");
-    const rmse = sess ? `${sess.rmse_deg.toFixed(2)}°` : `<button data-validate="${s.id}">Validate</button>`;
-    const links = ["joint", "upper", "forearm", "encoder"]
-      .map((st) => `<a href="/api/sessions/${s.id}/export?format=csv&stream=${st}" download>${st}</a>`).join(" ");
-    return `<tr><td>${s.id}</td><td>${escapeHtml(names[s.patient_id] || "–")}</td><td>${s.started_at.slice(0, 19).replace("T", " ")}</td>` +
-      `<td>${s.status}</td><td>${s.configuration} ${s.inclination_deg}°</td><td>${rmse}</td><td>${links}</td></tr>`;
+    const res = await getJson(`/api/sessions/${s.id}/results`);
+    const sess = (res.items || []).find((r) => r.segment === "session");
+    return `<tr><td>${s.id}</td><td>${escapeHtml(names[s.patient_id] || "–")}</td>` +
+      `<td>${escapeHtml(s.started_at.slice(0, 16).replace("T", " "))}</td><td>${escapeHtml(s.status)}</td>` +
+      `<td>${escapeHtml(s.configuration)} ${s.inclination_deg}° · ${escapeHtml(s.method)}</td>` +
+      `<td data-rom="${s.id}">…</td><td>${sess ? `${fmt(sess.rmse_deg, 2)}°` : "–"}</td>` +
+      `<td><button data-open="${s.id}">View</button></td></tr>`;
   }));
-  $("sessions").innerHTML = rows.join("");
+  $("sessions").innerHTML = rows.join("") || `<tr><td colspan="8" class="sub">No sessions yet.</td></tr>`;
+  for (const s of v.items) {
+    getJson(`/api/sessions/${s.id}/summary?points=10`).then((sum) => {
+      const cell = document.querySelector(`[data-rom="${s.id}"]`);
+      if (cell) cell.textContent = sum.range_of_motion ? `${fmt(sum.range_of_motion.rom_deg, 0)}°` : "–";
+    });
+  }
 }
-$("sessions").onclick = async (e) => {
-  const id = e.target.dataset && e.target.dataset.validate;
-  if (!id) return;
-  try { await post(`/api/sessions/${id}/validate`); } finally { loadSessions(); }
+$("sessions").onclick = (e) => { if (e.target.dataset.open) openSession(Number(e.target.dataset.open)); };
+
+/// Joins two (t, v) series on one sorted time axis (uPlot's columns).
+function join(a, b) {
+  const t = [], va = [], vb = [];
+  let i = 0, j = 0;
+  while (i < a.t.length || j < b.t.length) {
+    if (j >= b.t.length || (i < a.t.length && a.t[i] <= b.t[j])) { t.push(a.t[i]); va.push(a.deg[i]); vb.push(null); i++; }
+    else { t.push(b.t[j]); va.push(null); vb.push(b.deg[j]); j++; }
+  }
+  return [t, va, vb];
+}
+
+let sessionPlot = null, openId = null;
+async function openSession(id) {
+  openId = id;
+  const [s, sum, res] = await Promise.all([
+    getJson(`/api/sessions/${id}`), getJson(`/api/sessions/${id}/summary`), getJson(`/api/sessions/${id}/results`),
+  ]);
+  $("session-view").hidden = false;
+  $("sv-id").textContent = `#${id}`;
+  const r = sum.range_of_motion;
+  $("sv-info").textContent = `${s.started_at.slice(0, 16).replace("T", " ")} · ${s.configuration} at ${s.inclination_deg}° · ` +
+    `${s.algorithm} / ${s.method} · ${s.status}` + (r ? ` · range of motion ${fmt(r.rom_deg, 0)}° (${fmt(r.min_deg, 0)}° to ${fmt(r.max_deg, 0)}°)` : "") +
+    (s.notes ? ` · ${s.notes}` : "");
+  $("sv-exports").innerHTML = ["joint", "upper", "forearm", "encoder"]
+    .map((st) => `<a href="/api/sessions/${id}/export?format=csv&stream=${st}" download="session-${id}-${st}.csv">${st}.csv</a>`)
+    .join(" ") + ` <a href="/api/sessions/${id}/export?format=json" download="session-${id}.json">all (JSON)</a>`;
+  $("sv-results").innerHTML = (res.items || []).filter((x) => !x.segment.startsWith("rep-")).map((x) =>
+    `<tr><td>${escapeHtml(x.segment)}</td><td>${escapeHtml(x.algorithm)}</td><td>${escapeHtml(x.method)}</td>` +
+    `<td>${fmt(x.rmse_deg, 2)}</td><td>${fmt(x.mean_error_deg, 2)}</td><td>${fmt(x.max_error_deg, 2)}</td><td>${fmt(x.correlation, 4)}</td></tr>`,
+  ).join("") || `<tr><td colspan="7" class="sub">Not validated yet.</td></tr>`;
+  const el = $("plot-session");
+  if (sessionPlot) sessionPlot.destroy();
+  sessionPlot = new uPlot({
+    ...plotSize(el),
+    scales: { x: { time: false } },
+    axes: [{ values: (u, ticks) => ticks.map((t) => `${t.toFixed(0)} s`) }, { values: (u, ticks) => ticks.map((v) => `${v}°`), size: 56 }],
+    series: [{}, { label: "angle", stroke: "#0b63c5", width: 1.5, spanGaps: true }, { label: "encoder", stroke: "#e11d48", width: 1.5, spanGaps: true }],
+  }, join(sum.joint, sum.encoder), el);
+  $("session-view").scrollIntoView({ behavior: "smooth", block: "start" });
+}
+$("sv-close").onclick = () => { $("session-view").hidden = true; };
+$("sv-validate").onclick = async () => {
+  if (openId === null) return;
+  await post(`/api/sessions/${openId}/validate`);
+  await openSession(openId);
+  loadSessions();
 };
-loadPatients().then(loadSessions);
-$("algorithm").onchange = (e) => post("/api/acquisition/algorithm", { algorithm: e.target.value });
-$("joint-method").onchange = (e) => post("/api/acquisition/method", { method: e.target.value });
-$("btn-connect").onclick = () => post("/api/devices", { port: $("port").value });
-$("devices").onclick = async (e) => {
-  const port = e.target.dataset && e.target.dataset.cal;
-  if (!port) return;
-  e.target.disabled = true;
-  $("guidance").textContent = "Keep the board still while it calibrates…";
-  try {
-    const v = await post("/api/devices/gyro-calibration", { port, samples: 1000 });
-    $("message").textContent = `${port}: gyroscope calibration ${v.status}`;
-  } finally { $("guidance").textContent = ""; }
-};
-fetch("/api/ports").then((r) => r.json()).then((v) => {
-  $("ports").innerHTML = v.ports.map((p) => `<option value="${p}">`).join("");
+
+async function loadProgress() {
+  const pid = $("patient").value;
+  $("progress-view").hidden = !pid;
+  if (!pid) return;
+  const v = await getJson(`/api/patients/${pid}/progress`);
+  const p = patients.find((x) => String(x.id) === pid);
+  $("pv-name").textContent = p ? p.name : `patient ${pid}`;
+  const best = Math.max(1, ...v.items.map((x) => (x.range_of_motion ? x.range_of_motion.rom_deg : 0)));
+  $("progress").innerHTML = v.items.map((x) => {
+    const r = x.range_of_motion;
+    const bar = r ? `<span class="bar" style="width:${(100 * r.rom_deg) / best}%"></span>` : "";
+    return `<tr><td>${x.session_id}</td><td>${escapeHtml(x.started_at.slice(0, 10))}</td>` +
+      `<td>${escapeHtml(x.configuration)} ${x.inclination_deg}°</td><td>${r ? fmt(r.min_deg, 0) + "°" : "–"}</td>` +
+      `<td>${r ? fmt(r.max_deg, 0) + "°" : "–"}</td><td class="rom-cell">${r ? fmt(r.rom_deg, 0) + "°" : "–"} ${bar}</td></tr>`;
+  }).join("") || `<tr><td colspan="6" class="sub">No sessions yet.</td></tr>`;
+}
+
+// A reload mid-session: the server has kept recording; show where it is.
+getJson("/api/acquisition").then((a) => { if (a && a.devices) showStatus(a); }).catch(() => {});
+connect();
+loadPatients().then(() => {
+  const kept = sessionStorage.getItem("gonio.patient");
+  if (kept && patients.some((p) => String(p.id) === kept)) $("patient").value = kept;
+  loadSessions();
+  loadProgress();
 });

@@ -22,4 +22,5 @@ pub mod pipeline;
 pub mod recorder;
 pub mod sim;
 pub mod store;
+pub mod summary;
 pub mod validation;

@@ -387,6 +387,25 @@ fn serve(args: ServeArgs) -> Result<(), String> {
                 hub.call(|reply| gonio::acquisition::HubCmd::SetRole { port, role, reply }).await?;
             }
         }
+        // Practising a dropped board (training, the browser tests): SIGUSR1
+        // unplugs the simulated forearm board, the next one plugs it back.
+        let rig = _rig.map(std::sync::Arc::new);
+        if let Some(rig) = rig.clone() {
+            tokio::spawn(async move {
+                use tokio::signal::unix::{signal, SignalKind};
+                let Ok(mut usr1) = signal(SignalKind::user_defined1()) else { return };
+                let mut plugged = true;
+                while usr1.recv().await.is_some() {
+                    if plugged {
+                        rig.forearm.unplug();
+                    } else {
+                        rig.forearm.replug();
+                    }
+                    plugged = !plugged;
+                    println!("  simulated forearm board {}", if plugged { "plugged back in" } else { "unplugged" });
+                }
+            });
+        }
         let (shutdown_tx, shutdown) = tokio::sync::watch::channel(false);
         let state = gonio::api::AppState { hub: hub.clone(), store, port_dirs, shutdown };
         let web = args.web.clone().unwrap_or_else(default_web);

@@ -241,11 +241,13 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
         "GET /api/openapi.json",
         "GET /api/patients",
         "GET /api/patients/{id}",
+        "GET /api/patients/{id}/progress",
         "GET /api/ports",
         "GET /api/sessions",
         "GET /api/sessions/{id}",
         "GET /api/sessions/{id}/export",
         "GET /api/sessions/{id}/results",
+        "GET /api/sessions/{id}/summary",
         "POST /api/acquisition/algorithm",
         "POST /api/acquisition/frequency",
         "POST /api/acquisition/method",
@@ -331,4 +333,47 @@ async fn validating_a_stored_session_stores_its_results() {
     call(&r, "POST", &format!("/api/sessions/{sid}/validate"), None).await;
     let (_, again) = call(&r, "GET", &format!("/api/sessions/{sid}/results"), None).await;
     assert_eq!(again["items"].as_array().unwrap().len(), items.len());
+}
+
+/// The session page's plot and range of motion, and a patient's progress:
+/// untrusted angles (here a wild provisional value) do not count.
+#[tokio::test]
+async fn session_summary_and_patient_progress() {
+    let (r, store, _t) = setup().await;
+    let (_, p) = call(&r, "POST", "/api/patients", Some(json!({ "name": "ROM patient" }))).await;
+    let pid = p["id"].as_i64().unwrap();
+    let mut ids = Vec::new();
+    for (k, peak) in [(0, 90.0), (1, 110.0)] {
+        let (_, s) = call(&r, "POST", "/api/sessions", Some(json!({ "patient_id": pid }))).await;
+        let sid = s["id"].as_i64().unwrap();
+        let joint: Vec<Record> = (0..3000)
+            .map(|i| {
+                let t = f64::from(i) / 100.0;
+                let (angle, flags) = if i < 100 { (170.0, 1 | 4) } else { (peak * (t * 0.5).sin().abs() - 2.0, 1) };
+                Record::Joint(JointRecord { t, angle_deg: angle as f32, euler_deg: [0.0; 3], flags })
+            })
+            .collect();
+        store.write_chunks(&[Chunk { session_id: sid, stream: "joint".into(), seq: 1, records: joint }]).await.unwrap();
+        ids.push((k, sid, peak));
+    }
+    let (_, sid0, peak0) = ids[0];
+    let (st, v) = call(&r, "GET", &format!("/api/sessions/{sid0}/summary?points=200"), None).await;
+    assert_eq!(st, StatusCode::OK, "{v}");
+    let rom = &v["range_of_motion"];
+    assert!((rom["max_deg"].as_f64().unwrap() - (peak0 - 2.0)).abs() < 0.1, "{rom}");
+    assert!((rom["min_deg"].as_f64().unwrap() + 2.0).abs() < 0.1, "{rom}");
+    assert_eq!(v["untrusted_samples"], 100);
+    assert!(v["joint"]["t"].as_array().unwrap().len() <= 202);
+    let (st, _) = call(&r, "GET", &format!("/api/sessions/{sid0}/summary?points=3"), None).await;
+    assert_eq!(st, StatusCode::UNPROCESSABLE_ENTITY);
+    let (st, _) = call(&r, "GET", "/api/sessions/999/summary", None).await;
+    assert_eq!(st, StatusCode::NOT_FOUND);
+    let (st, prog) = call(&r, "GET", &format!("/api/patients/{pid}/progress"), None).await;
+    assert_eq!(st, StatusCode::OK);
+    let items = prog["items"].as_array().unwrap();
+    assert_eq!(items.len(), 2);
+    let roms: Vec<f64> = items.iter().map(|i| i["range_of_motion"]["rom_deg"].as_f64().unwrap()).collect();
+    assert!((roms[0] - 90.0).abs() < 0.2 && (roms[1] - 110.0).abs() < 0.2, "{roms:?}: oldest first");
+    let (st, _) = call(&r, "GET", "/api/patients/999/progress", None).await;
+    assert_eq!(st, StatusCode::NOT_FOUND);
 }

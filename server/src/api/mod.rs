@@ -73,6 +73,8 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(records::get_session, records::update_session, records::delete_session))
         .routes(routes!(records::results))
         .routes(routes!(records::validate))
+        .routes(routes!(records::summary))
+        .routes(routes!(records::progress))
         .routes(routes!(export::export));
     let (router, mut doc) = OpenApiRouter::new().nest("/api", api).split_for_parts();
     doc.paths.paths.insert(

@@ -232,3 +232,47 @@ pub async fn validate(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResu
     let f = crate::validation::validate_session(&s.store, id).await.map_err(ApiError::unprocessable)?;
     Ok(Json(json!(f)))
 }
+
+#[derive(Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct SummaryQuery {
+    points: Option<usize>,
+}
+
+#[utoipa::path(get, path = "/sessions/{id}/summary", tag = "records", params(("id" = i64, Path, description = "Session id"), ("points" = Option<usize>, Query, description = "Plot resolution, 10..=10000, default 1500")), responses((status = 200, description = "The session's joint angle and encoder thinned for a plot (every peak kept), and the range of motion over trusted angles", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Invalid resolution", body = super::error::ErrorBody)))]
+pub async fn summary(
+    State(s): State<AppState>,
+    Path(id): Path<i64>,
+    Query(q): Query<SummaryQuery>,
+) -> ApiResult<Json<Value>> {
+    let points = q.points.unwrap_or(1500);
+    if !(10..=10_000).contains(&points) {
+        return Err(ApiError::unprocessable("`points` must be between 10 and 10000"));
+    }
+    s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
+    Ok(Json(json!(crate::summary::session_summary(&s.store, id, points).await?)))
+}
+
+#[utoipa::path(get, path = "/patients/{id}/progress", tag = "records", params(("id" = i64, Path, description = "Patient id")), responses((status = 200, description = "`{patient_id, items}`: every session of the patient, oldest first, with its range of motion (null where no angle was trusted)", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
+pub async fn progress(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
+    s.store.patient(id).await.map_err(|_| ApiError::not_found(format!("patient {id} not found")))?;
+    let (mut sessions, _) = s
+        .store
+        .sessions(&SessionQuery { patient_id: Some(id), from: None, to: None, limit: MAX_PAGE, offset: 0 })
+        .await?;
+    sessions.reverse();
+    let mut items = Vec::new();
+    for x in &sessions {
+        let rom = crate::summary::session_rom(&s.store, x.id).await?;
+        items.push(json!({
+            "session_id": x.id,
+            "started_at": x.started_at,
+            "status": x.status,
+            "configuration": x.configuration,
+            "inclination_deg": x.inclination_deg,
+            "method": x.method,
+            "range_of_motion": rom,
+        }));
+    }
+    Ok(Json(json!({ "patient_id": id, "items": items })))
+}

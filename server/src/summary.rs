@@ -1,0 +1,127 @@
+//! What the dashboard shows of a recorded session: its angles over time,
+//! thinned to what a plot can show (keeping every peak), and the range of
+//! motion the patient reached — the figure a therapist follows from one
+//! session to the next.
+
+use serde::Serialize;
+
+use crate::pipeline::joint_flags;
+use crate::store::{Record, Store, StoreResult};
+
+/// A time series thinned to about `points` samples.
+#[derive(Debug, Default, Serialize)]
+pub struct Series {
+    pub t: Vec<f64>,
+    pub deg: Vec<f64>,
+}
+
+impl Series {
+    /// Min and max of every bucket, in time order: a thinned curve that
+    /// still reaches every peak (a plain stride would cut them off).
+    fn thinned(samples: &[(f64, f64)], points: usize) -> Series {
+        let buckets = (points / 2).max(1);
+        let size = samples.len().div_ceil(buckets).max(1);
+        let mut out = Series::default();
+        for chunk in samples.chunks(size) {
+            let lo = chunk.iter().copied().min_by(|a, b| a.1.total_cmp(&b.1));
+            let hi = chunk.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1));
+            let (Some(lo), Some(hi)) = (lo, hi) else { continue };
+            let (first, second) = if lo.0 <= hi.0 { (lo, hi) } else { (hi, lo) };
+            for p in [first, second] {
+                if out.t.last() != Some(&p.0) {
+                    out.t.push(p.0);
+                    out.deg.push(p.1);
+                }
+            }
+        }
+        out
+    }
+}
+
+#[derive(Debug, Serialize)]
+pub struct RangeOfMotion {
+    pub min_deg: f64,
+    pub max_deg: f64,
+    pub rom_deg: f64,
+}
+
+/// Range of motion over the trusted joint angles (none trusted: none).
+pub fn range_of_motion(joint: &[(f64, f64, bool)]) -> Option<RangeOfMotion> {
+    let trusted = joint.iter().filter(|j| j.2).map(|j| j.1);
+    let (lo, hi) = trusted.fold((f64::MAX, f64::MIN), |(lo, hi), a| (lo.min(a), hi.max(a)));
+    (lo <= hi).then_some(RangeOfMotion { min_deg: lo, max_deg: hi, rom_deg: hi - lo })
+}
+
+#[derive(Debug, Serialize)]
+pub struct SessionSummary {
+    pub session_id: i64,
+    pub joint: Series,
+    pub encoder: Series,
+    pub range_of_motion: Option<RangeOfMotion>,
+    pub joint_samples: usize,
+    pub untrusted_samples: usize,
+}
+
+async fn joint_of(store: &Store, id: i64) -> StoreResult<Vec<(f64, f64, bool)>> {
+    Ok(store
+        .read_stream(id, "joint")
+        .await?
+        .iter()
+        .filter_map(|r| {
+            let Record::Joint(j) = r else { return None };
+            Some((j.t, f64::from(j.angle_deg), j.flags & joint_flags::UNTRUSTED == 0))
+        })
+        .collect())
+}
+
+pub async fn session_summary(store: &Store, id: i64, points: usize) -> StoreResult<SessionSummary> {
+    let joint = joint_of(store, id).await?;
+    let encoder: Vec<(f64, f64)> = store
+        .read_stream(id, "encoder")
+        .await?
+        .iter()
+        .filter_map(|r| {
+            let Record::Encoder(e) = r else { return None };
+            Some((e.t, gonio_firmware::encoder::position_degrees(e.position)))
+        })
+        .collect();
+    let angles: Vec<(f64, f64)> = joint.iter().map(|j| (j.0, j.1)).collect();
+    Ok(SessionSummary {
+        session_id: id,
+        joint: Series::thinned(&angles, points),
+        encoder: Series::thinned(&encoder, points),
+        range_of_motion: range_of_motion(&joint),
+        joint_samples: joint.len(),
+        untrusted_samples: joint.iter().filter(|j| !j.2).count(),
+    })
+}
+
+/// The range of motion of one session (for a patient's progress).
+pub async fn session_rom(store: &Store, id: i64) -> StoreResult<Option<RangeOfMotion>> {
+    Ok(range_of_motion(&joint_of(store, id).await?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thinning_keeps_every_peak() {
+        let samples: Vec<(f64, f64)> =
+            (0..10_000).map(|i| (i as f64 * 0.01, 60.0 * (1.0 - (i as f64 * 0.013).cos()))).collect();
+        let s = Series::thinned(&samples, 400);
+        assert!(s.t.len() <= 402, "{}", s.t.len());
+        assert!(s.t.windows(2).all(|w| w[0] < w[1]));
+        let max = s.deg.iter().copied().fold(f64::MIN, f64::max);
+        let true_max = samples.iter().map(|s| s.1).fold(f64::MIN, f64::max);
+        assert_eq!(max, true_max);
+    }
+
+    #[test]
+    fn range_of_motion_counts_trusted_samples_only() {
+        let j = [(0.0, 200.0, false), (1.0, 5.0, true), (2.0, 120.0, true), (3.0, -3.0, true)];
+        let r = range_of_motion(&j).unwrap();
+        assert_eq!((r.min_deg, r.max_deg, r.rom_deg), (-3.0, 120.0, 123.0));
+        assert!(range_of_motion(&[(0.0, 1.0, false)]).is_none());
+    }
+}

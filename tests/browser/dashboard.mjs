@@ -1,0 +1,196 @@
+// The dashboard end to end, as a therapist uses it, in Debian's Chromium:
+// `gonio serve --simulate` on a fresh database, the virtual boards and
+// encoder connected, gyroscope calibration, relative calibration, a
+// recording with the angle moving on the plot, stop, the session's page,
+// validation, an export downloaded, the patient's range of motion, a
+// board unplugged and back, a reload mid-recording, a tablet and the
+// keyboard. Screenshots go to $SCREENSHOTS (printed at the end).
+//
+//   GONIO_BIN=target/debug/gonio node tests/browser/dashboard.mjs
+import { spawn } from "node:child_process";
+import { mkdtempSync, mkdirSync, readFileSync, rmSync } from "node:fs";
+import { createServer } from "node:net";
+import { tmpdir } from "node:os";
+import { join, resolve } from "node:path";
+import { chromium } from "playwright-core";
+
+const bin = resolve(process.env.GONIO_BIN || "target/debug/gonio");
+const shots = resolve(process.env.SCREENSHOTS || "target/screenshots");
+const browserPath = process.env.CHROMIUM || "/usr/bin/chromium";
+mkdirSync(shots, { recursive: true });
+const work = mkdtempSync(join(tmpdir(), "gonio-browser-"));
+
+const step = (s) => console.log(`[browser] ${new Date().toISOString().slice(11, 19)} ${s}`);
+function check(cond, what) {
+  if (!cond) throw new Error(`check failed: ${what}`);
+  step(`ok: ${what}`);
+}
+
+const freePort = () => new Promise((res) => {
+  const s = createServer();
+  s.listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => res(p)); });
+});
+
+const port = await freePort();
+const base = `http://127.0.0.1:${port}`;
+step(`starting ${bin} serve --simulate on ${base}`);
+const server = spawn(bin, ["serve", "--simulate", "--bind", `127.0.0.1:${port}`, "--db", join(work, "gonio.db")], {
+  stdio: ["ignore", "pipe", "pipe"],
+});
+let serverLog = "";
+server.stdout.on("data", (d) => (serverLog += d));
+server.stderr.on("data", (d) => (serverLog += d));
+
+let browser, page;
+const shotNames = [];
+async function shot(page, name, what) {
+  const file = join(shots, `${name}.png`);
+  await page.screenshot({ path: file, fullPage: true });
+  shotNames.push(`${name}.png — ${what}`);
+  step(`screenshot ${name}.png`);
+}
+
+try {
+  for (let i = 0; ; i++) {
+    try { if ((await fetch(`${base}/api/health`)).ok) break; } catch {}
+    if (i > 100) throw new Error(`server did not come up:\n${serverLog}`);
+    await new Promise((r) => setTimeout(r, 200));
+  }
+  browser = await chromium.launch({
+    executablePath: browserPath,
+    args: ["--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--disable-background-networking", "--no-first-run"],
+  });
+  const context = await browser.newContext({ viewport: { width: 1366, height: 900 }, acceptDownloads: true });
+  page = await context.newPage();
+  const errors = [];
+  page.on("pageerror", (e) => errors.push(String(e)));
+  await page.goto(base);
+
+  // Devices: the three virtual devices connect and identify themselves.
+  await page.waitForFunction(() => document.querySelectorAll("#devices tr").length === 3, null, { timeout: 20000 });
+  await page.waitForFunction(() => [...document.querySelectorAll("#devices tr")].every((r) => r.textContent.includes("streaming")), null, { timeout: 20000 });
+  const roles = await page.$$eval("#devices select", (s) => s.map((x) => x.value).sort());
+  check(JSON.stringify(roles) === JSON.stringify(["encoder", "forearm", "upper_arm"]), `roles assigned: ${roles}`);
+  check((await page.textContent("#conn")) === "live", "the live connection is up");
+  await shot(page, "01-devices-streaming", "the three virtual devices streaming, roles assigned, live preview running");
+
+  // Gyroscope calibration of both boards, at rest (the simulated subject
+  // rests for the first 40 s).
+  const calButtons = await page.$$("#devices button[data-cal]");
+  check(calButtons.length === 2, "two IMU boards offer a gyroscope calibration");
+  for (const b of calButtons) await b.click();
+  await page.waitForFunction(() => document.querySelectorAll("#devices td").length > 0 &&
+    [...document.querySelectorAll("#devices tr")].filter((r) => r.textContent.includes("ok, noise")).length === 2, null, { timeout: 20000 });
+  check(true, "both gyroscope calibrations report ok with their noise");
+
+  // Relative calibration with its countdown.
+  await page.selectOption("#reference-seconds", "10");
+  await page.click("#btn-reference");
+  await page.waitForFunction(() => /Keep the arm still and fully extended… \d+ s/.test(document.querySelector("#guidance").textContent), null, { timeout: 5000 });
+  await page.waitForFunction(() => Number(document.querySelector("#reference-progress").value) > 2, null, { timeout: 8000 });
+  await shot(page, "02-relative-calibration", "relative calibration: the 'keep still' countdown and its progress bar");
+  await page.waitForFunction(() => document.querySelector("#message").textContent.includes("Reference pose set"), null, { timeout: 20000 });
+  check(true, "the reference pose is set");
+
+  // A patient and a recording.
+  await page.fill("#new-patient", "Test patient 001");
+  await page.click("#btn-add-patient");
+  await page.waitForFunction(() => document.querySelector("#patient").selectedOptions[0].textContent === "Test patient 001");
+  await page.selectOption("#configuration", "P1");
+  await page.fill("#notes", "browser test");
+  await page.click("#btn-start");
+  await page.waitForSelector("#rec:not([hidden])", { timeout: 10000 });
+  check(true, "recording started");
+
+  // The subject starts moving after the rest: the angle climbs on the plot.
+  await page.waitForFunction(() => !document.querySelector("#angle").classList.contains("provisional") &&
+    Number(document.querySelector("#angle").textContent) > 40, null, { timeout: 90000 });
+  step("the angle is trusted and above 40°");
+  await page.waitForTimeout(4000);
+  const plotted = await page.evaluate(() => {
+    const c = document.querySelector("#plot-angle canvas");
+    const g = c.getContext("2d");
+    const d = g.getImageData(0, 0, c.width, c.height).data;
+    let blue = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i + 2] > 150 && d[i] < 80 && d[i + 1] < 140) blue++;
+    return blue;
+  });
+  check(plotted > 200, `the angle is drawn on the live plot (${plotted} px of its colour)`);
+  await shot(page, "03-recording-live", "recording: the flexion angle moving on the live plot with the encoder, the large read-out and the range of motion");
+
+  // A reload mid-recording: the server kept recording, the page shows it.
+  await page.reload();
+  await page.waitForSelector("#rec:not([hidden])", { timeout: 10000 });
+  check(true, "after a reload the page shows the recording still running");
+
+  // A board drops out mid-session (SIGUSR1 unplugs the simulated forearm
+  // board): the alert says which and what to do; plugging it back clears it.
+  server.kill("SIGUSR1");
+  await page.waitForSelector("#alert:not([hidden])", { timeout: 10000 });
+  const alertText = await page.textContent("#alert");
+  check(alertText.includes("forearm") && alertText.includes("cable") && alertText.includes("recording goes on"),
+    `the alert names the board and the remedy: "${alertText.slice(0, 100)}…"`);
+  await shot(page, "04-device-dropped", "the forearm board unplugged during a recording: the alert says which board and what to do; the recording goes on");
+  server.kill("SIGUSR1");
+  await page.waitForFunction(() => document.querySelector("#alert").hidden, null, { timeout: 20000 });
+  check(true, "the board reconnects by itself and the alert clears");
+
+  // Stop and save: the session opens with its plot.
+  await page.click("#btn-stop");
+  await page.waitForSelector("#session-view:not([hidden])", { timeout: 15000 });
+  await page.waitForFunction(() => document.querySelector("#sv-info").textContent.includes("range of motion"), null, { timeout: 15000 });
+  const info = await page.textContent("#sv-info");
+  check(/range of motion \d+°/.test(info), `the session page shows its range of motion: ${info}`);
+  await page.click("#sv-validate");
+  await page.waitForFunction(() => [...document.querySelectorAll("#sv-results tr")].some((r) => r.textContent.startsWith("session")), null, { timeout: 30000 });
+  check(true, "validation against the encoder gives the session's figures");
+  await shot(page, "05-session-view", "the saved session: its angle and encoder over the whole recording, range of motion, validation figures, exports");
+
+  // Download the joint-angle export.
+  const [download] = await Promise.all([page.waitForEvent("download"), page.click("#sv-exports a:first-child")]);
+  const file = join(work, "joint.csv");
+  await download.saveAs(file);
+  const lines = readFileSync(file, "utf8").trim().split("\n");
+  check(lines[0].startsWith("t") && lines.length > 500, `the joint export downloads (${lines.length} lines, header ${lines[0].slice(0, 40)}…)`);
+
+  // The patient's range of motion across sessions.
+  await page.waitForSelector("#progress-view:not([hidden])");
+  await page.waitForFunction(() => document.querySelectorAll("#progress tr .bar").length >= 1, null, { timeout: 10000 });
+  check(true, "the patient's progress lists the session with its range of motion");
+  await page.locator("#progress-view").scrollIntoViewIfNeeded();
+  await shot(page, "06-progress", "the patient's range of motion across sessions");
+
+  // Keyboard: Tab reaches the controls and Enter presses a button.
+  await page.goto(base);
+  await page.keyboard.press("Tab");
+  check((await page.evaluate(() => document.activeElement.className)) === "skip", "the first Tab lands on the skip link");
+  await page.keyboard.press("Enter");
+  let reached = false;
+  for (let i = 0; i < 12 && !reached; i++) {
+    await page.keyboard.press("Tab");
+    reached = await page.evaluate(() => document.activeElement.id === "btn-add-patient");
+  }
+  check(reached, "the keyboard reaches the patient controls");
+
+  // A tablet in portrait: one column, nothing wider than the screen.
+  await page.setViewportSize({ width: 820, height: 1180 });
+  await page.waitForTimeout(500);
+  const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
+  check(overflow <= 0, `no horizontal scrolling on a tablet (overflow ${overflow} px)`);
+  await shot(page, "07-tablet", "the dashboard on a tablet in portrait (820×1180)");
+
+  check(errors.length === 0, `no script errors in the page${errors.length ? `: ${errors.join("; ")}` : ""}`);
+  console.log(`\n[browser] all checks passed; screenshots in ${shots}:`);
+  for (const s of shotNames) console.log(`  ${s}`);
+} catch (e) {
+  console.error(`[browser] FAILED: ${e.stack || e}`);
+  if (page) await page.screenshot({ path: join(shots, "failure.png"), fullPage: true }).catch(() => {});
+  if (page) console.error(`[browser] failure screenshot: ${join(shots, "failure.png")}`);
+  console.error(`[browser] server output:\n${serverLog.slice(-4000)}`);
+  process.exitCode = 1;
+} finally {
+  if (browser) await browser.close();
+  server.kill("SIGINT");
+  await new Promise((r) => setTimeout(r, 500));
+  rmSync(work, { recursive: true, force: true });
+}
