@@ -20,7 +20,7 @@ use crate::clock::Clock;
 use crate::device::link::{self, Link, LinkEvent};
 use crate::device::DeviceStatus;
 use crate::pipeline::sync::ClockSync;
-use crate::pipeline::{method_by_name, BoardSample, Pipeline};
+use crate::pipeline::{method_by_name, BoardSample, Pipeline, Q};
 use crate::recorder::{self, RecMsg, Recorder};
 use crate::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
 use crate::store::{NewSession, Record, Store};
@@ -151,6 +151,49 @@ struct Device {
     /// Restarted for a recording, its Config not back yet: its samples
     /// belong to the filter run before, which the recording cannot replay.
     awaiting_restart: bool,
+    /// Heading continuity across filter restarts (see [`HeadingContinuity`]).
+    heading: HeadingContinuity,
+}
+
+/// A board's filter starts its heading from nothing at every (re)start:
+/// at Start, after a replug, on a new algorithm. Without a magnetometer the
+/// new heading is arbitrary, and every orientation-based estimate across
+/// the restart would jump. The hub turns the restarted board's orientations
+/// about the vertical so that its first new one continues its last old one
+/// (exact when the board is still across the restart, as at Start from
+/// rest; approximate when it moved during the gap).
+/// A restart after a longer gap than this carries the heading only
+/// approximately (a limb turns by degrees in that time).
+const MAX_CONTINUITY_GAP_S: f64 = 0.3;
+
+#[derive(Clone, Copy, Debug, Default)]
+struct HeadingContinuity {
+    offset_rad: f64,
+    last: Option<Q>,
+    last_t: f64,
+    /// This sample is the first of a new filter run (its sequence number
+    /// went back: the board restarts both together at Start).
+    restarted: bool,
+}
+
+impl HeadingContinuity {
+    /// The sample's orientation, turned; and whether a restart just now
+    /// came after a gap long enough for the arm to have moved.
+    fn apply(&mut self, t: f64, q: Q) -> (Q, bool) {
+        let turn = |o: f64| Q::from_axis_angle(&nalgebra::Vector3::z_axis(), o);
+        let mut uncertain = false;
+        if std::mem::take(&mut self.restarted) {
+            if let Some(last) = self.last {
+                let d = last * (turn(self.offset_rad) * q).inverse();
+                self.offset_rad += 2.0 * d.k.atan2(d.w);
+                uncertain = t - self.last_t > MAX_CONTINUITY_GAP_S;
+            }
+        }
+        let q = turn(self.offset_rad) * q;
+        self.last = Some(q);
+        self.last_t = t;
+        (q, uncertain)
+    }
 }
 
 impl Device {
@@ -333,6 +376,7 @@ impl Hub {
                         gyro_waiter: None,
                         freq: None,
                         awaiting_restart: false,
+                        heading: HeadingContinuity::default(),
                     },
                 );
                 let _ = reply.send(Ok(()));
@@ -420,6 +464,10 @@ impl Hub {
                         // The board answers Config on request: the hub keeps
                         // the new setup from it.
                         let _ = l.request(|seq| Command::GetConfig { seq }).await;
+                        // A new filter starts from an arbitrary heading:
+                        // restarting the stream tells the hub where (its
+                        // sequence restarts), so the heading stays continuous.
+                        let _ = l.ack(|seq| Command::Start { seq }).await;
                     }
                     let _ = reply.send(if errors.is_empty() {
                         Ok(json!({ "algorithm": algorithm.name(), "params": params, "boards": links.len() }))
@@ -727,6 +775,9 @@ impl Hub {
     fn sample(&mut self, port: &str, s: gonio_firmware::protocol::Sample, host_s: f64) {
         let Some(d) = self.devices.get_mut(port) else { return };
         let Some(setup) = d.setup else { return };
+        if d.last_seq.is_some_and(|last| s.seq <= last) {
+            d.heading.restarted = true;
+        }
         d.note_seq(s.seq);
         if s.flags & sf::TICKS_VALID == 0 {
             return;
@@ -757,7 +808,14 @@ impl Hub {
             return;
         }
         let (g, a) = setup.physical(s.gyro, s.accel);
-        let bs = BoardSample::new(t, s.quat, g, a);
+        let mut bs = BoardSample::new(t, s.quat, g, a);
+        if let Some(d) = self.devices.get_mut(port) {
+            let (q, uncertain) = d.heading.apply(t, bs.q);
+            bs.q = q;
+            if uncertain {
+                self.pipeline.method.heading_uncertain();
+            }
+        }
         match role {
             Some(Role::UpperArm) => self.pipeline.pairer.push_upper(bs),
             Some(Role::Forearm) => self.pipeline.pairer.push_forearm(bs),
@@ -771,7 +829,15 @@ impl Hub {
                 r.joints_started = true;
                 self.pipeline.pairer = Default::default();
                 self.pipeline.method.begin_recording();
-                let state = self.pipeline.method.state().to_string();
+                // What re-processing needs to start where the live pipeline
+                // did: the method's state and the boards' heading offsets.
+                let offset =
+                    |r: Role| self.devices.values().find(|d| d.role == Some(r)).map_or(0.0, |d| d.heading.offset_rad);
+                let state = json!({
+                    "method": self.pipeline.method.state(),
+                    "heading_offset_rad": { "upper": offset(Role::UpperArm), "forearm": offset(Role::Forearm) },
+                })
+                .to_string();
                 let (store, id) = (self.store.clone(), r.session_id);
                 tokio::spawn(async move {
                     let _ = store.set_method_state(id, &state).await;
@@ -868,5 +934,35 @@ impl Hub {
         };
         self.publish(json!({ "type": "status", "status": snap }));
         let _ = self.snapshot.send(snap);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::V;
+
+    #[test]
+    fn a_restarted_filter_continues_the_heading_it_had() {
+        let mut h = HeadingContinuity::default();
+        let pose =
+            |deg: f64| Q::from_axis_angle(&V::z_axis(), deg.to_radians()) * Q::from_scaled_axis(V::new(0.4, -0.2, 0.0));
+        // The old filter run: heading 30° and turning.
+        for k in 0..10 {
+            let q = pose(30.0 + f64::from(k));
+            assert!(h.apply(f64::from(k) * 0.01, q).0.angle_to(&q) < 1e-12, "no restart, no change");
+        }
+        // Restart: the new filter starts at an arbitrary heading (−80°)
+        // for the same physical pose (the board was still).
+        h.restarted = true;
+        let (out, uncertain) = h.apply(0.1, pose(-80.0 + 9.0));
+        assert!(out.angle_to(&pose(39.0)) < 1e-9, "{}", out.angle_to(&pose(39.0)));
+        assert!(!uncertain, "a 10 ms gap");
+        // And the next samples follow, turned the same way.
+        let next = h.apply(0.11, pose(-80.0 + 12.0)).0;
+        assert!(next.angle_to(&pose(42.0)) < 1e-9);
+        // A restart after a second's gap (a replug) is flagged.
+        h.restarted = true;
+        assert!(h.apply(1.2, pose(0.0)).1);
     }
 }

@@ -351,9 +351,15 @@ pub async fn reprocess_session(
     use gonio_firmware::protocol::sample_flags as sf;
     let session = store.session(id).await.map_err(|e| e.to_string())?;
     let mut method = method_by_name(&session.method).ok_or_else(|| format!("unknown method `{}`", session.method))?;
-    let state: serde_json::Value =
+    let stored: serde_json::Value =
         serde_json::from_str(&store.method_state(id).await.map_err(|e| e.to_string())?).unwrap_or_default();
-    if !state.as_object().is_some_and(|o| o.is_empty()) {
+    // `{"method": state, "heading_offset_rad": {...}}`; sessions recorded
+    // before the heading offsets were stored hold the method's state alone.
+    let (state, offsets) = match stored.get("method") {
+        Some(m) => (m.clone(), stored["heading_offset_rad"].clone()),
+        None => (stored.clone(), serde_json::Value::Null),
+    };
+    if !state.is_null() && !state.as_object().is_some_and(|o| o.is_empty()) {
         method.restore(&state)?;
     }
     let mut streams = Vec::new();
@@ -367,6 +373,8 @@ pub async fn reprocess_session(
             None => recorded,
         };
         let mut proc = SampleProcessor::new(setup);
+        let turn =
+            crate::pipeline::Q::from_axis_angle(&nalgebra::Vector3::z_axis(), offsets[stream].as_f64().unwrap_or(0.0));
         let mut out = Vec::new();
         for r in store.read_stream(id, stream).await.map_err(|e| e.to_string())? {
             let crate::store::Record::Imu(x) = r else { continue };
@@ -378,7 +386,9 @@ pub async fn reprocess_session(
             );
             if valid(sf::TICKS_VALID) && valid(sf::GYRO_VALID) && valid(sf::ACCEL_VALID) {
                 let (g, a) = setup.physical(x.gyro, x.accel);
-                out.push(BoardSample::new(x.t, p.quat.to_array(), g, a));
+                let mut b = BoardSample::new(x.t, p.quat.to_array(), g, a);
+                b.q = turn * b.q;
+                out.push(b);
             }
         }
         streams.push(out);

@@ -27,6 +27,9 @@ struct Hinge {
     /// Amplitude of the upper arm's own rotation, degrees: it is what
     /// makes the boards' relative heading observable.
     shoulder_deg: f64,
+    /// At this time the forearm board restarts after a gap: its heading
+    /// jumps by this much, and the method is told the heading is uncertain.
+    restart: Option<(f64, f64)>,
 }
 
 impl Hinge {
@@ -55,7 +58,8 @@ impl Hinge {
         let forearm_seg = upper_seg * rot(self.axis, theta) * rot(long, self.pronation_per_deg * theta);
         let qu = upper_seg * self.mount_upper;
         let qf = forearm_seg * self.mount_forearm;
-        let heading = rot(V::z(), self.heading_offset_deg + self.heading_drift_dps * t);
+        let jump = self.restart.filter(|r| t >= r.0).map_or(0.0, |r| r.1);
+        let heading = rot(V::z(), self.heading_offset_deg + self.heading_drift_dps * t + jump);
         (qu, qf, qu, heading * qf)
     }
 
@@ -79,6 +83,9 @@ impl Hinge {
                 m.set_reference(&reference).unwrap();
                 reference.clear();
             }
+            if self.restart.is_some_and(|r| t >= r.0 && t - dt < r.0) {
+                m.heading_uncertain();
+            }
             let j = m.update(&u, &f);
             out.push((t, j.angle_deg - Self::flexion(t), j.flags));
             t += dt;
@@ -98,6 +105,7 @@ fn default_hinge() -> Hinge {
         heading_drift_dps: 0.0,
         gyro_bias_dps: V::zeros(),
         shoulder_deg: 10.0,
+        restart: None,
     }
 }
 
@@ -185,4 +193,19 @@ fn the_state_restores_exactly() {
     let mut again = Flexion::default();
     again.restore(&state).unwrap();
     assert_eq!(again.state(), state);
+}
+
+#[test]
+fn a_board_restart_with_an_unknown_heading_is_relearned() {
+    // At 60 s the forearm board restarts mid-movement and its heading
+    // jumps by 40°: the method says so, and is right again afterwards.
+    let (out, m) = Hinge { restart: Some((60.0, 40.0)), ..default_hinge() }.run(150.0);
+    assert!(
+        out.iter().any(|s| s.0 > 60.0 && s.0 < 62.0 && s.2 & joint_flags::UNTRUSTED != 0),
+        "flagged after the restart"
+    );
+    let (rms, worst, untrusted) = errors(&out, 110.0);
+    assert!(rms < 1.0 && worst < 3.0, "rms {rms:.3}° worst {worst:.3}° after re-learning");
+    assert_eq!(untrusted, 0.0, "trusted again");
+    assert!(m.converged_after_s.is_some());
 }

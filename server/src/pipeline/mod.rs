@@ -80,6 +80,9 @@ pub trait JointMethod: Send {
     /// Everything that decides the next outputs, for re-processing.
     fn state(&self) -> serde_json::Value;
     fn restore(&mut self, state: &serde_json::Value) -> Result<(), String>;
+    /// A board's filter restarted after a gap in which the arm may have
+    /// moved: its heading was carried across only approximately.
+    fn heading_uncertain(&mut self) {}
     /// What the method can say about its own estimate, for displays and
     /// reports (e.g. whether its axis has converged).
     fn status(&self) -> serde_json::Value {

@@ -56,6 +56,11 @@ struct Reference {
     correction: f64,
     /// Set by the therapist (false: the first pose seen, provisionally).
     confirmed: bool,
+    /// The reference's relative orientation (upper sensor → forearm
+    /// sensor), frozen when the boards' relative heading was lost: it no
+    /// longer follows the heading estimate, which starts afresh.
+    #[serde(default)]
+    frozen: Option<Q>,
 }
 
 #[derive(Default, serde::Serialize, serde::Deserialize)]
@@ -130,12 +135,16 @@ impl Flexion {
     /// ISB Z–X′–Y″ angles (degrees) of the relative orientation, absolute
     /// (not yet relative to the reference).
     fn isb(&self, fit: &HingeFit, qu: &Q, qf_turned: &Q) -> [f64; 3] {
+        self.isb_rel(fit, &(qu.inverse() * qf_turned))
+    }
+
+    fn isb_rel(&self, fit: &HingeFit, relative: &Q) -> [f64; 3] {
         let (j1, j2) = (fit.j1, fit.j2);
         let x_u = perpendicular(&j1, self.upper_seed.unwrap_or(0));
         let upper = Matrix3::from_columns(&[x_u, j1.cross(&x_u), j1]);
         let y_f = perpendicular(&j2, self.forearm_seed.unwrap_or(0));
         let forearm = Matrix3::from_columns(&[y_f.cross(&j2), y_f, j2]);
-        let rel = (qu.inverse() * qf_turned).to_rotation_matrix().into_inner();
+        let rel = relative.to_rotation_matrix().into_inner();
         let r = upper.transpose() * rel * forearm;
         // R = Rz(a)·Rx(b)·Ry(c): R01 = −sa·cb, R11 = ca·cb, R21 = sb,
         // R20 = −cb·sc, R22 = cb·cc.
@@ -149,7 +158,10 @@ impl Flexion {
     fn angles(&self, qu: &Q, qf: &Q, correction: f64) -> Option<[f64; 3]> {
         let (fit, r) = (self.fit.as_ref()?, self.reference.as_ref()?);
         let now = self.isb(fit, qu, &self.forearm_turned(qf, correction));
-        let at_ref = self.isb(fit, &r.qu, &self.forearm_turned(&r.qf, r.correction));
+        let at_ref = match &r.frozen {
+            Some(rel) => self.isb_rel(fit, rel),
+            None => self.isb(fit, &r.qu, &self.forearm_turned(&r.qf, r.correction)),
+        };
         Some([0, 1, 2].map(|i| wrap_deg(now[i] - at_ref[i])))
     }
 
@@ -291,7 +303,8 @@ impl JointMethod for Flexion {
             }
             self.drift.rate = d.rate;
         }
-        self.reference = Some(Reference { qu, qf, correction: self.drift.correction, confirmed: true });
+        self.reference =
+            Some(Reference { qu, qf, correction: self.drift.correction + self.tracked, confirmed: true, frozen: None });
         self.sign_integral = 0.0;
         self.sign_s = 0.0;
         self.range = None;
@@ -312,7 +325,7 @@ impl JointMethod for Flexion {
         }
         let correction = correction + self.tracked;
         if self.reference.is_none() {
-            self.reference = Some(Reference { qu: u.q, qf: f.q, correction, confirmed: false });
+            self.reference = Some(Reference { qu: u.q, qf: f.q, correction, confirmed: false, frozen: None });
         }
         if moving {
             let qf = Q::from_axis_angle(&V::z_axis(), correction) * f.q;
@@ -369,6 +382,25 @@ impl JointMethod for Flexion {
     }
 
     fn begin_recording(&mut self) {}
+
+    /// The data before the restart and after it may disagree on the
+    /// boards' relative heading: fit afresh (the last axes seed the frames)
+    /// and say so until the new fit has converged.
+    fn heading_uncertain(&mut self) {
+        let frozen =
+            self.reference.map(|r| r.frozen.unwrap_or(r.qu.inverse() * self.forearm_turned(&r.qf, r.correction)));
+        if let Some(r) = &mut self.reference {
+            r.frozen = frozen;
+        }
+        self.sums = HingeSums::default();
+        self.since_fit = 0;
+        self.stable_fits = 0;
+        self.converged_after_s = None;
+        self.sign_integral = 0.0;
+        self.sign_s = 0.0;
+        self.range = None;
+        self.tracked = 0.0;
+    }
 
     fn status(&self) -> serde_json::Value {
         let fit = self.fit.as_ref();
