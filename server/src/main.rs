@@ -152,6 +152,12 @@ struct SimArgs {
     /// Mean forearm angular speeds of the blocks, °/s, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = [37.284, 42.746, 104.234])]
     velocities: Vec<f64>,
+    /// Ablation: scale the soft-tissue motion under the boards (0 = none).
+    #[arg(long = "soft-tissue", default_value_t = 1.0)]
+    soft_tissue: f64,
+    /// Ablation: scale the gyroscopes' bias random walk (0 = none).
+    #[arg(long = "gyro-drift", default_value_t = 1.0)]
+    gyro_drift: f64,
 }
 
 impl SimArgs {
@@ -164,6 +170,8 @@ impl SimArgs {
             plane: if self.plane == "frontal" { Plane::Frontal } else { Plane::Sagittal },
             reps: self.reps,
             velocities_dps: self.velocities.clone(),
+            soft_tissue_scale: self.soft_tissue,
+            gyro_drift_scale: self.gyro_drift,
             ..Scenario::default()
         }
     }

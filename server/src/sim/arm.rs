@@ -54,6 +54,17 @@ pub struct Scenario {
     pub velocities_dps: Vec<f64>,
     pub rest_start_s: f64,
     pub rest_after_block_s: f64,
+    /// Scales the soft-tissue motion under the boards (1 = the model's;
+    /// 0 = boards fixed to the bone): for ablation studies.
+    #[serde(default = "one")]
+    pub soft_tissue_scale: f64,
+    /// Scales the gyroscopes' bias random walk (1 = the model's).
+    #[serde(default = "one")]
+    pub gyro_drift_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Default for Scenario {
@@ -67,6 +78,8 @@ impl Default for Scenario {
             velocities_dps: vec![37.284, 42.746, 104.234],
             rest_start_s: 10.0,
             rest_after_block_s: 5.0,
+            soft_tissue_scale: 1.0,
+            gyro_drift_scale: 1.0,
         }
     }
 }
@@ -303,7 +316,8 @@ impl Arm {
 
     fn sta(&self, seg: usize, t: f64, activity: f64) -> Q {
         let s = &self.sta[seg];
-        let v = V::new(s[0].at(t), s[1].at(t), s[2].at(t)) * (self.sta_gain_deg[seg] * activity).to_radians();
+        let v = V::new(s[0].at(t), s[1].at(t), s[2].at(t))
+            * (self.sta_gain_deg[seg] * self.scenario.soft_tissue_scale * activity).to_radians();
         UnitQuaternion::from_scaled_axis(v)
     }
 

@@ -331,7 +331,8 @@ impl VirtualRig {
         let root = Rng::new(seed);
         let imu = |k: u64, seg: Segment| -> Box<dyn FnMut() -> Box<dyn Board> + Send> {
             let arm = arm.clone();
-            let errors = SensorErrors::generate(&mut root.fork(10 + k));
+            let mut errors = SensorErrors::generate(&mut root.fork(10 + k));
+            errors.gyro_drift_dps_per_rt_s *= arm.scenario.gyro_drift_scale;
             let noise = root.fork(20 + k);
             let started = Instant::now();
             Box::new(move || {

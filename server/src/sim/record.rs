@@ -149,7 +149,8 @@ pub fn record(seed: u64, scenario: Scenario, host_setup: HostSetup) -> Result<Re
     let mut hosts = Vec::new();
     let mut errs = Vec::new();
     for (k, seg) in [Segment::Upper, Segment::Forearm].into_iter().enumerate() {
-        let errors = SensorErrors::generate(&mut root.fork(10 + k as u64));
+        let mut errors = SensorErrors::generate(&mut root.fork(10 + k as u64));
+        errors.gyro_drift_dps_per_rt_s *= scenario.gyro_drift_scale;
         let model = ImuModel::new(arm.clone(), seg, errors.clone(), root.fork(20 + k as u64), prep);
         let mut out = Vec::new();
         let id = super::imu_id(seed, k as u32);

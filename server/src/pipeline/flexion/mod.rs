@@ -352,7 +352,10 @@ impl JointMethod for Flexion {
         if moving && self.reference.is_some_and(|r| r.confirmed) {
             self.sign_integral += angles[0] * dt;
             self.sign_s += dt;
-            if self.sign_integral < 0.0 && self.sign_s >= 1.0 {
+            // The sign is settled with convergence: a converged estimate
+            // that turned negative for a while is wrong somewhere else, and
+            // flipping it would only double the error.
+            if self.sign_integral < 0.0 && self.sign_s >= 1.0 && self.converged_after_s.is_none() {
                 self.flip();
                 angles = self.angles(&u.q, &f.q, correction).expect("fit exists");
             }
