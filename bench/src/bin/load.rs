@@ -43,7 +43,7 @@ fn run_rigs(n: usize, dir: &Path) -> ! {
 }
 
 fn spawn_rigs(n: usize, dir: &Path) -> Child {
-    let child = Command::new(std::env::current_exe().expect("own path"))
+    let mut child = Command::new(std::env::current_exe().expect("own path"))
         .arg("--rigs")
         .arg(n.to_string())
         .arg(dir)
@@ -55,6 +55,8 @@ fn spawn_rigs(n: usize, dir: &Path) -> Child {
         }
         std::thread::sleep(Duration::from_millis(50));
     }
+    let _ = child.kill();
+    let _ = child.wait();
     panic!("the virtual rigs did not start");
 }
 
