@@ -212,7 +212,8 @@ impl Device {
     /// The rate figure, over device time, refreshed every ~2 s.
     fn note_rate(&mut self, t_dev: f64) {
         let w = &mut self.rate_window;
-        if w.2 == 0 {
+        // A restarted board's clock starts again: so does the window.
+        if w.2 == 0 || t_dev < w.1 {
             *w = (t_dev, t_dev, 1);
         } else {
             w.1 = t_dev;

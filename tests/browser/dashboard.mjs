@@ -134,6 +134,8 @@ try {
   server.kill("SIGUSR1");
   await page.waitForFunction(() => document.querySelector("#alert").hidden, null, { timeout: 20000 });
   check(true, "the board reconnects by itself and the alert clears");
+  await page.waitForFunction(() => [...document.querySelectorAll("#devices tr")].every((r) => r.textContent.includes("streaming") && r.textContent.includes("Hz")), null, { timeout: 15000 });
+  check(true, "all three devices stream again, with their rates");
 
   // Stop and save: the session opens with its plot.
   await page.click("#btn-stop");
