@@ -73,7 +73,6 @@ const eulerPlot = makePlot($("plot-euler"), [
 function frame() {
   if (dirty) {
     live.trim(now); euler.trim(now);
-    anglePlot.setScale("x", { min: now - WINDOW_S, max: now });
     anglePlot.setData(live.cols, false);
     anglePlot.setScale("x", { min: now - WINDOW_S, max: now });
     eulerPlot.setData(euler.cols, false);
@@ -350,16 +349,10 @@ async function loadSessions() {
     return `<tr><td>${s.id}</td><td>${escapeHtml(names[s.patient_id] || "–")}</td>` +
       `<td>${escapeHtml(s.started_at.slice(0, 16).replace("T", " "))}</td><td>${escapeHtml(s.status)}</td>` +
       `<td>${escapeHtml(s.configuration)} ${s.inclination_deg}° · ${escapeHtml(s.method)}</td>` +
-      `<td data-rom="${s.id}">…</td><td>${sess ? `${fmt(sess.rmse_deg, 2)}°` : "–"}</td>` +
+      `<td>${s.range_of_motion ? `${fmt(s.range_of_motion.rom_deg, 0)}°` : "–"}</td><td>${sess ? `${fmt(sess.rmse_deg, 2)}°` : "–"}</td>` +
       `<td><button data-open="${s.id}">View</button></td></tr>`;
   }));
   $("sessions").innerHTML = rows.join("") || `<tr><td colspan="8" class="sub">No sessions yet.</td></tr>`;
-  for (const s of v.items) {
-    getJson(`/api/sessions/${s.id}/summary?points=10`).then((sum) => {
-      const cell = document.querySelector(`[data-rom="${s.id}"]`);
-      if (cell) cell.textContent = sum.range_of_motion ? `${fmt(sum.range_of_motion.rom_deg, 0)}°` : "–";
-    });
-  }
 }
 $("sessions").onclick = (e) => { if (e.target.dataset.open) openSession(Number(e.target.dataset.open)); };
 

@@ -243,6 +243,9 @@ struct Recording {
     /// Joint angles are recorded once both boards restarted; then the
     /// pipeline starts afresh and its state is stored with the session.
     joints_started: bool,
+    /// The range of motion over the trusted angles recorded so far (stored
+    /// with the session at Stop, so nothing re-reads it for that).
+    rom: Option<crate::summary::RangeOfMotion>,
 }
 
 struct Hub {
@@ -568,6 +571,7 @@ impl Hub {
                     session_id: id,
                     recorder: recorder::start(self.store.clone(), id),
                     joints_started: false,
+                    rom: None,
                 });
                 self.publish(json!({ "type": "recording", "state": "started", "session_id": id }));
                 let _ = reply.send(Ok(json!({ "session_id": id })));
@@ -604,6 +608,9 @@ impl Hub {
         let st = rec.recorder.status.borrow().clone();
         let final_status = if flushed.is_ok() { status } else { "incomplete" };
         let _ = self.store.set_session_status(rec.session_id, final_status).await;
+        if let Some(rom) = &rec.rom {
+            let _ = self.store.set_range_of_motion(rec.session_id, &json!(rom).to_string()).await;
+        }
         self.publish(json!({ "type": "recording", "state": "stopped", "session_id": rec.session_id }));
         Some(
             json!({ "session_id": rec.session_id, "status": final_status, "rows_written": st.rows_written, "error": flushed.err() }),
@@ -810,12 +817,10 @@ impl Hub {
         }
         let (g, a) = setup.physical(s.gyro, s.accel);
         let mut bs = BoardSample::new(t, s.quat, g, a);
-        if let Some(d) = self.devices.get_mut(port) {
-            let (q, uncertain) = d.heading.apply(t, bs.q);
-            bs.q = q;
-            if uncertain {
-                self.pipeline.method.heading_uncertain();
-            }
+        let (q, uncertain) = d.heading.apply(t, bs.q);
+        bs.q = q;
+        if uncertain {
+            self.pipeline.method.heading_uncertain();
         }
         match role {
             Some(Role::UpperArm) => self.pipeline.pairer.push_upper(bs),
@@ -857,7 +862,11 @@ impl Hub {
             if let Some(c) = &mut self.reference {
                 c.pairs.push((*u, *f));
             }
-            if let Some(r) = self.recording.as_ref().filter(|r| r.joints_started) {
+            if let Some(r) = self.recording.as_mut().filter(|r| r.joints_started) {
+                if j.trusted() {
+                    // As stored (f32), so it equals a count from the database.
+                    r.rom = Some(crate::summary::RangeOfMotion::take(r.rom.take(), f64::from(j.angle_deg as f32)));
+                }
                 let rec = JointRecord {
                     t: j.t,
                     angle_deg: j.angle_deg as f32,

@@ -506,7 +506,7 @@ fn run(cli: Cli) -> Result<(), String> {
                     out.push_str(b.format(v));
                     out.push(',');
                 }
-                out.push_str(if j.flags & gonio::pipeline::joint_flags::UNTRUSTED == 0 { "1\n" } else { "0\n" });
+                out.push_str(if j.trusted() { "1\n" } else { "0\n" });
             }
             match io::stdout().lock().write_all(out.as_bytes()) {
                 Err(e) if e.kind() == io::ErrorKind::BrokenPipe => Ok(()),

@@ -3,10 +3,10 @@
 //! motion the patient reached — the figure a therapist follows from one
 //! session to the next.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::pipeline::joint_flags;
-use crate::store::{Record, Store, StoreResult};
+use crate::store::{Record, Session, Store, StoreResult};
 
 /// A time series thinned to about `points` samples.
 #[derive(Debug, Default, Serialize)]
@@ -38,18 +38,24 @@ impl Series {
     }
 }
 
-#[derive(Debug, Serialize)]
+#[derive(Debug, Serialize, Deserialize)]
 pub struct RangeOfMotion {
     pub min_deg: f64,
     pub max_deg: f64,
     pub rom_deg: f64,
 }
 
+impl RangeOfMotion {
+    /// Widened to take in one more angle.
+    pub fn take(this: Option<RangeOfMotion>, deg: f64) -> RangeOfMotion {
+        let (lo, hi) = this.map_or((deg, deg), |r| (r.min_deg.min(deg), r.max_deg.max(deg)));
+        RangeOfMotion { min_deg: lo, max_deg: hi, rom_deg: hi - lo }
+    }
+}
+
 /// Range of motion over the trusted joint angles (none trusted: none).
 pub fn range_of_motion(joint: &[(f64, f64, bool)]) -> Option<RangeOfMotion> {
-    let trusted = joint.iter().filter(|j| j.2).map(|j| j.1);
-    let (lo, hi) = trusted.fold((f64::MAX, f64::MIN), |(lo, hi), a| (lo.min(a), hi.max(a)));
-    (lo <= hi).then_some(RangeOfMotion { min_deg: lo, max_deg: hi, rom_deg: hi - lo })
+    joint.iter().filter(|j| j.2).fold(None, |r, j| Some(RangeOfMotion::take(r, j.1)))
 }
 
 #[derive(Debug, Serialize)]
@@ -62,7 +68,8 @@ pub struct SessionSummary {
     pub untrusted_samples: usize,
 }
 
-async fn joint_of(store: &Store, id: i64) -> StoreResult<Vec<(f64, f64, bool)>> {
+/// A stored session's joint angles, `(t, degrees, trusted)`.
+pub async fn joint_angles(store: &Store, id: i64) -> StoreResult<Vec<(f64, f64, bool)>> {
     Ok(store
         .read_stream(id, "joint")
         .await?
@@ -74,9 +81,9 @@ async fn joint_of(store: &Store, id: i64) -> StoreResult<Vec<(f64, f64, bool)>> 
         .collect())
 }
 
-pub async fn session_summary(store: &Store, id: i64, points: usize) -> StoreResult<SessionSummary> {
-    let joint = joint_of(store, id).await?;
-    let encoder: Vec<(f64, f64)> = store
+/// A stored session's encoder angles, `(t, degrees)`.
+pub async fn encoder_angles(store: &Store, id: i64) -> StoreResult<Vec<(f64, f64)>> {
+    Ok(store
         .read_stream(id, "encoder")
         .await?
         .iter()
@@ -84,7 +91,12 @@ pub async fn session_summary(store: &Store, id: i64, points: usize) -> StoreResu
             let Record::Encoder(e) = r else { return None };
             Some((e.t, gonio_firmware::encoder::position_degrees(e.position)))
         })
-        .collect();
+        .collect())
+}
+
+pub async fn session_summary(store: &Store, id: i64, points: usize) -> StoreResult<SessionSummary> {
+    let joint = joint_angles(store, id).await?;
+    let encoder = encoder_angles(store, id).await?;
     let angles: Vec<(f64, f64)> = joint.iter().map(|j| (j.0, j.1)).collect();
     Ok(SessionSummary {
         session_id: id,
@@ -96,9 +108,17 @@ pub async fn session_summary(store: &Store, id: i64, points: usize) -> StoreResu
     })
 }
 
-/// The range of motion of one session (for a patient's progress).
-pub async fn session_rom(store: &Store, id: i64) -> StoreResult<Option<RangeOfMotion>> {
-    Ok(range_of_motion(&joint_of(store, id).await?))
+/// The range of motion of one session: the one kept with it if known, else
+/// computed from its stored angles (and kept, once it is finished).
+pub async fn session_rom(store: &Store, session: &Session) -> StoreResult<Option<RangeOfMotion>> {
+    if let Some(kept) = session.range_of_motion.as_deref().and_then(|j| serde_json::from_str(j).ok()) {
+        return Ok(Some(kept));
+    }
+    let rom = range_of_motion(&joint_angles(store, session.id).await?);
+    if let (Some(r), false) = (&rom, session.status == "recording") {
+        store.set_range_of_motion(session.id, &serde_json::to_string(r).unwrap_or_default()).await?;
+    }
+    Ok(rom)
 }
 
 #[cfg(test)]

@@ -12,7 +12,7 @@ use gonio_firmware::fusion::Algorithm;
 use serde::Serialize;
 
 use crate::csv::NumericRows;
-use crate::pipeline::{joint_flags, method_by_name, BoardSample, JointSample, Pairer};
+use crate::pipeline::{method_by_name, BoardSample, JointSample, Pairer};
 
 /// One board's CSV (`t,gx,gy,gz,ax,ay,az`).
 pub fn read_imu_csv(path: &Path) -> Result<Vec<[f64; 7]>, String> {
@@ -64,7 +64,7 @@ pub struct JointRun {
 impl JointRun {
     /// `(t, angle, trusted)` for [`analyse`].
     pub fn points(&self) -> Vec<(f64, f64, bool)> {
-        self.samples.iter().map(|j| (j.t, j.angle_deg, j.flags & joint_flags::UNTRUSTED == 0)).collect()
+        self.samples.iter().map(|j| (j.t, j.angle_deg, j.trusted())).collect()
     }
 }
 
@@ -416,29 +416,9 @@ pub async fn reprocess_session(
 /// and stores the figures as its results (replacing earlier ones of the
 /// same algorithm and method).
 pub async fn validate_session(store: &crate::store::Store, id: i64) -> Result<SessionFigures, String> {
-    use crate::store::Record;
     let session = store.session(id).await.map_err(|e| e.to_string())?;
-    let joint: Vec<(f64, f64, bool)> = store
-        .read_stream(id, "joint")
-        .await
-        .map_err(|e| e.to_string())?
-        .iter()
-        .filter_map(|r| {
-            let Record::Joint(j) = r else { return None };
-            Some((j.t, f64::from(j.angle_deg), j.flags & joint_flags::UNTRUSTED == 0))
-        })
-        .collect();
-    let encoder: Vec<(f64, f64)> = store
-        .read_stream(id, "encoder")
-        .await
-        .map_err(|e| e.to_string())?
-        .iter()
-        .filter_map(|r| {
-            let Record::Encoder(e) = r else { return None };
-            let deg = gonio_firmware::encoder::position_degrees(e.position);
-            Some((e.t, deg))
-        })
-        .collect();
+    let joint = crate::summary::joint_angles(store, id).await.map_err(|e| e.to_string())?;
+    let encoder = crate::summary::encoder_angles(store, id).await.map_err(|e| e.to_string())?;
     if joint.is_empty() || encoder.is_empty() {
         return Err(format!(
             "session {id} has no {} to validate",

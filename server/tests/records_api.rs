@@ -374,6 +374,9 @@ async fn session_summary_and_patient_progress() {
     assert_eq!(items.len(), 2);
     let roms: Vec<f64> = items.iter().map(|i| i["range_of_motion"]["rom_deg"].as_f64().unwrap()).collect();
     assert!((roms[0] - 90.0).abs() < 0.2 && (roms[1] - 110.0).abs() < 0.2, "{roms:?}: oldest first");
+    // Computed once, then kept with the finished session.
+    let (_, s0) = call(&r, "GET", &format!("/api/sessions/{sid0}"), None).await;
+    assert!((s0["range_of_motion"]["rom_deg"].as_f64().unwrap() - roms[0]).abs() < 1e-9, "{s0}");
     let (st, _) = call(&r, "GET", "/api/patients/999/progress", None).await;
     assert_eq!(st, StatusCode::NOT_FOUND);
 }

@@ -143,6 +143,8 @@ try {
   await page.waitForFunction(() => document.querySelector("#sv-info").textContent.includes("range of motion"), null, { timeout: 15000 });
   const info = await page.textContent("#sv-info");
   check(/range of motion \d+°/.test(info), `the session page shows its range of motion: ${info}`);
+  const listed = await page.textContent("#sessions tr:first-child td:nth-child(6)");
+  check(/^\d+°$/.test(listed), `the sessions list shows the range of motion kept with the session: ${listed}`);
   await page.click("#sv-validate");
   await page.waitForFunction(() => [...document.querySelectorAll("#sv-results tr")].some((r) => r.textContent.startsWith("session")), null, { timeout: 30000 });
   check(true, "validation against the encoder gives the session's figures");

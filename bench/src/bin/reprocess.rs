@@ -32,8 +32,7 @@ async fn main() {
         let t0 = Instant::now();
         let joints = gonio::validation::reprocess_session(&store, id, Some(a)).await.unwrap();
         let t1 = t0.elapsed().as_secs_f64();
-        let angles: Vec<(f64, f64, bool)> =
-            joints.iter().map(|j| (j.t, j.angle_deg, j.flags & gonio::pipeline::joint_flags::UNTRUSTED == 0)).collect();
+        let angles: Vec<(f64, f64, bool)> = joints.iter().map(|j| (j.t, j.angle_deg, j.trusted())).collect();
         let t2 = Instant::now();
         let f = gonio::validation::analyse(&angles, &encoder, a.name(), "total");
         println!(

@@ -127,6 +127,7 @@ pub fn session_json(x: &Session) -> Value {
     v["algorithm_params"] = parse(&x.algorithm_params);
     v["devices"] = parse(&x.devices);
     v["faults"] = parse(&x.faults);
+    v["range_of_motion"] = x.range_of_motion.as_deref().map_or(Value::Null, parse);
     v
 }
 
@@ -263,7 +264,7 @@ pub async fn progress(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResu
     sessions.reverse();
     let mut items = Vec::new();
     for x in &sessions {
-        let rom = crate::summary::session_rom(&s.store, x.id).await?;
+        let rom = crate::summary::session_rom(&s.store, x).await?;
         items.push(json!({
             "session_id": x.id,
             "started_at": x.started_at,

@@ -66,6 +66,13 @@ pub struct JointSample {
     pub flags: u8,
 }
 
+impl JointSample {
+    /// Whether the method stands by this value (see [`joint_flags::UNTRUSTED`]).
+    pub fn trusted(&self) -> bool {
+        self.flags & joint_flags::UNTRUSTED == 0
+    }
+}
+
 /// A joint-angle method: fed paired samples, in time order.
 pub trait JointMethod: Send {
     fn name(&self) -> &'static str;

@@ -163,6 +163,15 @@ impl Store {
         Ok(row.try_get(0)?)
     }
 
+    pub async fn set_range_of_motion(&self, id: i64, rom_json: &str) -> StoreResult<()> {
+        sqlx::query("UPDATE sessions SET range_of_motion = $1 WHERE id = $2")
+            .bind(rom_json)
+            .bind(id)
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
     pub async fn set_session_status(&self, id: i64, status: &str) -> StoreResult<()> {
         let ended = if status == "recording" { None } else { Some(now()) };
         let r = sqlx::query("UPDATE sessions SET status = $1, ended_at = COALESCE($2, ended_at) WHERE id = $3")
@@ -334,11 +343,13 @@ pub struct Session {
     pub status: String,
     pub faults: String,
     pub notes: String,
+    /// JSON `{min_deg, max_deg, rom_deg}` once known (see `summary`).
+    pub range_of_motion: Option<String>,
 }
 
 const SESSION_COLUMNS: &str =
     "id, patient_id, therapist, started_at, ended_at, protocol, configuration, inclination_deg, \
-     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes";
+     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes, range_of_motion";
 
 impl Store {
     pub async fn create_patient(&self, f: &PatientFields) -> StoreResult<Patient> {

@@ -184,8 +184,7 @@ impl Flexion {
     /// still period of at least [`heading::MIN_STILL_S`].
     fn learn_bias(&mut self, u: &BoardSample, f: &BoardSample, still: bool) {
         if still {
-            let (t0, sum, n) = self.still_sum.get_or_insert((u.t, [V::zeros(); 2], 0.0));
-            let _ = t0;
+            let (_, sum, n) = self.still_sum.get_or_insert((u.t, [V::zeros(); 2], 0.0));
             sum[0] += u.gyro;
             sum[1] += f.gyro;
             *n += 1.0;
