@@ -184,11 +184,19 @@ function renderDevices(devices) {
   [...body.rows].filter((r) => !seen.has(r.dataset.port)).forEach((r) => r.remove());
 }
 
+let socket = null;
 function connect() {
+  if (!me) return;
   const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/api/live`);
+  socket = ws;
   ws.onopen = () => { $("conn").textContent = "live"; $("conn").className = "pill ok"; };
-  ws.onclose = () => {
+  ws.onclose = async () => {
+    if (socket !== ws) return;
+    socket = null;
     $("conn").textContent = "server unreachable — retrying"; $("conn").className = "pill bad";
+    // Refused because the login ended? Then log in again, not retry.
+    const r = await fetch("/api/me").catch(() => null);
+    if (r && r.status === 401) { showGate("Your login has ended; log in again."); return; }
     setTimeout(connect, 1000);
   };
   ws.onmessage = (ev) => {
@@ -208,6 +216,7 @@ function connect() {
       case "device_fault": showMessage(`${m.port}: ${m.fault}`, true); break;
       case "recording": loadSessions(); break;
       case "lagged": showMessage(`This screen fell behind and skipped ${m.missed} updates; the recording is complete.`); break;
+      case "logged_out": showGate("Your login has ended; log in again. The recording, if any, goes on."); break;
     }
   };
 }
@@ -219,16 +228,22 @@ function showMessage(text, bad = false) {
   $("message").classList.toggle("bad", bad);
 }
 
+class HttpError extends Error {
+  constructor(status, message) { super(message); this.status = status; }
+}
+/// Every request goes through here: errors are shown, a 401 brings the
+/// login back (the page stays as it is behind it).
 async function call(method, path, body) {
   const r = await fetch(path, {
     method, headers: { "content-type": "application/json" }, body: body === undefined ? undefined : JSON.stringify(body),
   });
   const v = await r.json().catch(() => ({}));
-  if (!r.ok) { showMessage(v.error || `error ${r.status}`, true); throw new Error(v.error || r.status); }
+  if (r.status === 401) { showGate("Your login has ended; log in again."); throw new HttpError(401, v.error); }
+  if (!r.ok) { showMessage(v.error || `error ${r.status}`, true); throw new HttpError(r.status, v.error || String(r.status)); }
   return v;
 }
 const post = (path, body) => call("POST", path, body || {});
-const getJson = async (path) => (await fetch(path)).json();
+const getJson = (path) => call("GET", path);
 
 $("btn-frequency").onclick = async () => {
   showMessage("Measuring the sampling frequency for 5 s…");
@@ -367,7 +382,7 @@ function join(a, b) {
   return [t, va, vb];
 }
 
-let sessionPlot = null, openId = null;
+let sessionPlot = null, openId = null, openVersion = null;
 async function openSession(id) {
   openId = id;
   const [s, sum, res] = await Promise.all([
@@ -375,6 +390,8 @@ async function openSession(id) {
   ]);
   $("session-view").hidden = false;
   $("sv-id").textContent = `#${id}`;
+  openVersion = s.version;
+  $("sv-notes").value = s.notes;
   const r = sum.range_of_motion;
   $("sv-info").textContent = `${s.started_at.slice(0, 16).replace("T", " ")} · ${s.configuration} at ${s.inclination_deg}° · ` +
     `${s.algorithm} / ${s.method} · ${s.status}` + (r ? ` · range of motion ${fmt(r.rom_deg, 0)}° (${fmt(r.min_deg, 0)}° to ${fmt(r.max_deg, 0)}°)` : "") +
@@ -397,6 +414,23 @@ async function openSession(id) {
   $("session-view").scrollIntoView({ behavior: "smooth", block: "start" });
 }
 $("sv-close").onclick = () => { $("session-view").hidden = true; };
+$("sv-save").onclick = async () => {
+  if (openId === null) return;
+  const notes = $("sv-notes").value;
+  try {
+    // The version this page loaded: if someone saved in between, the
+    // server refuses and we show theirs instead of overwriting it.
+    const s = await call("PUT", `/api/sessions/${openId}`, { notes, version: openVersion });
+    openVersion = s.version;
+    showMessage(`Notes of session ${openId} saved.`);
+  } catch (e) {
+    if (e.status !== 409) return;
+    const s = await getJson(`/api/sessions/${openId}`);
+    openVersion = s.version;
+    $("sv-notes").value = s.notes;
+    showMessage(`Someone else changed session ${openId} meanwhile; their notes are shown now. Yours were: “${notes}”. Edit and save again.`, true);
+  }
+};
 $("sv-validate").onclick = async () => {
   if (openId === null) return;
   await post(`/api/sessions/${openId}/validate`);
@@ -421,12 +455,121 @@ async function loadProgress() {
   }).join("") || `<tr><td colspan="6" class="sub">No sessions yet.</td></tr>`;
 }
 
-// A reload mid-session: the server has kept recording; show where it is.
-getJson("/api/acquisition").then((a) => { if (a && a.devices) showStatus(a); }).catch(() => {});
-connect();
-loadPatients().then(() => {
-  const kept = sessionStorage.getItem("gonio.patient");
-  if (kept && patients.some((p) => String(p.id) === kept)) $("patient").value = kept;
-  loadSessions();
-  loadProgress();
-});
+// ---- account, tokens, administration ----------------------------------
+
+const day = (unix) => (unix ? new Date(unix * 1000).toISOString().slice(0, 10) : "never");
+async function loadTokens() {
+  const v = await getJson("/api/tokens");
+  $("tokens").innerHTML = v.items.map((t) => `<tr><td>${escapeHtml(t.name)}</td><td>${escapeHtml(t.created_at.slice(0, 10))}</td>` +
+    `<td>${day(t.expires_at)}</td><td>${escapeHtml((t.last_used_at || "–").slice(0, 16).replace("T", " "))}</td>` +
+    `<td><button data-revoke="${t.id}">Revoke</button></td></tr>`).join("") || `<tr><td colspan="5" class="sub">No tokens.</td></tr>`;
+}
+$("btn-token").onclick = async () => {
+  const name = $("token-name").value.trim();
+  if (!name) { showMessage("Give the token a name (what it is for).", true); return; }
+  const t = await post("/api/tokens", { name });
+  $("token-secret").textContent = t.token;
+  $("token-new").hidden = false;
+  $("token-name").value = "";
+  loadTokens();
+};
+$("tokens").onclick = async (e) => {
+  if (!e.target.dataset.revoke) return;
+  await call("DELETE", `/api/tokens/${e.target.dataset.revoke}`);
+  loadTokens();
+};
+$("btn-password").onclick = async () => {
+  await call("PUT", "/api/me/password", { current: $("pw-current").value, new: $("pw-new").value });
+  $("pw-current").value = $("pw-new").value = "";
+  showMessage("Password changed; your other logins have ended.");
+};
+
+async function loadUsers() {
+  const v = await getJson("/api/users");
+  $("users").innerHTML = v.items.map((u) => `<tr><td>${escapeHtml(u.username)}</td><td>${escapeHtml(u.role)}</td>` +
+    `<td>${u.disabled ? "disabled" : "active"}</td><td>${escapeHtml(u.created_at.slice(0, 10))}</td>` +
+    `<td><button data-user="${u.id}" data-disable="${!u.disabled}">${u.disabled ? "Enable" : "Disable"}</button></td></tr>`).join("");
+}
+$("users").onclick = async (e) => {
+  const id = e.target.dataset.user;
+  if (!id) return;
+  await call("PUT", `/api/users/${id}`, { disabled: e.target.dataset.disable === "true" });
+  loadUsers();
+};
+$("btn-add-user").onclick = async () => {
+  const u = await post("/api/users", { username: $("nu-name").value.trim(), password: $("nu-password").value, role: $("nu-role").value });
+  $("nu-name").value = $("nu-password").value = "";
+  showMessage(`Account ${u.username} (${u.role}) created.`);
+  loadUsers();
+};
+async function loadAudit() {
+  const pid = $("audit-patient").value.trim();
+  const v = await getJson(`/api/audit?limit=100${pid ? `&patient_id=${encodeURIComponent(pid)}` : ""}`);
+  $("audit").innerHTML = v.items.map((a) => `<tr><td>${escapeHtml(a.at.slice(0, 19).replace("T", " "))}</td><td>${escapeHtml(a.username)}</td>` +
+    `<td>${escapeHtml(a.action)}</td><td>${a.patient_id ?? "–"}</td><td>${a.session_id ?? "–"}</td><td>${escapeHtml(a.detail)}</td></tr>`).join("");
+}
+$("btn-audit").onclick = loadAudit;
+
+// ---- login -------------------------------------------------------------
+
+let me = null, setupNeeded = false;
+async function showGate(why) {
+  me = null;
+  if (socket) { const ws = socket; socket = null; ws.close(); }
+  $("btn-logout").hidden = true;
+  $("who").textContent = "";
+  const st = await fetch("/api/setup").then((r) => r.json()).catch(() => ({}));
+  setupNeeded = !!st.needed;
+  const fromUrl = new URLSearchParams(location.hash.slice(1)).get("setup");
+  $("gate-title").textContent = setupNeeded ? "Set up Gonio" : "Log in to Gonio";
+  $("gate-intro").textContent = setupNeeded
+    ? "No account exists yet. Create the first (admin) account with the one-time secret printed on the server's console."
+    : why || "Health data: log in with your own account.";
+  $("gate-token-row").hidden = !setupNeeded;
+  if (fromUrl && setupNeeded) $("gate-token").value = fromUrl;
+  $("gate-password").autocomplete = setupNeeded ? "new-password" : "current-password";
+  $("gate-submit").textContent = setupNeeded ? "Create the admin account" : "Log in";
+  $("gate-error").textContent = "";
+  document.querySelector("main").inert = true;
+  $("gate").hidden = false;
+  $("gate-user").focus();
+}
+$("gate-form").onsubmit = async (e) => {
+  e.preventDefault();
+  const body = { username: $("gate-user").value.trim(), password: $("gate-password").value };
+  if (setupNeeded) body.token = $("gate-token").value.trim();
+  const r = await fetch(setupNeeded ? "/api/setup" : "/api/login", {
+    method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body),
+  });
+  const v = await r.json().catch(() => ({}));
+  if (!r.ok) { $("gate-error").textContent = v.error || `error ${r.status}`; return; }
+  $("gate-password").value = "";
+  if (setupNeeded) history.replaceState(null, "", location.pathname);
+  start(v.user);
+};
+$("btn-logout").onclick = async () => {
+  await post("/api/logout").catch(() => {});
+  showGate("Logged out.");
+};
+
+function start(user) {
+  me = user;
+  $("gate").hidden = true;
+  document.querySelector("main").inert = false;
+  $("who").textContent = `${user.username} (${user.role})`;
+  $("btn-logout").hidden = false;
+  $("admin-view").hidden = user.role !== "admin";
+  // A reload mid-session: the server has kept recording; show where it is.
+  getJson("/api/acquisition").then((a) => { if (a && a.devices) showStatus(a); }).catch(() => {});
+  if (!socket) connect();
+  loadPatients().then(() => {
+    const kept = sessionStorage.getItem("gonio.patient");
+    if (kept && patients.some((p) => String(p.id) === kept)) $("patient").value = kept;
+    loadSessions();
+    loadProgress();
+  }).catch(() => {});
+  loadTokens().catch(() => {});
+  if (user.role === "admin") { loadUsers().catch(() => {}); loadAudit().catch(() => {}); }
+}
+
+fetch("/api/me").then(async (r) => (r.ok ? start((await r.json()).user) : showGate())).catch(() => showGate());

@@ -4,6 +4,7 @@
 //! * [`pipeline`] — **where the joint angle is computed** (live and offline);
 //! * [`recorder`], [`store`] — **where a sample is stored** (all SQL is in `store`);
 //! * [`api`] — the HTTP API and the WebSocket; [`export`] — sessions as CSV/JSON;
+//! * [`auth`] — accounts, logins, API tokens (the guard on every route is `api::guard`);
 //! * [`accuracy`] — orientation error against a reference (BROAD metric);
 //! * [`csv`] — the CSV layouts shared by the offline tools;
 //! * [`offline`] — `gonio fuse` and the other offline commands;
@@ -13,6 +14,7 @@
 pub mod accuracy;
 pub mod acquisition;
 pub mod api;
+pub mod auth;
 pub mod clock;
 pub mod csv;
 pub mod device;

@@ -81,6 +81,9 @@ enum Command {
         #[arg(long)]
         db: Option<PathBuf>,
     },
+    /// Accounts, straight in the database (the server need not run).
+    #[command(subcommand)]
+    User(UserCommand),
     /// Write a stored session into a folder: one CSV per stream (units in
     /// the headers) and session.json, straight from the database.
     Export {
@@ -93,6 +96,110 @@ enum Command {
         #[arg(long)]
         db: Option<PathBuf>,
     },
+}
+
+#[derive(Subcommand)]
+enum UserCommand {
+    /// A new account; its password is the first line of standard input
+    /// (`read -rs PW; echo "$PW" | gonio user add ana --role therapist`).
+    Add {
+        name: String,
+        #[arg(long, value_parser = ["admin", "therapist"])]
+        role: String,
+        #[arg(long)]
+        db: Option<PathBuf>,
+    },
+    /// A new password (from standard input); the account's logins end.
+    Passwd {
+        name: String,
+        #[arg(long)]
+        db: Option<PathBuf>,
+    },
+    /// Disables (or with --enable, enables again) an account.
+    Disable {
+        name: String,
+        #[arg(long)]
+        enable: bool,
+        #[arg(long)]
+        db: Option<PathBuf>,
+    },
+    /// Every account.
+    List {
+        #[arg(long)]
+        db: Option<PathBuf>,
+    },
+}
+
+/// The password for `gonio user`: the first line of standard input.
+fn password_from_stdin() -> Result<String, String> {
+    use std::io::IsTerminal;
+    if io::stdin().is_terminal() {
+        eprint!("password (it will show; pipe it in to hide it): ");
+    }
+    let mut line = String::new();
+    io::stdin().read_line(&mut line).map_err(|e| format!("reading the password: {e}"))?;
+    let pw = line.trim_end_matches(['\n', '\r']).to_string();
+    gonio::auth::password::check_policy(&pw)?;
+    Ok(pw)
+}
+
+fn user(cmd: UserCommand) -> Result<(), String> {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;
+    rt.block_on(async {
+        let open = |db: Option<PathBuf>| async move {
+            let db = db.unwrap_or_else(default_db);
+            gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))
+        };
+        let find = |store: gonio::store::Store, name: String| async move {
+            match store.user_with_hash(&name).await.map_err(|e| e.to_string())? {
+                Some((u, _)) => Ok(u),
+                None => Err(format!("no account `{name}`")),
+            }
+        };
+        let audit = |store: gonio::store::Store, action: &'static str, detail: String| async move {
+            let e = gonio::store::accounts::AuditEntry { username: "(console)", action, detail, ..Default::default() };
+            store.audit(&e).await.map_err(|e| e.to_string())
+        };
+        match cmd {
+            UserCommand::Add { name, role, db } => {
+                let store = open(db).await?;
+                let pw = password_from_stdin()?;
+                let u = gonio::auth::create_user(&store, &name, &pw, &role).await.map_err(|e| e.to_string())?;
+                audit(store, "user.create", format!("{} ({})", u.username, u.role)).await?;
+                println!("created {} ({})", u.username, u.role);
+            }
+            UserCommand::Passwd { name, db } => {
+                let store = open(db).await?;
+                let u = find(store.clone(), name).await?;
+                let pw = password_from_stdin()?;
+                let hash = gonio::auth::new_password_hash(&pw).await?;
+                store.update_user(u.id, None, None, Some(&hash)).await.map_err(|e| e.to_string())?;
+                audit(store, "user.update", format!("{}: password reset", u.username)).await?;
+                println!("new password for {}; their logins ended", u.username);
+            }
+            UserCommand::Disable { name, enable, db } => {
+                let store = open(db).await?;
+                let u = find(store.clone(), name).await?;
+                store.update_user(u.id, None, Some(!enable), None).await.map_err(|e| e.to_string())?;
+                let what = if enable { "enabled" } else { "disabled" };
+                audit(store, "user.update", format!("{}: {what}", u.username)).await?;
+                println!("{} {what}", u.username);
+            }
+            UserCommand::List { db } => {
+                let store = open(db).await?;
+                for u in store.users().await.map_err(|e| e.to_string())? {
+                    println!(
+                        "{:<24} {:<10} {}{}",
+                        u.username,
+                        u.role,
+                        u.created_at,
+                        if u.disabled { "  (disabled)" } else { "" }
+                    );
+                }
+            }
+        }
+        Ok(())
+    })
 }
 
 #[derive(clap::Args)]
@@ -415,14 +522,27 @@ fn serve(args: ServeArgs) -> Result<(), String> {
             });
         }
         let (shutdown_tx, shutdown) = tokio::sync::watch::channel(false);
-        let state = gonio::api::AppState { hub: hub.clone(), store, port_dirs, shutdown };
+        let auth = gonio::auth::Auth::new(gonio::auth::Lifetimes::default(), args.behind_tls_proxy);
+        let _ = store.purge_login_sessions(gonio::auth::unix_now()).await;
+        let setup =
+            if store.user_count().await.map_err(|e| e.to_string())? == 0 { Some(auth.arm_setup()) } else { None };
+        let state = gonio::api::AppState { hub: hub.clone(), store, port_dirs, shutdown, auth };
         let web = args.web.clone().unwrap_or_else(default_web);
         let listener = tokio::net::TcpListener::bind(args.bind).await.map_err(|e| format!("{}: {e}", args.bind))?;
         println!("gonio serve: http://{} (database {}, dashboard {})", args.bind, db.display(), web.display());
         if args.simulate {
             println!("  virtual devices connected (a simulated subject repeats the validation protocol)");
         }
-        axum::serve(listener, gonio::api::app(state, Some(web)))
+        if let Some(secret) = setup {
+            // The one way in on a fresh database: whoever can read this
+            // console (the person who started the server) creates the
+            // first account. Never a default password.
+            println!("  no account yet: create the first (admin) account within this run at");
+            println!("    http://{}/#setup={secret}", args.bind);
+            println!("  (one-time secret; or stop the server and run `gonio user add NAME --role admin`)");
+        }
+        let app = gonio::api::app(state, Some(web)).into_make_service_with_connect_info::<std::net::SocketAddr>();
+        axum::serve(listener, app)
             .with_graceful_shutdown(async move {
                 shutdown_signal().await;
                 let _ = shutdown_tx.send(true);
@@ -481,6 +601,7 @@ fn run(cli: Cli) -> Result<(), String> {
             }
         }
         Command::Serve(args) => serve(args),
+        Command::User(cmd) => user(cmd),
         Command::Export { session_id, format: _, out, db } => export(session_id, &out, db),
         Command::Backup { out, db } => {
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;

@@ -11,20 +11,46 @@ fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
-/// A bare HTTP/1.1 request; returns the status and the body.
+/// A bare HTTP/1.1 request with the login cookie; returns the status and
+/// the body (with the response's headers in front, for the login).
 fn http(port: u16, method: &str, path: &str, body: &str) -> Option<(u16, String)> {
+    http_with(port, method, path, body, &COOKIE.lock().unwrap()).map(|(s, _, b)| (s, b))
+}
+
+static COOKIE: std::sync::Mutex<String> = std::sync::Mutex::new(String::new());
+
+fn http_with(port: u16, method: &str, path: &str, body: &str, cookie: &str) -> Option<(u16, String, String)> {
     let mut s = TcpStream::connect(("127.0.0.1", port)).ok()?;
     s.set_read_timeout(Some(Duration::from_secs(10))).ok()?;
     let req = format!(
-        "{method} {path} HTTP/1.1\r\nHost: localhost\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        "{method} {path} HTTP/1.1\r\nHost: localhost\r\nContent-Type: application/json\r\nContent-Length: {}\r\nCookie: {cookie}\r\nConnection: close\r\n\r\n{body}",
         body.len()
     );
     s.write_all(req.as_bytes()).ok()?;
     let mut out = String::new();
     s.read_to_string(&mut out).ok()?;
     let status = out.split_whitespace().nth(1)?.parse().ok()?;
-    let body = out.split_once("\r\n\r\n").map(|x| x.1.to_string()).unwrap_or_default();
-    Some((status, body))
+    let (head, body) = out.split_once("\r\n\r\n").map(|(h, b)| (h.to_string(), b.to_string())).unwrap_or_default();
+    Some((status, head, body))
+}
+
+/// The account made with `gonio user add` (password on standard input, as
+/// a script would), then logged in over HTTP.
+fn add_account_and_login(db: &std::path::Path, port: u16) {
+    let mut add = Command::new(env!("CARGO_BIN_EXE_gonio"))
+        .args(["user", "add", "kim", "--role", "therapist", "--db"])
+        .arg(db)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    add.stdin.take().unwrap().write_all(b"kill-test-password\n").unwrap();
+    assert!(add.wait().unwrap().success(), "gonio user add");
+    let (status, head, body) =
+        http_with(port, "POST", "/api/login", r#"{"username":"kim","password":"kill-test-password"}"#, "").unwrap();
+    assert_eq!(status, 200, "{body}");
+    let cookie = head.lines().find_map(|l| l.strip_prefix("set-cookie: ")).expect("Set-Cookie");
+    *COOKIE.lock().unwrap() = cookie.split(';').next().unwrap().to_string();
 }
 
 fn spawn(db: &std::path::Path, port: u16) -> Child {
@@ -56,6 +82,11 @@ fn sigkill_mid_recording_loses_at_most_the_last_second() {
     let db = tmp.path().join("gonio.db");
     let port = free_port();
     let mut child = spawn(&db, port);
+    let t0 = Instant::now();
+    while http(port, "GET", "/api/health", "").is_none() && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    add_account_and_login(&db, port);
     wait_for_streaming(port);
     let (status, body) = http(port, "POST", "/api/acquisition/start", "{}").expect("start");
     assert_eq!(status, 201, "{body}");

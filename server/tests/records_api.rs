@@ -11,24 +11,34 @@ use http_body_util::BodyExt;
 use serde_json::{json, Value};
 use tower::ServiceExt;
 
-async fn setup() -> (axum::Router, Store, tempfile::TempDir) {
+mod common;
+
+/// The router and a logged-in admin's cookie.
+#[derive(Clone)]
+struct Api {
+    router: axum::Router,
+    cookie: String,
+}
+
+async fn setup() -> (Api, Store, tempfile::TempDir) {
     let tmp = tempfile::tempdir().unwrap();
     let store = Store::open(&tmp.path().join("g.db")).await.unwrap();
     let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
     let (_tx, shutdown) = tokio::sync::watch::channel(false);
     std::mem::forget(_tx);
-    (app(AppState { hub, store: store.clone(), port_dirs: vec![], shutdown }, None), store, tmp)
+    let router = app(AppState::new(hub, store.clone(), vec![], shutdown), None);
+    let cookie = common::login_as(&router, &store, "admin", "admin").await;
+    (Api { router, cookie }, store, tmp)
 }
 
-async fn raw(r: &axum::Router, method: &str, uri: &str, ctype: &str, body: String) -> (StatusCode, String) {
-    let req =
-        Request::builder().method(method).uri(uri).header("content-type", ctype).body(HttpBody::from(body)).unwrap();
-    let resp = r.clone().oneshot(req).await.unwrap();
+async fn raw(r: &Api, method: &str, uri: &str, ctype: &str, body: String) -> (StatusCode, String) {
+    let req = Request::builder().method(method).uri(uri).header("content-type", ctype).header("cookie", &r.cookie);
+    let resp = r.router.clone().oneshot(req.body(HttpBody::from(body)).unwrap()).await.unwrap();
     let st = resp.status();
     (st, String::from_utf8(resp.into_body().collect().await.unwrap().to_bytes().to_vec()).unwrap())
 }
 
-async fn call(r: &axum::Router, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
+async fn call(r: &Api, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
     let (st, text) = raw(r, method, uri, "application/json", body.map(|b| b.to_string()).unwrap_or_default()).await;
     (st, serde_json::from_str(&text).unwrap_or(Value::String(text)))
 }
@@ -234,10 +244,13 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
     let expected = [
         "DELETE /api/patients/{id}",
         "DELETE /api/sessions/{id}",
+        "DELETE /api/tokens/{id}",
         "GET /api/acquisition",
+        "GET /api/audit",
         "GET /api/devices",
         "GET /api/health",
         "GET /api/live",
+        "GET /api/me",
         "GET /api/openapi.json",
         "GET /api/patients",
         "GET /api/patients/{id}",
@@ -248,6 +261,9 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
         "GET /api/sessions/{id}/export",
         "GET /api/sessions/{id}/results",
         "GET /api/sessions/{id}/summary",
+        "GET /api/setup",
+        "GET /api/tokens",
+        "GET /api/users",
         "POST /api/acquisition/algorithm",
         "POST /api/acquisition/frequency",
         "POST /api/acquisition/method",
@@ -257,18 +273,28 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
         "POST /api/devices",
         "POST /api/devices/disconnect",
         "POST /api/devices/gyro-calibration",
+        "POST /api/login",
+        "POST /api/logout",
         "POST /api/patients",
         "POST /api/sessions",
         "POST /api/sessions/{id}/validate",
+        "POST /api/setup",
+        "POST /api/tokens",
+        "POST /api/users",
         "PUT /api/devices/role",
+        "PUT /api/me/password",
         "PUT /api/patients/{id}",
         "PUT /api/sessions/{id}",
+        "PUT /api/users/{id}",
     ];
     assert_eq!(documented, expected);
+    // The accounts' routes are their own test's (tests/accounts.rs); the
+    // clinical ones must all sit behind a login, which the document says.
+    assert!(doc["components"]["securitySchemes"]["session"]["in"] == "cookie", "{}", doc["components"]);
     // Every documented route is served: no 405, and no "no such route".
     for entry in &documented {
         let (method, path) = entry.split_once(' ').unwrap();
-        if path == "/api/live" || path.contains("acquisition/") || path.contains("devices/") {
+        if path == "/api/live" || path == "/api/logout" || path.contains("acquisition/") || path.contains("devices/") {
             continue; // these need devices; their handlers are exercised elsewhere
         }
         let uri = path.replace("{id}", "1");

@@ -18,10 +18,13 @@ use http_body_util::BodyExt;
 use serde_json::{json, Value};
 use tower::ServiceExt;
 
+mod common;
+
 struct Server {
     router: axum::Router,
     addr: std::net::SocketAddr,
     store: Store,
+    cookie: String,
     _shutdown: tokio::sync::watch::Sender<bool>,
 }
 
@@ -30,16 +33,21 @@ async fn server(db: &std::path::Path) -> Server {
     let clock = gonio::clock::Clock::default();
     let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), clock);
     let (tx, shutdown) = tokio::sync::watch::channel(false);
-    let router = app(AppState { hub, store: store.clone(), port_dirs: vec![], shutdown }, None);
+    let router = app(AppState::new(hub, store.clone(), vec![], shutdown), None);
+    let cookie = common::login_as(&router, &store, "therapist", "therapist").await;
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let r = router.clone();
     tokio::spawn(async move { axum::serve(listener, r).await.unwrap() });
-    Server { router, addr, store, _shutdown: tx }
+    Server { router, addr, store, cookie, _shutdown: tx }
 }
 
 async fn call(s: &Server, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
-    let req = Request::builder().method(method).uri(uri).header("content-type", "application/json");
+    let req = Request::builder()
+        .method(method)
+        .uri(uri)
+        .header("content-type", "application/json")
+        .header("cookie", &s.cookie);
     let req = req.body(HttpBody::from(body.map(|b| b.to_string()).unwrap_or_default())).unwrap();
     let resp = s.router.clone().oneshot(req).await.unwrap();
     let status = resp.status();
@@ -115,7 +123,10 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
     assert!(v["offset_deg"].as_f64().is_some());
 
     // A real WebSocket client watches while we record.
-    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{}/api/live", s.addr)).await.unwrap();
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+    let mut req = format!("ws://{}/api/live", s.addr).into_client_request().unwrap();
+    req.headers_mut().insert("cookie", s.cookie.parse().unwrap());
+    let (mut ws, _) = tokio_tungstenite::connect_async(req).await.unwrap();
     let (st, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({ "notes": "integration test" }))).await;
     assert_eq!(st, StatusCode::CREATED, "{v}");
     let session = v["session_id"].as_i64().unwrap();

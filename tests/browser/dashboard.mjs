@@ -1,10 +1,12 @@
 // The dashboard end to end, as a therapist uses it, in Debian's Chromium:
-// `gonio serve --simulate` on a fresh database, the virtual boards and
+// `gonio serve --simulate` on a fresh database, the first-run setup with
+// the secret from the server's console, the virtual boards and
 // encoder connected, gyroscope calibration, relative calibration, a
 // recording with the angle moving on the plot, stop, the session's page,
 // validation, an export downloaded, the patient's range of motion, a
 // board unplugged and back, a reload mid-recording, a tablet and the
-// keyboard. Screenshots go to $SCREENSHOTS (printed at the end).
+// keyboard, two browsers and the API editing one session at once, logout
+// and a wrong password. Screenshots go to $SCREENSHOTS (printed at the end).
 //
 //   GONIO_BIN=target/debug/gonio node tests/browser/dashboard.mjs
 import { spawn } from "node:child_process";
@@ -64,7 +66,27 @@ try {
   page = await context.newPage();
   const errors = [];
   page.on("pageerror", (e) => errors.push(String(e)));
-  await page.goto(base);
+
+  // First run: no account exists; the server printed a one-time link.
+  const link = serverLog.match(/http:\/\/\S+\/#setup=([0-9a-f]{64})/);
+  check(link, "the server printed the first-run setup link on its console");
+  const plain = await fetch(`${base}/api/patients`);
+  check(plain.status === 401, `no data without a login (GET /api/patients: ${plain.status})`);
+  await page.goto(`${base}/#setup=${link[1]}`);
+  await page.waitForSelector("#gate:not([hidden])");
+  check((await page.textContent("#gate-title")) === "Set up Gonio", "the dashboard asks for the first (admin) account");
+  check((await page.inputValue("#gate-token")) === link[1], "the setup secret is taken from the link");
+  await page.fill("#gate-user", "admin");
+  await page.fill("#gate-password", "short");
+  await page.click("#gate-submit");
+  await page.waitForFunction(() => document.querySelector("#gate-error").textContent.includes("at least 10"));
+  check(true, "a too-short password is refused with the reason");
+  await page.fill("#gate-password", "clinic-admin-pass-1");
+  await shot(page, "00-first-run-setup", "first run: the one-time setup secret from the console creates the admin account");
+  await page.click("#gate-submit");
+  await page.waitForSelector("#gate", { state: "hidden" });
+  check((await page.textContent("#who")) === "admin (admin)", "logged in as the new admin");
+  check(!(await page.$eval("#admin-view", (e) => e.hidden)), "an admin sees the accounts and the audit log");
 
   // Devices: the three virtual devices connect and identify themselves.
   await page.waitForFunction(() => document.querySelectorAll("#devices tr").length === 3, null, { timeout: 20000 });
@@ -164,6 +186,61 @@ try {
   await page.locator("#progress-view").scrollIntoViewIfNeeded();
   await shot(page, "06-progress", "the patient's range of motion across sessions");
 
+  // Two browsers and the API edit the same session's notes at once. The
+  // admin adds a therapist account; the therapist logs in in a second
+  // browser and opens the same session.
+  const sessionId = (await page.textContent("#sv-id")).slice(1);
+  await page.fill("#nu-name", "therapist2");
+  await page.fill("#nu-password", "therapist-pass-22");
+  await page.selectOption("#nu-role", "therapist");
+  await page.click("#btn-add-user");
+  await page.waitForFunction(() => document.querySelector("#users").textContent.includes("therapist2"));
+  check(true, "the admin created a therapist account from the dashboard");
+  const context2 = await browser.newContext({ viewport: { width: 1366, height: 900 } });
+  const page2 = await context2.newPage();
+  page2.on("pageerror", (e) => errors.push(`second browser: ${e}`));
+  await page2.goto(base);
+  await page2.waitForSelector("#gate:not([hidden])");
+  check((await page2.textContent("#gate-title")) === "Log in to Gonio", "a second browser gets the login, not the data");
+  await page2.fill("#gate-user", "therapist2");
+  await page2.fill("#gate-password", "therapist-pass-22");
+  await page2.click("#gate-submit");
+  await page2.waitForSelector("#gate", { state: "hidden" });
+  check(await page2.$eval("#admin-view", (e) => e.hidden), "a therapist does not see the administration");
+  await page2.waitForSelector(`#sessions button[data-open="${sessionId}"]`);
+  await page2.click(`#sessions button[data-open="${sessionId}"]`);
+  await page2.waitForSelector("#session-view:not([hidden])");
+  // Browser A saves first; browser B, which loaded the same version, is told.
+  await page.fill("#sv-notes", "from browser A");
+  await page.click("#sv-save");
+  await page.waitForFunction(() => document.querySelector("#message").textContent.includes("saved"));
+  await page2.fill("#sv-notes", "from browser B");
+  await page2.click("#sv-save");
+  await page2.waitForFunction(() => document.querySelector("#message").textContent.includes("Someone else changed"));
+  check((await page2.inputValue("#sv-notes")) === "from browser A", "browser B is refused and shown browser A's notes, nothing overwritten");
+  // A script edits through the API at the same time as browser B saves again.
+  const apiLogin = await fetch(`${base}/api/login`, {
+    method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify({ username: "therapist2", password: "therapist-pass-22" }),
+  });
+  const apiCookie = apiLogin.headers.get("set-cookie").split(";")[0];
+  const current = await (await fetch(`${base}/api/sessions/${sessionId}`, { headers: { cookie: apiCookie } })).json();
+  const [apiPut] = await Promise.all([
+    fetch(`${base}/api/sessions/${sessionId}`, {
+      method: "PUT", headers: { "content-type": "application/json", cookie: apiCookie }, body: JSON.stringify({ notes: "from the API", version: current.version }),
+    }),
+    (async () => { await page2.fill("#sv-notes", "from browser B, again"); await page2.click("#sv-save"); })(),
+  ]);
+  await page2.waitForFunction(() => /saved|Someone else changed/.test(document.querySelector("#message").textContent) &&
+    !document.querySelector("#message").textContent.includes("their notes are shown now. Yours were: “from browser B”"));
+  const finalNotes = (await (await fetch(`${base}/api/sessions/${sessionId}`, { headers: { cookie: apiCookie } })).json()).notes;
+  const bMessage = await page2.textContent("#message");
+  const bWon = bMessage.includes("saved");
+  check((apiPut.status === 200) !== bWon && finalNotes === (bWon ? "from browser B, again" : "from the API"),
+    `browser B and the API saved at once: exactly one won (API ${apiPut.status}, browser B "${bMessage.slice(0, 40)}…", stored "${finalNotes}")`);
+  await page2.locator("#session-view").scrollIntoViewIfNeeded();
+  await shot(page2, "08-edit-conflict", "a second browser saving notes someone else changed meanwhile: refused, the other's notes shown");
+  await context2.close();
+
   // Keyboard: Tab reaches the controls and Enter presses a button.
   await page.goto(base);
   await page.keyboard.press("Tab");
@@ -182,6 +259,29 @@ try {
   const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
   check(overflow <= 0, `no horizontal scrolling on a tablet (overflow ${overflow} px)`);
   await shot(page, "07-tablet", "the dashboard on a tablet in portrait (820×1180)");
+
+  // The audit log shows who did what to the patient.
+  await page.setViewportSize({ width: 1366, height: 900 });
+  await page.click("#btn-audit");
+  await page.waitForFunction(() => document.querySelector("#audit").textContent.includes("session.update"));
+  const audit = await page.textContent("#audit");
+  check(audit.includes("therapist2") && audit.includes("session.export") && audit.includes("patient.create"),
+    "the audit log lists the views, exports and edits with who made them");
+
+  // Logout ends the login; a wrong password is refused with a reason.
+  await page.click("#btn-logout");
+  await page.waitForSelector("#gate:not([hidden])");
+  const after = await page.evaluate(async () => (await fetch("/api/patients")).status);
+  check(after === 401, `after logging out the API refuses (${after})`);
+  await page.fill("#gate-user", "admin");
+  await page.fill("#gate-password", "not the password");
+  await page.click("#gate-submit");
+  await page.waitForFunction(() => document.querySelector("#gate-error").textContent.includes("wrong username or password"));
+  await shot(page, "09-login", "the login, after logging out, refusing a wrong password");
+  await page.fill("#gate-password", "clinic-admin-pass-1");
+  await page.click("#gate-submit");
+  await page.waitForSelector("#gate", { state: "hidden" });
+  check(true, "logged in again with the right password");
 
   check(errors.length === 0, `no script errors in the page${errors.length ? `: ${errors.join("; ")}` : ""}`);
   console.log(`\n[browser] all checks passed; screenshots in ${shots}:`);

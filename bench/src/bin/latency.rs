@@ -34,11 +34,17 @@ async fn run(watermark: u16, seconds: f64) -> Vec<f64> {
         hub.call(|reply| HubCmd::SetRole { port: p2, role: role.into(), reply }).await.unwrap();
     }
     let (_tx, shutdown) = tokio::sync::watch::channel(false);
-    let app = gonio::api::app(gonio::api::AppState { hub: hub.clone(), store, port_dirs: vec![], shutdown }, None);
+    let state = gonio::api::AppState::new(hub.clone(), store.clone(), vec![], shutdown);
+    let user = gonio::auth::create_user(&store, "bench", "bench-password", "therapist").await.unwrap();
+    let (secret, _) = state.auth.open_session(&store, user.id).await.unwrap();
+    let app = gonio::api::app(state, None);
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     tokio::spawn(async move { axum::serve(listener, app).await.unwrap() });
-    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/live")).await.unwrap();
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+    let mut req = format!("ws://{addr}/api/live").into_client_request().unwrap();
+    req.headers_mut().insert("cookie", format!("{}={secret}", gonio::auth::COOKIE).parse().unwrap());
+    let (mut ws, _) = tokio_tungstenite::connect_async(req).await.unwrap();
     // Read all along (a client that does not read falls behind), but count
     // only after the boards have started and the clock sync has settled.
     let settle = tokio::time::Instant::now() + Duration::from_secs(3);

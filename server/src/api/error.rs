@@ -33,6 +33,12 @@ impl ApiError {
     pub fn conflict(m: impl Into<String>) -> Self {
         Self::new(StatusCode::CONFLICT, m)
     }
+    pub fn unauthorized(m: impl Into<String>) -> Self {
+        Self::new(StatusCode::UNAUTHORIZED, m)
+    }
+    pub fn forbidden(m: impl Into<String>) -> Self {
+        Self::new(StatusCode::FORBIDDEN, m)
+    }
     pub fn unprocessable(m: impl Into<String>) -> Self {
         Self::new(StatusCode::UNPROCESSABLE_ENTITY, m)
     }
@@ -47,6 +53,7 @@ impl From<crate::store::StoreError> for ApiError {
         use crate::store::StoreError::*;
         match e {
             NotFound => ApiError::not_found("not found"),
+            Conflict(m) => ApiError::conflict(m),
             DiskFull(m) => ApiError::new(StatusCode::INSUFFICIENT_STORAGE, format!("database disk full: {m}")),
             Locked(m) => ApiError::new(StatusCode::SERVICE_UNAVAILABLE, format!("database busy, retry: {m}")),
             Other(m) => ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, m),

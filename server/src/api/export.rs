@@ -8,6 +8,7 @@ use axum::body::{Body as HttpBody, Bytes};
 use axum::extract::{Path, Query, State};
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
+use axum::Extension;
 use serde::Deserialize;
 use tokio::sync::mpsc;
 
@@ -25,10 +26,13 @@ pub struct ExportQuery {
 #[utoipa::path(get, path = "/sessions/{id}/export", tag = "records", params(("id" = i64, Path, description = "Session id"), ("format" = Option<String>, Query, description = "`csv` (default: one stream, `stream` required) or `json` (everything)"), ("stream" = Option<String>, Query, description = "`upper`, `forearm`, `encoder` or `joint`")), responses((status = 200, description = "Streamed CSV (units in the header) or JSON", content_type = "text/csv"), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Unknown format or stream", body = super::error::ErrorBody)))]
 pub async fn export(
     State(s): State<AppState>,
+    Extension(who): Extension<crate::auth::Principal>,
     Path(id): Path<i64>,
     Query(q): Query<ExportQuery>,
 ) -> ApiResult<Response> {
-    let session = s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
+    let session = super::records::session_of(&s, id).await?;
+    let what = format!("{} {}", q.format.as_deref().unwrap_or("csv"), q.stream.as_deref().unwrap_or(""));
+    super::audit::record(&s, &who, "session.export", session.patient_id, Some(id), what.trim()).await?;
     // A small channel: the producer waits for a slow client (memory bound).
     let (tx, rx) = mpsc::channel::<Result<Bytes, std::io::Error>>(4);
     let store = s.store.clone();

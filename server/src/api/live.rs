@@ -5,17 +5,32 @@
 
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::State;
+use axum::http::HeaderMap;
 use axum::response::Response;
+use axum::Extension;
 use tokio::sync::broadcast::error::RecvError;
 
 use super::AppState;
+use crate::auth::Principal;
+
+/// How often an open live view re-checks its login (and keeps it alive:
+/// watching the live view is using the server).
+const RECHECK: std::time::Duration = std::time::Duration::from_secs(30);
 
 #[utoipa::path(get, path = "/live", tag = "system", responses((status = 101, description = "WebSocket of JSON text messages: joint, encoder, status, recording, reference, device_fault, lagged")))]
-pub async fn live(ws: WebSocketUpgrade, State(state): State<AppState>) -> Response {
-    ws.on_upgrade(move |socket| serve(socket, state))
+pub async fn live(
+    ws: WebSocketUpgrade,
+    State(state): State<AppState>,
+    Extension(who): Extension<Principal>,
+    headers: HeaderMap,
+) -> Response {
+    let credentials = super::accounts::credentials(&headers);
+    ws.on_upgrade(move |socket| serve(socket, state, who, credentials))
 }
 
-async fn serve(mut socket: WebSocket, state: AppState) {
+async fn serve(mut socket: WebSocket, state: AppState, who: Principal, credentials: HeaderMap) {
+    let mut recheck = tokio::time::interval(RECHECK);
+    recheck.tick().await;
     let mut rx = state.hub.live.subscribe();
     let mut shutdown = state.shutdown.clone();
     let hello = serde_json::json!({ "type": "status", "status": *state.hub.snapshot.borrow() }).to_string();
@@ -44,6 +59,14 @@ async fn serve(mut socket: WebSocket, state: AppState) {
                 Some(Ok(_)) => {}
             },
             _ = shutdown.changed() => break,
+            _ = recheck.tick() => {
+                // Logged out, expired, disabled or revoked: the feed ends.
+                if !super::guard::still_valid(&state, &who, &credentials).await {
+                    let note = serde_json::json!({ "type": "logged_out" }).to_string();
+                    let _ = socket.send(Message::Text(note.into())).await;
+                    break;
+                }
+            }
         }
     }
     let _ = socket.send(Message::Close(None)).await;

@@ -1,8 +1,11 @@
 //! The HTTP API under `/api` and the dashboard's static files. [`app`]
 //! builds the router; tests drive it with `tower::ServiceExt::oneshot`.
 
+pub mod accounts;
+pub mod audit;
 pub mod error;
 pub mod export;
+pub mod guard;
 pub mod live;
 pub mod records;
 
@@ -11,7 +14,7 @@ use std::path::PathBuf;
 use axum::extract::{DefaultBodyLimit, State};
 use axum::http::StatusCode;
 use axum::routing::get;
-use axum::{Json, Router};
+use axum::{Extension, Json, Router};
 use gonio_firmware::fusion::Algorithm;
 use serde::Deserialize;
 use serde_json::{json, Value};
@@ -19,6 +22,7 @@ use tokio::sync::watch;
 use tower_http::services::ServeDir;
 
 use crate::acquisition::{HubCmd, HubHandle};
+use crate::auth::Principal;
 use crate::store::{NewSession, Store};
 use error::{ApiError, ApiResult, Body};
 
@@ -29,6 +33,14 @@ pub struct AppState {
     /// Folders whose entries are candidate ports (the simulator's links).
     pub port_dirs: Vec<PathBuf>,
     pub shutdown: watch::Receiver<bool>,
+    pub auth: crate::auth::Auth,
+}
+
+impl AppState {
+    /// With default login lifetimes, not behind a proxy.
+    pub fn new(hub: HubHandle, store: Store, port_dirs: Vec<PathBuf>, shutdown: watch::Receiver<bool>) -> AppState {
+        AppState { hub, store, port_dirs, shutdown, auth: crate::auth::Auth::default() }
+    }
 }
 
 /// Largest request body: the API takes small JSON documents only.
@@ -42,9 +54,32 @@ pub const MAX_BODY: usize = 64 * 1024;
         (name = "acquisition", description = "The thesis' buttons: calibrations, frequency, start, stop"),
         (name = "records", description = "Patients, sessions, results, exports"),
         (name = "system", description = "Health and the live feed"),
-    )
+        (name = "accounts", description = "Login, first-run setup, accounts, API tokens, the audit log"),
+    ),
+    modifiers(&Security),
+    security(("session" = []), ("token" = []))
 )]
 struct ApiDoc;
+
+/// Both ways in: the login cookie and a personal API token.
+struct Security;
+
+impl utoipa::Modify for Security {
+    fn modify(&self, doc: &mut utoipa::openapi::OpenApi) {
+        use utoipa::openapi::security::{ApiKey, ApiKeyValue, HttpAuthScheme, HttpBuilder, SecurityScheme};
+        let c = doc.components.get_or_insert_with(Default::default);
+        c.add_security_scheme("session", SecurityScheme::ApiKey(ApiKey::Cookie(ApiKeyValue::new(crate::auth::COOKIE))));
+        c.add_security_scheme(
+            "token",
+            SecurityScheme::Http(
+                HttpBuilder::new()
+                    .scheme(HttpAuthScheme::Bearer)
+                    .description(Some("A personal API token (read-only)"))
+                    .build(),
+            ),
+        );
+    }
+}
 
 /// The router and its OpenAPI document, built from the same annotations:
 /// a route cannot exist without appearing in the document.
@@ -54,6 +89,16 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
     use utoipa_axum::routes;
     let api = OpenApiRouter::<AppState>::with_openapi(ApiDoc::openapi())
         .routes(routes!(health))
+        .routes(routes!(accounts::login))
+        .routes(routes!(accounts::logout))
+        .routes(routes!(accounts::setup_state, accounts::setup))
+        .routes(routes!(accounts::me))
+        .routes(routes!(accounts::change_password))
+        .routes(routes!(accounts::list_users, accounts::create_user))
+        .routes(routes!(accounts::update_user))
+        .routes(routes!(accounts::list_tokens, accounts::create_token))
+        .routes(routes!(accounts::delete_token))
+        .routes(routes!(audit::list))
         .routes(routes!(ports))
         .routes(routes!(devices, connect))
         .routes(routes!(disconnect))
@@ -91,7 +136,15 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
 }
 
 pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
-    let (router, doc) = routes();
+    let (router, mut doc) = routes();
+    // The open routes say so in the document (an empty requirement).
+    for path in ["/api/health", "/api/login", "/api/setup", "/api/openapi.json"] {
+        if let Some(item) = doc.paths.paths.get_mut(path) {
+            for op in [&mut item.get, &mut item.post].into_iter().flatten() {
+                op.security = Some(vec![utoipa::openapi::security::SecurityRequirement::default()]);
+            }
+        }
+    }
     let doc = std::sync::Arc::new(doc);
     let router = router
         .route(
@@ -105,6 +158,7 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
         .method_not_allowed_fallback(|| async {
             ApiError::new(StatusCode::METHOD_NOT_ALLOWED, "method not allowed on this route")
         })
+        .layer(axum::middleware::from_fn_with_state(state.clone(), guard::guard))
         .layer(DefaultBodyLimit::max(MAX_BODY))
         .with_state(state);
     match web_dir {
@@ -260,13 +314,31 @@ async fn relative_calibration(State(s): State<AppState>, Body(r): Body<SecondsRe
 }
 
 #[utoipa::path(post, path = "/acquisition/start", tag = "acquisition", request_body = NewSession, responses((status = 201, description = "Recording; the new session's id", body = serde_json::Value), (status = 409, description = "Already recording", body = error::ErrorBody)))]
-async fn start(State(s): State<AppState>, Body(r): Body<NewSession>) -> ApiResult<(StatusCode, Json<Value>)> {
+async fn start(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Body(mut r): Body<NewSession>,
+) -> ApiResult<(StatusCode, Json<Value>)> {
+    if let Some(pid) = r.patient_id {
+        s.store.patient(pid).await.map_err(|_| ApiError::unprocessable(format!("patient {pid} not found")))?;
+    }
+    if r.therapist.is_empty() {
+        r.therapist = who.user.username.clone();
+    }
+    let patient = r.patient_id;
     let v = s.hub.call(|reply| HubCmd::StartRecording { session: r, reply }).await.map_err(ApiError::conflict)?;
+    audit::record(&s, &who, "session.record", patient, v["session_id"].as_i64(), "start").await?;
     Ok((StatusCode::CREATED, Json(v)))
 }
 
 #[utoipa::path(post, path = "/acquisition/stop", tag = "acquisition", responses((status = 200, description = "The session, flushed and closed", body = serde_json::Value), (status = 409, description = "Not recording", body = error::ErrorBody)))]
-async fn stop(State(s): State<AppState>) -> ApiResult<Json<Value>> {
+async fn stop(State(s): State<AppState>, Extension(who): Extension<Principal>) -> ApiResult<Json<Value>> {
     let v = s.hub.call(|reply| HubCmd::StopRecording { reply }).await.map_err(ApiError::conflict)?;
+    let id = v["session_id"].as_i64();
+    let patient = match id {
+        Some(id) => s.store.session(id).await.ok().and_then(|x| x.patient_id),
+        None => None,
+    };
+    audit::record(&s, &who, "session.record", patient, id, "stop").await?;
     Ok(Json(v))
 }

@@ -8,12 +8,14 @@
 
 use axum::extract::{Path, Query, State};
 use axum::http::StatusCode;
-use axum::Json;
+use axum::{Extension, Json};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
+use super::audit::record;
 use super::error::{ApiError, ApiResult, Body};
 use super::AppState;
+use crate::auth::Principal;
 use crate::store::{DeleteOutcome, NewSession, Patient, PatientFields, Session, SessionQuery};
 
 pub const MAX_PAGE: i64 = 500;
@@ -26,8 +28,13 @@ pub struct Page {
 }
 
 fn page(p: &Page) -> ApiResult<(i64, i64)> {
-    let limit = p.limit.unwrap_or(100);
-    let offset = p.offset.unwrap_or(0);
+    page_of(p.limit, p.offset)
+}
+
+/// A list page from `?limit=&offset=` (defaults 100 and 0).
+pub fn page_of(limit: Option<i64>, offset: Option<i64>) -> ApiResult<(i64, i64)> {
+    let limit = limit.unwrap_or(100);
+    let offset = offset.unwrap_or(0);
     if !(1..=MAX_PAGE).contains(&limit) {
         return Err(ApiError::unprocessable(format!("`limit` must be between 1 and {MAX_PAGE}")));
     }
@@ -64,29 +71,45 @@ fn check_patient(f: &PatientFields, creating: bool) -> ApiResult<()> {
 #[utoipa::path(post, path = "/patients", tag = "records", request_body = PatientFields, responses((status = 201, description = "The stored patient", body = Patient), (status = 422, description = "Missing or invalid fields", body = super::error::ErrorBody)))]
 pub async fn create_patient(
     State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
     Body(f): Body<PatientFields>,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
     check_patient(&f, true)?;
+    if f.version.is_some() {
+        return Err(ApiError::unprocessable("`version` belongs to an update, not to a new patient"));
+    }
     let p = s.store.create_patient(&f).await?;
+    record(&s, &who, "patient.create", Some(p.id), None, "").await?;
     Ok((StatusCode::CREATED, Json(json!(p))))
 }
 
 #[utoipa::path(get, path = "/patients", tag = "records", params(("limit" = Option<i64>, Query, description = "1..=500, default 100"), ("offset" = Option<i64>, Query, description = "default 0")), responses((status = 200, description = "`{items, total, limit, offset}`", body = serde_json::Value), (status = 422, description = "Invalid page", body = super::error::ErrorBody)))]
-pub async fn list_patients(State(s): State<AppState>, Query(p): Query<Page>) -> ApiResult<Json<Value>> {
+pub async fn list_patients(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Query(p): Query<Page>,
+) -> ApiResult<Json<Value>> {
     let (limit, offset) = page(&p)?;
     let (items, total) = s.store.patients(limit, offset).await?;
+    record(&s, &who, "patient.list", None, None, format!("{} of {total} from {offset}", items.len())).await?;
     Ok(Json(json!({ "items": items, "total": total, "limit": limit, "offset": offset })))
 }
 
 #[utoipa::path(get, path = "/patients/{id}", tag = "records", params(("id" = i64, Path, description = "Patient id")), responses((status = 200, description = "The patient", body = Patient), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
-pub async fn get_patient(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
+pub async fn get_patient(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Value>> {
     let p = s.store.patient(id).await.map_err(|_| ApiError::not_found(format!("patient {id} not found")))?;
+    record(&s, &who, "patient.view", Some(id), None, "").await?;
     Ok(Json(json!(p)))
 }
 
-#[utoipa::path(put, path = "/patients/{id}", tag = "records", params(("id" = i64, Path, description = "Patient id")), request_body = PatientFields, responses((status = 200, description = "The updated patient", body = Patient), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Invalid fields", body = super::error::ErrorBody)))]
+#[utoipa::path(put, path = "/patients/{id}", tag = "records", params(("id" = i64, Path, description = "Patient id")), request_body = PatientFields, responses((status = 200, description = "The updated patient", body = Patient), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Changed by someone else since `version`", body = super::error::ErrorBody), (status = 422, description = "Invalid fields", body = super::error::ErrorBody)))]
 pub async fn update_patient(
     State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
     Path(id): Path<i64>,
     Body(f): Body<PatientFields>,
 ) -> ApiResult<Json<Value>> {
@@ -95,6 +118,7 @@ pub async fn update_patient(
         crate::store::StoreError::NotFound => ApiError::not_found(format!("patient {id} not found")),
         e => e.into(),
     })?;
+    record(&s, &who, "patient.update", Some(id), None, changed_fields(&f)).await?;
     Ok(Json(json!(p)))
 }
 
@@ -104,20 +128,44 @@ pub struct DeleteQuery {
     with_sessions: bool,
 }
 
-#[utoipa::path(delete, path = "/patients/{id}", tag = "records", params(("id" = i64, Path, description = "Patient id"), ("with_sessions" = Option<bool>, Query, description = "Also delete the patient's sessions and their data; without it a patient with sessions is refused (409)")), responses((status = 200, description = "Deleted", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Has sessions", body = super::error::ErrorBody)))]
+#[utoipa::path(delete, path = "/patients/{id}", tag = "records", params(("id" = i64, Path, description = "Patient id"), ("with_sessions" = Option<bool>, Query, description = "Also delete the patient's sessions and their data; without it a patient with sessions is refused (409)")), responses((status = 200, description = "Deleted", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 403, description = "Not an admin", body = super::error::ErrorBody), (status = 409, description = "Has sessions", body = super::error::ErrorBody)))]
 pub async fn delete_patient(
     State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
     Path(id): Path<i64>,
     Query(q): Query<DeleteQuery>,
 ) -> ApiResult<Json<Value>> {
+    // Erasing a patient's record is an administrative act (a request under
+    // data-protection law, a duplicate), not a clinical one.
+    super::audit::require_admin(&who)?;
+    let recording = s.hub.snapshot.borrow().recording.as_ref().map(|r| r.session_id);
+    if let Some(rid) = recording {
+        if s.store.session(rid).await.ok().and_then(|x| x.patient_id) == Some(id) {
+            return Err(ApiError::conflict(format!("patient {id} is being recorded; stop the recording first")));
+        }
+    }
     match s.store.delete_patient(id, q.with_sessions).await {
-        Ok(DeleteOutcome::Deleted { sessions }) => Ok(Json(json!({ "deleted": id, "sessions_deleted": sessions }))),
+        Ok(DeleteOutcome::Deleted { sessions }) => {
+            record(&s, &who, "patient.delete", Some(id), None, format!("with {sessions} session(s)")).await?;
+            Ok(Json(json!({ "deleted": id, "sessions_deleted": sessions })))
+        }
         Ok(DeleteOutcome::Refused { sessions }) => Err(ApiError::conflict(format!(
             "patient {id} has {sessions} session(s); delete them first, or repeat with ?with_sessions=true to delete them and their data"
         ))),
         Err(crate::store::StoreError::NotFound) => Err(ApiError::not_found(format!("patient {id} not found"))),
         Err(e) => Err(e.into()),
     }
+}
+
+fn changed_fields(f: &PatientFields) -> String {
+    let set = [
+        ("name", f.name.is_some()),
+        ("code", f.code.is_some()),
+        ("date_of_birth", f.date_of_birth.is_some()),
+        ("side", f.side.is_some()),
+        ("notes", f.notes.is_some()),
+    ];
+    set.iter().filter(|(_, on)| *on).map(|(k, _)| *k).collect::<Vec<_>>().join(",")
 }
 
 /// A session with its JSON columns as JSON.
@@ -142,10 +190,16 @@ pub struct SessionFilter {
 }
 
 #[utoipa::path(get, path = "/sessions", tag = "records", params(("patient_id" = Option<i64>, Query, description = "Only this patient's"), ("from" = Option<String>, Query, description = "Started at or after (ISO 8601)"), ("to" = Option<String>, Query, description = "Started before (ISO 8601)"), ("limit" = Option<i64>, Query, description = "1..=500, default 100"), ("offset" = Option<i64>, Query, description = "default 0")), responses((status = 200, description = "`{items, total, limit, offset}`, newest first", body = serde_json::Value), (status = 422, description = "Invalid filter", body = super::error::ErrorBody)))]
-pub async fn list_sessions(State(s): State<AppState>, Query(f): Query<SessionFilter>) -> ApiResult<Json<Value>> {
+pub async fn list_sessions(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Query(f): Query<SessionFilter>,
+) -> ApiResult<Json<Value>> {
     let (limit, offset) = page(&Page { limit: f.limit, offset: f.offset })?;
+    let patient = f.patient_id;
     let (items, total) =
         s.store.sessions(&SessionQuery { patient_id: f.patient_id, from: f.from, to: f.to, limit, offset }).await?;
+    record(&s, &who, "session.list", patient, None, format!("{} of {total} from {offset}", items.len())).await?;
     Ok(Json(
         json!({ "items": items.iter().map(session_json).collect::<Vec<_>>(), "total": total, "limit": limit, "offset": offset }),
     ))
@@ -154,6 +208,7 @@ pub async fn list_sessions(State(s): State<AppState>, Query(f): Query<SessionFil
 #[utoipa::path(post, path = "/sessions", tag = "records", request_body = NewSession, responses((status = 201, description = "The stored session", body = serde_json::Value), (status = 422, description = "Unknown patient or invalid field", body = super::error::ErrorBody)))]
 pub async fn create_session(
     State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
     Body(mut n): Body<NewSession>,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
     if let Some(pid) = n.patient_id {
@@ -177,12 +232,18 @@ pub async fn create_session(
     }
     let id = s.store.create_session(&n).await?;
     let x = s.store.session(id).await?;
+    record(&s, &who, "session.create", x.patient_id, Some(id), "").await?;
     Ok((StatusCode::CREATED, Json(session_json(&x))))
 }
 
 #[utoipa::path(get, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "The session with its streams' row counts", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
-pub async fn get_session(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
-    let x = s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
+pub async fn get_session(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Value>> {
+    let x = session_of(&s, id).await?;
+    record(&s, &who, "session.view", x.patient_id, Some(id), "").await?;
     let mut v = session_json(&x);
     v["streams"] = json!(s.store.stream_counts(id).await?.into_iter().collect::<std::collections::BTreeMap<_, _>>());
     Ok(Json(v))
@@ -193,43 +254,71 @@ pub async fn get_session(State(s): State<AppState>, Path(id): Path<i64>) -> ApiR
 pub struct SessionPatch {
     notes: Option<String>,
     therapist: Option<String>,
+    /// The version the edit was made on; if the session changed since, the
+    /// edit is refused (409) instead of overwriting the other one.
+    version: Option<i64>,
 }
 
-#[utoipa::path(put, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), request_body = SessionPatch, responses((status = 200, description = "The updated session", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
+#[utoipa::path(put, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), request_body = SessionPatch, responses((status = 200, description = "The updated session", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Changed by someone else since `version`", body = super::error::ErrorBody), (status = 422, description = "Invalid fields", body = super::error::ErrorBody)))]
 pub async fn update_session(
     State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
     Path(id): Path<i64>,
     Body(p): Body<SessionPatch>,
 ) -> ApiResult<Json<Value>> {
+    if p.notes.as_ref().is_some_and(|n| n.len() > 10_000) || p.therapist.as_ref().is_some_and(|t| t.len() > 200) {
+        return Err(ApiError::unprocessable("`notes` is at most 10000 bytes, `therapist` 200"));
+    }
     let x =
-        s.store.update_session_notes(id, p.notes.as_deref(), p.therapist.as_deref()).await.map_err(|e| match e {
-            crate::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
-            e => e.into(),
+        s.store.update_session_notes(id, p.notes.as_deref(), p.therapist.as_deref(), p.version).await.map_err(|e| {
+            match e {
+                crate::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
+                e => e.into(),
+            }
         })?;
+    let what = [("notes", p.notes.is_some()), ("therapist", p.therapist.is_some())];
+    let detail = what.iter().filter(|(_, on)| *on).map(|(k, _)| *k).collect::<Vec<_>>().join(",");
+    record(&s, &who, "session.update", x.patient_id, Some(id), detail).await?;
     Ok(Json(session_json(&x)))
 }
 
 #[utoipa::path(delete, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Deleted with its data", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Recording now", body = super::error::ErrorBody)))]
-pub async fn delete_session(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
+pub async fn delete_session(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Value>> {
     if s.hub.snapshot.borrow().recording.as_ref().is_some_and(|r| r.session_id == id) {
         return Err(ApiError::conflict(format!("session {id} is recording; stop it first")));
     }
+    let x = session_of(&s, id).await?;
     s.store.delete_session(id).await.map_err(|e| match e {
         crate::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
         e => e.into(),
     })?;
+    record(&s, &who, "session.delete", x.patient_id, Some(id), "").await?;
     Ok(Json(json!({ "deleted": id })))
 }
 
 #[utoipa::path(get, path = "/sessions/{id}/results", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Validation figures per algorithm × method × segment", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
-pub async fn results(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
-    s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
+pub async fn results(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Value>> {
+    let x = session_of(&s, id).await?;
+    record(&s, &who, "session.results", x.patient_id, Some(id), "").await?;
     Ok(Json(json!({ "session_id": id, "items": s.store.results(id).await? })))
 }
 
 #[utoipa::path(post, path = "/sessions/{id}/validate", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Figures against the encoder (per session, block, repetition), also stored as the session's results", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "No joint angles or no encoder data", body = super::error::ErrorBody)))]
-pub async fn validate(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
-    s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
+pub async fn validate(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Value>> {
+    let x = session_of(&s, id).await?;
+    record(&s, &who, "session.validate", x.patient_id, Some(id), "").await?;
     let f = crate::validation::validate_session(&s.store, id).await.map_err(ApiError::unprocessable)?;
     Ok(Json(json!(f)))
 }
@@ -243,6 +332,7 @@ pub struct SummaryQuery {
 #[utoipa::path(get, path = "/sessions/{id}/summary", tag = "records", params(("id" = i64, Path, description = "Session id"), ("points" = Option<usize>, Query, description = "Plot resolution, 10..=10000, default 1500")), responses((status = 200, description = "The session's joint angle and encoder thinned for a plot (every peak kept), and the range of motion over trusted angles", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Invalid resolution", body = super::error::ErrorBody)))]
 pub async fn summary(
     State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
     Path(id): Path<i64>,
     Query(q): Query<SummaryQuery>,
 ) -> ApiResult<Json<Value>> {
@@ -250,13 +340,19 @@ pub async fn summary(
     if !(10..=10_000).contains(&points) {
         return Err(ApiError::unprocessable("`points` must be between 10 and 10000"));
     }
-    s.store.session(id).await.map_err(|_| ApiError::not_found(format!("session {id} not found")))?;
+    let x = session_of(&s, id).await?;
+    record(&s, &who, "session.view", x.patient_id, Some(id), "summary").await?;
     Ok(Json(json!(crate::summary::session_summary(&s.store, id, points).await?)))
 }
 
 #[utoipa::path(get, path = "/patients/{id}/progress", tag = "records", params(("id" = i64, Path, description = "Patient id")), responses((status = 200, description = "`{patient_id, items}`: every session of the patient, oldest first, with its range of motion (null where no angle was trusted)", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
-pub async fn progress(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Value>> {
+pub async fn progress(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Value>> {
     s.store.patient(id).await.map_err(|_| ApiError::not_found(format!("patient {id} not found")))?;
+    record(&s, &who, "patient.progress", Some(id), None, "").await?;
     let (mut sessions, _) = s
         .store
         .sessions(&SessionQuery { patient_id: Some(id), from: None, to: None, limit: MAX_PAGE, offset: 0 })
@@ -276,4 +372,13 @@ pub async fn progress(State(s): State<AppState>, Path(id): Path<i64>) -> ApiResu
         }));
     }
     Ok(Json(json!({ "patient_id": id, "items": items })))
+}
+
+/// The session, or a 404 that names it (other database failures keep their
+/// own status: a busy database is not a missing session).
+pub async fn session_of(s: &AppState, id: i64) -> ApiResult<Session> {
+    s.store.session(id).await.map_err(|e| match e {
+        crate::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
+        e => e.into(),
+    })
 }

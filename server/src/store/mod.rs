@@ -9,6 +9,7 @@
 //! recording, a crash or power cut loses at most that second), foreign keys
 //! on, and an integrity check at start-up.
 
+pub mod accounts;
 pub mod chunk;
 
 use std::path::Path;
@@ -34,6 +35,9 @@ pub enum StoreError {
     /// Another process holds the database too long.
     Locked(String),
     NotFound,
+    /// The request contradicts what is stored: a taken name, an edit made
+    /// on an outdated version.
+    Conflict(String),
     Other(String),
 }
 
@@ -43,6 +47,7 @@ impl std::fmt::Display for StoreError {
             StoreError::DiskFull(m) => write!(f, "database disk full: {m}"),
             StoreError::Locked(m) => write!(f, "database locked: {m}"),
             StoreError::NotFound => write!(f, "not found"),
+            StoreError::Conflict(m) => write!(f, "{m}"),
             StoreError::Other(m) => write!(f, "database error: {m}"),
         }
     }
@@ -62,6 +67,8 @@ impl From<sqlx::Error> for StoreError {
             StoreError::DiskFull(msg)
         } else if code == "5" || code == "6" || msg.contains("database is locked") {
             StoreError::Locked(msg)
+        } else if code == "2067" || code == "1555" || msg.contains("UNIQUE constraint failed") {
+            StoreError::Conflict(msg)
         } else {
             StoreError::Other(msg)
         }
@@ -70,7 +77,7 @@ impl From<sqlx::Error> for StoreError {
 
 pub type StoreResult<T> = Result<T, StoreError>;
 
-fn now() -> String {
+pub(crate) fn now() -> String {
     // RFC 3339 UTC without pulling in a date crate.
     let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
     format_utc(d.as_secs() as i64, d.subsec_millis())
@@ -311,6 +318,9 @@ pub struct Patient {
     pub side: String,
     pub notes: String,
     pub created_at: String,
+    /// Increases with every change; an edit may name the version it was
+    /// made on (see `PatientFields::version`).
+    pub version: i64,
 }
 
 /// Fields a client may set on a patient.
@@ -322,6 +332,9 @@ pub struct PatientFields {
     pub date_of_birth: Option<String>,
     pub side: Option<String>,
     pub notes: Option<String>,
+    /// On an update: the version the edit was made on. If the patient has
+    /// changed since, the update is refused (409) instead of overwriting.
+    pub version: Option<i64>,
 }
 
 /// A session as stored (JSON columns decoded by the API).
@@ -345,17 +358,19 @@ pub struct Session {
     pub notes: String,
     /// JSON `{min_deg, max_deg, rom_deg}` once known (see `summary`).
     pub range_of_motion: Option<String>,
+    /// Increases with every edit of notes or therapist.
+    pub version: i64,
 }
 
 const SESSION_COLUMNS: &str =
     "id, patient_id, therapist, started_at, ended_at, protocol, configuration, inclination_deg, \
-     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes, range_of_motion";
+     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes, range_of_motion, version";
 
 impl Store {
     pub async fn create_patient(&self, f: &PatientFields) -> StoreResult<Patient> {
         let p = sqlx::query_as::<_, Patient>(
             "INSERT INTO patients (name, code, date_of_birth, side, notes, created_at) VALUES ($1, $2, $3, $4, $5, $6) \
-             RETURNING id, name, code, date_of_birth, side, notes, created_at",
+             RETURNING id, name, code, date_of_birth, side, notes, created_at, version",
         )
         .bind(f.name.clone().unwrap_or_default())
         .bind(&f.code)
@@ -370,7 +385,7 @@ impl Store {
 
     pub async fn patient(&self, id: i64) -> StoreResult<Patient> {
         Ok(sqlx::query_as::<_, Patient>(
-            "SELECT id, name, code, date_of_birth, side, notes, created_at FROM patients WHERE id = $1",
+            "SELECT id, name, code, date_of_birth, side, notes, created_at, version FROM patients WHERE id = $1",
         )
         .bind(id)
         .fetch_one(&self.pool)
@@ -380,7 +395,7 @@ impl Store {
     /// A page of patients by name, `limit` at most.
     pub async fn patients(&self, limit: i64, offset: i64) -> StoreResult<(Vec<Patient>, i64)> {
         let rows = sqlx::query_as::<_, Patient>(
-            "SELECT id, name, code, date_of_birth, side, notes, created_at FROM patients ORDER BY name, id LIMIT $1 OFFSET $2",
+            "SELECT id, name, code, date_of_birth, side, notes, created_at, version FROM patients ORDER BY name, id LIMIT $1 OFFSET $2",
         )
         .bind(limit)
         .bind(offset)
@@ -393,7 +408,8 @@ impl Store {
     pub async fn update_patient(&self, id: i64, f: &PatientFields) -> StoreResult<Patient> {
         let r = sqlx::query(
             "UPDATE patients SET name = COALESCE($1, name), code = COALESCE($2, code), \
-             date_of_birth = COALESCE($3, date_of_birth), side = COALESCE($4, side), notes = COALESCE($5, notes) WHERE id = $6",
+             date_of_birth = COALESCE($3, date_of_birth), side = COALESCE($4, side), notes = COALESCE($5, notes), \
+             version = version + 1 WHERE id = $6 AND (CAST($7 AS BIGINT) IS NULL OR version = $7)",
         )
         .bind(&f.name)
         .bind(&f.code)
@@ -401,10 +417,12 @@ impl Store {
         .bind(&f.side)
         .bind(&f.notes)
         .bind(id)
+        .bind(f.version)
         .execute(&self.pool)
         .await?;
         if r.rows_affected() == 0 {
-            return Err(StoreError::NotFound);
+            let now = self.patient(id).await?;
+            return Err(stale("patient", id, now.version));
         }
         self.patient(id).await
     }
@@ -473,22 +491,28 @@ impl Store {
         Ok((rows, total))
     }
 
+    /// Edits a session's notes or therapist; with `version`, only if the
+    /// session is still at that version (else `Conflict`).
     pub async fn update_session_notes(
         &self,
         id: i64,
         notes: Option<&str>,
         therapist: Option<&str>,
+        version: Option<i64>,
     ) -> StoreResult<Session> {
         let r = sqlx::query(
-            "UPDATE sessions SET notes = COALESCE($1, notes), therapist = COALESCE($2, therapist) WHERE id = $3",
+            "UPDATE sessions SET notes = COALESCE($1, notes), therapist = COALESCE($2, therapist), version = version + 1 \
+             WHERE id = $3 AND (CAST($4 AS BIGINT) IS NULL OR version = $4)",
         )
         .bind(notes)
         .bind(therapist)
         .bind(id)
+        .bind(version)
         .execute(&self.pool)
         .await?;
         if r.rows_affected() == 0 {
-            return Err(StoreError::NotFound);
+            let now = self.session(id).await?;
+            return Err(stale("session", id, now.version));
         }
         self.session(id).await
     }
@@ -578,6 +602,12 @@ impl Store {
         }
         Ok(out)
     }
+}
+
+fn stale(what: &str, id: i64, version: i64) -> StoreError {
+    StoreError::Conflict(format!(
+        "{what} {id} was changed by someone else meanwhile (it is now at version {version}); reload it and make the change again"
+    ))
 }
 
 #[derive(Clone, Debug, PartialEq)]
