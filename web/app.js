@@ -127,10 +127,15 @@ function showStatus(s) {
   status = s;
   methodStatus = s.method_status || null;
   renderDevices(s.devices);
-  const problems = s.devices.filter((d) => !OK_STATES.includes(d.state));
-  $("alert").hidden = problems.length === 0;
-  $("alert").textContent = problems.map(deviceProblem).join(" ");
+  const problems = s.devices.filter((d) => !OK_STATES.includes(d.state)).map(deviceProblem);
   const r = s.recording;
+  if (r && r.error) {
+    const why = r.error.includes("disk full") ? "the disk is full: free space (delete old sessions, or files on this computer)"
+      : r.error.includes("locked") ? "another program holds the database: close it" : r.error;
+    problems.push(`The database is not taking the recording now, ${why}. ${r.rows_pending} rows are kept in memory and will be written as soon as it works again.`);
+  }
+  $("alert").hidden = problems.length === 0;
+  $("alert").textContent = problems.join(" ");
   if (r && !$("patient").value && patients.length) adoptRecordingPatient(r.session_id);
   $("rec").hidden = !r;
   $("rec-info").textContent = r ? `session ${r.session_id}` : "";

@@ -523,15 +523,11 @@ impl Hub {
                     let _ = reply.send(Err(format!("session {} is already recording", r.session_id)));
                     return;
                 }
-                if session.algorithm.is_empty() {
-                    session.algorithm = self.algorithm.name().into();
-                }
-                if session.method.is_empty() {
-                    session.method = self.method.clone();
-                }
-                if session.algorithm_params.is_empty() {
-                    session.algorithm_params = json!(self.params).to_string();
-                }
+                // A recording is labelled with what actually runs, whatever
+                // the request said.
+                session.algorithm = self.algorithm.name().into();
+                session.method = self.method.clone();
+                session.algorithm_params = json!(self.params).to_string();
                 for (field, default) in [(&mut session.protocol, "validation"), (&mut session.configuration, "P1")] {
                     if field.is_empty() {
                         *field = default.into();

@@ -227,6 +227,11 @@ struct ServeArgs {
     /// non-loopback --bind.
     #[arg(long)]
     behind_tls_proxy: bool,
+    /// Cap the database at this many MiB: beyond it recordings are kept in
+    /// memory and reported as "disk full" until space is freed (deleting
+    /// sessions frees it), instead of filling the computer's disk.
+    #[arg(long, value_name = "MIB")]
+    max_db_mib: Option<u64>,
 }
 
 #[derive(clap::Args)]
@@ -468,7 +473,9 @@ fn serve(args: ServeArgs) -> Result<(), String> {
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| e.to_string())?;
     rt.block_on(async move {
         let db = args.db.clone().unwrap_or_else(default_db);
-        let store = gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))?;
+        let quota = args.max_db_mib.map(|m| m * 1024 * 1024);
+        let store =
+            gonio::store::Store::open_with_quota(&db, quota).await.map_err(|e| format!("{}: {e}", db.display()))?;
         let cut = store.mark_interrupted().await.map_err(|e| e.to_string())?;
         if cut > 0 {
             println!("gonio serve: {cut} session(s) were cut short by a crash; their data up to it is kept");

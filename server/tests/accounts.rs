@@ -160,7 +160,7 @@ async fn login_cookie_logout_and_expiry() {
     assert_eq!(as_(&r, &cookie, "GET", "/api/patients", None).await.0, StatusCode::UNAUTHORIZED, "logged out");
 
     // A login ends at its expiry.
-    let (r, store, _t) = setup_with(Auth::new(Lifetimes { absolute_s: 1, idle_s: 3600 }, true)).await;
+    let (r, store, _t) = setup_with(Auth::new(Lifetimes { absolute_s: 1, ..Default::default() }, true)).await;
     gonio::auth::create_user(&store, "ana", PASSWORD, "therapist").await.unwrap();
     let (_, h, _) = send(&r, "POST", "/api/login", &[], Some(json!({ "username": "ana", "password": PASSWORD }))).await;
     assert!(h["set-cookie"].to_str().unwrap().contains("; Secure"), "Secure behind a TLS proxy");
@@ -414,6 +414,29 @@ async fn two_people_editing_one_session_at_once() {
         StatusCode::CONFLICT
     );
     assert_eq!(as_(&r, &bruno, "GET", &puri, None).await.1["side"], "left");
+}
+
+#[tokio::test]
+async fn logging_out_ends_an_open_live_view() {
+    use futures_util::StreamExt;
+    let tmp = tempfile::tempdir().unwrap();
+    let store = Store::open(&tmp.path().join("g.db")).await.unwrap();
+    let s = common::server_with(store, Auth::new(Lifetimes { live_recheck_s: 1, ..Default::default() }, false)).await;
+    let mut ws = common::live(&s).await;
+    let first = ws.next().await.unwrap().unwrap();
+    assert!(first.to_text().unwrap().contains(r#""type":"status""#));
+    let (st, _, _) = send(&s.router, "POST", "/api/logout", &[("cookie", &s.cookie)], None).await;
+    assert_eq!(st, StatusCode::OK);
+    let mut ended = false;
+    while let Ok(Some(m)) = tokio::time::timeout(std::time::Duration::from_secs(5), ws.next()).await {
+        match m {
+            Ok(m) if m.to_text().is_ok_and(|t| t.contains("logged_out")) => ended = true,
+            Ok(m) if m.is_close() => break,
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    assert!(ended, "the live view was told the login ended, and closed");
 }
 
 #[test]

@@ -90,6 +90,19 @@ async fn patients_crud_and_errors() {
         ("GET", "/api/patients?limit=0", None, StatusCode::UNPROCESSABLE_ENTITY),
         ("GET", "/api/patients?limit=501", None, StatusCode::UNPROCESSABLE_ENTITY),
         ("GET", "/api/nothing-here", None, StatusCode::NOT_FOUND),
+        // Found by fuzzing the API from its document (scripts/api-fuzz.sh):
+        // rejections by the path and query extractors were plain text, a
+        // JSON array passed for an object, a bad `stream` was ignored by the
+        // JSON export.
+        ("GET", "/api/patients?limit=abc", None, StatusCode::BAD_REQUEST),
+        ("GET", "/api/patients?colour=red", None, StatusCode::BAD_REQUEST),
+        ("GET", "/api/patients/abc", None, StatusCode::BAD_REQUEST),
+        ("GET", "/api/patients/9223372036854775808", None, StatusCode::BAD_REQUEST),
+        ("PUT", "/api/patients/1", Some(json!([null, null])), StatusCode::UNPROCESSABLE_ENTITY),
+        ("POST", "/api/patients", Some(json!("Rossi")), StatusCode::UNPROCESSABLE_ENTITY),
+        ("GET", "/api/sessions/1/export?format=json&stream=nope", None, StatusCode::UNPROCESSABLE_ENTITY),
+        ("POST", "/api/sessions", Some(json!({ "algorithm_params": "not json" })), StatusCode::UNPROCESSABLE_ENTITY),
+        ("POST", "/api/sessions", Some(json!({ "method": "guess" })), StatusCode::UNPROCESSABLE_ENTITY),
     ];
     for (m, uri, body, want) in cases {
         let (st, v) = call(&r, m, uri, body.clone()).await;
@@ -103,6 +116,41 @@ async fn patients_crud_and_errors() {
     let big = format!("{{\"name\":\"{}\"}}", "x".repeat(100_000));
     let (st, _) = raw(&r, "POST", "/api/patients", "application/json", big).await;
     assert_eq!(st, StatusCode::PAYLOAD_TOO_LARGE);
+    // An integer may come as `3.0` (JSON Schema's integers), not as `3.5`.
+    let (_, p) = call(&r, "POST", "/api/patients", Some(json!({ "name": "Int" }))).await;
+    let uri = format!("/api/patients/{}", p["id"]);
+    assert_eq!(call(&r, "PUT", &uri, Some(json!({ "notes": "a", "version": 1.0 }))).await.0, StatusCode::OK);
+    assert_eq!(
+        call(&r, "PUT", &uri, Some(json!({ "notes": "b", "version": 2.5 }))).await.0,
+        StatusCode::UNPROCESSABLE_ENTITY
+    );
+}
+
+/// Found by fuzzing with two workers: deleting a patient (a transaction that
+/// reads, then writes) while others write answered 503 "database is locked"
+/// at once instead of waiting its turn.
+#[tokio::test]
+async fn deletes_and_writes_at_once_all_wait_their_turn() {
+    let (r, _store, _t) = setup().await;
+    let mut ids = Vec::new();
+    for i in 0..24 {
+        let (_, p) = call(&r, "POST", "/api/patients", Some(json!({ "name": format!("P{i}") }))).await;
+        ids.push(p["id"].as_i64().unwrap());
+    }
+    let mut tasks = Vec::new();
+    for (i, id) in ids.into_iter().enumerate() {
+        let r = r.clone();
+        tasks.push(tokio::spawn(async move {
+            let (a, _) = call(&r, "POST", "/api/sessions", Some(json!({ "notes": format!("s{i}") }))).await;
+            let (b, v) = call(&r, "DELETE", &format!("/api/patients/{id}"), None).await;
+            let (c, _) = call(&r, "POST", "/api/patients", Some(json!({ "name": "again" }))).await;
+            (a, b, c, v)
+        }));
+    }
+    for t in tasks {
+        let (a, b, c, v) = t.await.unwrap();
+        assert_eq!((a, b, c), (StatusCode::CREATED, StatusCode::OK, StatusCode::CREATED), "{v}");
+    }
 }
 
 fn imu(t: f64, seq: u32) -> Record {

@@ -6,85 +6,16 @@
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use axum::body::Body as HttpBody;
-use axum::http::{Request, StatusCode};
+use axum::http::StatusCode;
 use futures_util::StreamExt;
-use gonio::acquisition::BoardSetup;
-use gonio::api::{app, AppState};
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::{LineFaults, VirtualRig};
-use gonio::store::{Record, Store};
-use http_body_util::BodyExt;
+use gonio::store::Record;
 use serde_json::{json, Value};
-use tower::ServiceExt;
 
 mod common;
 
-struct Server {
-    router: axum::Router,
-    addr: std::net::SocketAddr,
-    store: Store,
-    cookie: String,
-    _shutdown: tokio::sync::watch::Sender<bool>,
-}
-
-async fn server(db: &std::path::Path) -> Server {
-    let store = Store::open(db).await.unwrap();
-    let clock = gonio::clock::Clock::default();
-    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), clock);
-    let (tx, shutdown) = tokio::sync::watch::channel(false);
-    let router = app(AppState::new(hub, store.clone(), vec![], shutdown), None);
-    let cookie = common::login_as(&router, &store, "therapist", "therapist").await;
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let addr = listener.local_addr().unwrap();
-    let r = router.clone();
-    tokio::spawn(async move { axum::serve(listener, r).await.unwrap() });
-    Server { router, addr, store, cookie, _shutdown: tx }
-}
-
-async fn call(s: &Server, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
-    let req = Request::builder()
-        .method(method)
-        .uri(uri)
-        .header("content-type", "application/json")
-        .header("cookie", &s.cookie);
-    let req = req.body(HttpBody::from(body.map(|b| b.to_string()).unwrap_or_default())).unwrap();
-    let resp = s.router.clone().oneshot(req).await.unwrap();
-    let status = resp.status();
-    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
-    (status, serde_json::from_slice(&bytes).unwrap_or(Value::Null))
-}
-
-async fn wait_streaming(s: &Server, n: usize) -> Vec<Value> {
-    for _ in 0..100 {
-        let (_, v) = call(s, "GET", "/api/devices", None).await;
-        let d = v["devices"].as_array().cloned().unwrap_or_default();
-        if d.len() == n && d.iter().all(|d| d["state"] == "streaming" && d["rate_hz"].as_f64().unwrap_or(0.0) > 50.0) {
-            return d;
-        }
-        tokio::time::sleep(Duration::from_millis(200)).await;
-    }
-    panic!("devices never all streamed");
-}
-
-fn port_of(devices: &[Value], role: &str) -> String {
-    devices.iter().find(|d| d["role"] == role).unwrap_or_else(|| panic!("no {role} in {devices:?}"))["port"]
-        .as_str()
-        .unwrap()
-        .to_string()
-}
-
-/// Connects the rig's three devices and assigns their roles.
-async fn connect_rig(s: &Server, rig: &VirtualRig) -> Vec<Value> {
-    for (d, role) in [(&rig.upper, "upper_arm"), (&rig.forearm, "forearm"), (&rig.encoder, "encoder")] {
-        let port = d.link.to_string_lossy().to_string();
-        let (st, _) = call(s, "POST", "/api/devices", Some(json!({ "port": port }))).await;
-        assert_eq!(st, StatusCode::CREATED);
-        let (st, v) = call(s, "PUT", "/api/devices/role", Some(json!({ "port": port, "role": role }))).await;
-        assert_eq!(st, StatusCode::OK, "{v}");
-    }
-    wait_streaming(s, 3).await
-}
+use common::{call, connect_rig, port_of, server, wait_streaming};
 
 fn imu_seqs(records: &[Record]) -> Vec<u32> {
     records.iter().filter_map(|r| if let Record::Imu(i) = r { Some(i.seq) } else { None }).collect()
@@ -123,10 +54,7 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
     assert!(v["offset_deg"].as_f64().is_some());
 
     // A real WebSocket client watches while we record.
-    use tokio_tungstenite::tungstenite::client::IntoClientRequest;
-    let mut req = format!("ws://{}/api/live", s.addr).into_client_request().unwrap();
-    req.headers_mut().insert("cookie", s.cookie.parse().unwrap());
-    let (mut ws, _) = tokio_tungstenite::connect_async(req).await.unwrap();
+    let mut ws = common::live(&s).await;
     let (st, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({ "notes": "integration test" }))).await;
     assert_eq!(st, StatusCode::CREATED, "{v}");
     let session = v["session_id"].as_i64().unwrap();

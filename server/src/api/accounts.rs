@@ -5,7 +5,7 @@
 
 use std::net::{IpAddr, SocketAddr};
 
-use axum::extract::{ConnectInfo, FromRequestParts, Path, State};
+use axum::extract::{ConnectInfo, FromRequestParts, State};
 use axum::http::{header, request::Parts, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::{Extension, Json};
@@ -13,7 +13,7 @@ use serde::Deserialize;
 use serde_json::{json, Value};
 
 use super::audit::{record, record_anonymous, require_admin};
-use super::error::{ApiError, ApiResult, Body};
+use super::error::{ApiError, ApiResult, Body, Path};
 use super::AppState;
 use crate::auth::{self, token, unix_now, CreateUserError, Principal, Via, COOKIE};
 use crate::store::StoreError;
@@ -163,6 +163,7 @@ pub async fn me(Extension(who): Extension<Principal>) -> Json<Value> {
 #[serde(deny_unknown_fields)]
 pub struct PasswordReq {
     current: String,
+    #[schema(min_length = 10, max_length = 256)]
     new: String,
 }
 
@@ -191,9 +192,12 @@ pub async fn list_users(State(s): State<AppState>, Extension(who): Extension<Pri
 #[derive(Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct NewUser {
+    #[schema(min_length = 2, max_length = 64, pattern = "^[A-Za-z0-9][A-Za-z0-9._@-]*$")]
     username: String,
+    #[schema(min_length = 10, max_length = 256)]
     password: String,
     /// `admin` or `therapist`.
+    #[schema(pattern = "^(admin|therapist)$")]
     role: String,
 }
 
@@ -212,9 +216,11 @@ pub async fn create_user(
 #[derive(Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct UserPatch {
+    #[schema(pattern = "^(admin|therapist)$")]
     role: Option<String>,
     disabled: Option<bool>,
     /// A new password (the account's logins end).
+    #[schema(min_length = 10, max_length = 256)]
     password: Option<String>,
 }
 
@@ -257,8 +263,11 @@ pub async fn list_tokens(State(s): State<AppState>, Extension(who): Extension<Pr
 #[serde(deny_unknown_fields)]
 pub struct NewToken {
     /// What it is for ("nightly export", …).
+    #[schema(min_length = 1, max_length = 100, pattern = "\\S")]
     name: String,
-    /// Lifetime in days, 1..=365; default 90.
+    /// Lifetime in days; default 90.
+    #[schema(minimum = 1, maximum = 365)]
+    #[serde(default, deserialize_with = "super::error::integer")]
     days: Option<i64>,
 }
 
@@ -272,7 +281,7 @@ pub async fn create_token(
     if !(1..=365).contains(&days) {
         return Err(ApiError::unprocessable("`days` must be between 1 and 365"));
     }
-    if r.name.trim().is_empty() || r.name.len() > 100 {
+    if r.name.trim().is_empty() || r.name.chars().count() > 100 {
         return Err(ApiError::unprocessable("`name` must be 1–100 characters"));
     }
     let secret = format!("{}{}", token::API_PREFIX, token::new_secret());

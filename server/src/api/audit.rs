@@ -3,12 +3,12 @@
 //! cannot be written, the request fails: no unrecorded access). Admins read
 //! it at `GET /api/audit`.
 
-use axum::extract::{Query, State};
+use axum::extract::State;
 use axum::{Extension, Json};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
-use super::error::{ApiError, ApiResult};
+use super::error::{ApiError, ApiResult, Query};
 use super::AppState;
 use crate::auth::{Principal, Role};
 use crate::store::accounts::{AuditEntry, AuditQuery};
@@ -47,17 +47,25 @@ pub fn require_admin(who: &Principal) -> ApiResult<()> {
     }
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, utoipa::IntoParams)]
 #[serde(default, deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct AuditFilter {
+    /// Only entries about this patient.
     patient_id: Option<i64>,
+    /// Only this user's.
     username: Option<String>,
+    /// Only this action, e.g. `patient.view`, `session.export`, `login.failed`.
     action: Option<String>,
+    /// Items per page (default 100).
+    #[param(minimum = 1, maximum = 500)]
     limit: Option<i64>,
+    /// Items to skip (default 0).
+    #[param(minimum = 0)]
     offset: Option<i64>,
 }
 
-#[utoipa::path(get, path = "/audit", tag = "accounts", params(("patient_id" = Option<i64>, Query, description = "Only entries about this patient"), ("username" = Option<String>, Query, description = "Only this user's"), ("action" = Option<String>, Query, description = "Only this action, e.g. `patient.view`, `session.export`, `login.failed`"), ("limit" = Option<i64>, Query, description = "1..=500, default 100"), ("offset" = Option<i64>, Query, description = "default 0")), responses((status = 200, description = "`{items, total, limit, offset}`, newest first", body = serde_json::Value), (status = 403, description = "Not an admin", body = super::error::ErrorBody), (status = 422, description = "Invalid filter", body = super::error::ErrorBody)))]
+#[utoipa::path(get, path = "/audit", tag = "accounts", params(AuditFilter), responses((status = 200, description = "`{items, total, limit, offset}`, newest first", body = serde_json::Value), (status = 403, description = "Not an admin", body = super::error::ErrorBody), (status = 422, description = "Invalid filter", body = super::error::ErrorBody)))]
 pub async fn list(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,

@@ -2,7 +2,8 @@
 //! right status; a client's mistake is never a 500.
 
 use axum::extract::rejection::JsonRejection;
-use axum::extract::{FromRequest, Request};
+use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::http::request::Parts;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use serde::de::DeserializeOwned;
@@ -78,8 +79,13 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Body<T> {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
-        match axum::Json::<T>::from_request(req, state).await {
-            Ok(axum::Json(v)) => Ok(Body(v)),
+        // Through a Value first: serde would also take a struct from a JSON
+        // array (`[null, null]`), which no client means.
+        match axum::Json::<serde_json::Value>::from_request(req, state).await {
+            Ok(axum::Json(v)) if v.is_object() => {
+                serde_json::from_value(v).map(Body).map_err(|e| ApiError::unprocessable(format!("invalid body: {e}")))
+            }
+            Ok(_) => Err(ApiError::unprocessable("the body must be a JSON object")),
             Err(e) => Err(match &e {
                 JsonRejection::JsonDataError(_) => ApiError::unprocessable(e.body_text()),
                 JsonRejection::JsonSyntaxError(_) => ApiError::bad_request(e.body_text()),
@@ -89,5 +95,50 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Body<T> {
                 _ => ApiError::new(e.status(), e.body_text()),
             }),
         }
+    }
+}
+
+/// An optional integer that also takes its JSON Schema spellings: `7` and
+/// `7.0` are the same integer there (a client in JavaScript may well send
+/// the latter); `7.5` is refused.
+pub fn integer<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<i64>, D::Error> {
+    use serde::Deserialize;
+    match Option::<serde_json::Number>::deserialize(d)? {
+        None => Ok(None),
+        Some(n) => match (n.as_i64(), n.as_f64()) {
+            (Some(i), _) => Ok(Some(i)),
+            (None, Some(f)) if f.fract() == 0.0 && f.abs() < 9.0e15 => Ok(Some(f as i64)),
+            _ => Err(serde::de::Error::custom(format!("expected an integer, found {n}"))),
+        },
+    }
+}
+
+/// `axum::extract::Path` whose rejection is our JSON 400 (`/patients/abc`,
+/// an id beyond 64 bits).
+pub struct Path<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned + Send> FromRequestParts<S> for Path<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, ApiError> {
+        axum::extract::Path::<T>::from_request_parts(parts, state)
+            .await
+            .map(|axum::extract::Path(v)| Path(v))
+            .map_err(|e| ApiError::bad_request(format!("invalid path: {}", e.body_text())))
+    }
+}
+
+/// `axum::extract::Query` whose rejection is our JSON 400 (an unknown
+/// parameter, a number that is not one).
+pub struct Query<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequestParts<S> for Query<T> {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, ApiError> {
+        axum::extract::Query::<T>::from_request_parts(parts, state)
+            .await
+            .map(|axum::extract::Query(v)| Query(v))
+            .map_err(|e| ApiError::bad_request(e.body_text()))
     }
 }

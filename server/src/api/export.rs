@@ -5,31 +5,39 @@
 //! once and memory stays bounded however long the session.
 
 use axum::body::{Body as HttpBody, Bytes};
-use axum::extract::{Path, Query, State};
+use axum::extract::State;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::Extension;
 use serde::Deserialize;
 use tokio::sync::mpsc;
 
-use super::error::{ApiError, ApiResult};
+use super::error::{ApiError, ApiResult, Path, Query};
 use super::AppState;
 use crate::export::{CsvPages, STREAMS};
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, utoipa::IntoParams)]
 #[serde(default, deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct ExportQuery {
+    /// `csv` (default: one stream, `stream` required) or `json` (everything).
+    #[param(pattern = "^(csv|json)$")]
     format: Option<String>,
+    /// The stream of a CSV export.
+    #[param(pattern = "^(upper|forearm|encoder|joint)$")]
     stream: Option<String>,
 }
 
-#[utoipa::path(get, path = "/sessions/{id}/export", tag = "records", params(("id" = i64, Path, description = "Session id"), ("format" = Option<String>, Query, description = "`csv` (default: one stream, `stream` required) or `json` (everything)"), ("stream" = Option<String>, Query, description = "`upper`, `forearm`, `encoder` or `joint`")), responses((status = 200, description = "Streamed CSV (units in the header) or JSON", content_type = "text/csv"), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Unknown format or stream", body = super::error::ErrorBody)))]
+#[utoipa::path(get, path = "/sessions/{id}/export", tag = "records", params(("id" = i64, Path, description = "Session id"), ExportQuery), responses((status = 200, description = "Streamed CSV (units in the header) or JSON", content((String = "text/csv"), (serde_json::Value = "application/json"))), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Unknown format or stream", body = super::error::ErrorBody)))]
 pub async fn export(
     State(s): State<AppState>,
     Extension(who): Extension<crate::auth::Principal>,
     Path(id): Path<i64>,
     Query(q): Query<ExportQuery>,
 ) -> ApiResult<Response> {
+    if let Some(stream) = q.stream.as_deref().filter(|st| !STREAMS.contains(st)) {
+        return Err(ApiError::unprocessable(format!("unknown stream `{stream}` ({})", STREAMS.join(", "))));
+    }
     let session = super::records::session_of(&s, id).await?;
     let what = format!("{} {}", q.format.as_deref().unwrap_or("csv"), q.stream.as_deref().unwrap_or(""));
     super::audit::record(&s, &who, "session.export", session.patient_id, Some(id), what.trim()).await?;

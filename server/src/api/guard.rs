@@ -15,7 +15,7 @@ use super::AppState;
 use crate::auth::{Principal, COOKIE};
 
 /// Routes anyone may call.
-const OPEN: [&str; 4] = ["/api/health", "/api/openapi.json", "/api/login", "/api/setup"];
+pub const OPEN: [&str; 4] = ["/api/health", "/api/openapi.json", "/api/login", "/api/setup"];
 
 pub async fn guard(State(s): State<AppState>, mut req: Request, next: Next) -> Response {
     let path = req.uri().path();

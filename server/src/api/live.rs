@@ -13,10 +13,6 @@ use tokio::sync::broadcast::error::RecvError;
 use super::AppState;
 use crate::auth::Principal;
 
-/// How often an open live view re-checks its login (and keeps it alive:
-/// watching the live view is using the server).
-const RECHECK: std::time::Duration = std::time::Duration::from_secs(30);
-
 #[utoipa::path(get, path = "/live", tag = "system", responses((status = 101, description = "WebSocket of JSON text messages: joint, encoder, status, recording, reference, device_fault, lagged")))]
 pub async fn live(
     ws: WebSocketUpgrade,
@@ -29,7 +25,8 @@ pub async fn live(
 }
 
 async fn serve(mut socket: WebSocket, state: AppState, who: Principal, credentials: HeaderMap) {
-    let mut recheck = tokio::time::interval(RECHECK);
+    let every = std::time::Duration::from_secs(state.auth.lifetimes().live_recheck_s.max(1));
+    let mut recheck = tokio::time::interval(every);
     recheck.tick().await;
     let mut rx = state.hub.live.subscribe();
     let mut shutdown = state.shutdown.clone();

@@ -137,14 +137,7 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
 
 pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
     let (router, mut doc) = routes();
-    // The open routes say so in the document (an empty requirement).
-    for path in ["/api/health", "/api/login", "/api/setup", "/api/openapi.json"] {
-        if let Some(item) = doc.paths.paths.get_mut(path) {
-            for op in [&mut item.get, &mut item.post].into_iter().flatten() {
-                op.security = Some(vec![utoipa::openapi::security::SecurityRequirement::default()]);
-            }
-        }
-    }
+    document_common_responses(&mut doc);
     let doc = std::sync::Arc::new(doc);
     let router = router
         .route(
@@ -164,6 +157,49 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
     match web_dir {
         Some(dir) => router.fallback_service(ServeDir::new(dir)),
         None => router,
+    }
+}
+
+/// What every route may answer besides its own outcomes, said once here
+/// for all of them: the open routes' empty security requirement, and the
+/// guard's and the extractors' refusals.
+fn document_common_responses(doc: &mut utoipa::openapi::OpenApi) {
+    use utoipa::openapi::{security::SecurityRequirement, RefOr, Response};
+    for (path, item) in doc.paths.paths.iter_mut() {
+        let open = guard::OPEN.contains(&path.as_str());
+        let ops = [(false, &mut item.get), (true, &mut item.post), (true, &mut item.put), (true, &mut item.delete)];
+        for (unsafe_method, op) in ops {
+            let Some(op) = op.as_mut() else { continue };
+            if open {
+                op.security = Some(vec![SecurityRequirement::default()]);
+            }
+            let has_body = op.request_body.is_some();
+            let has_params = op.parameters.as_ref().is_some_and(|p| !p.is_empty());
+            let mut add = |code: &str, what: &str| {
+                op.responses.responses.entry(code.to_string()).or_insert_with(|| RefOr::T(Response::new(what)));
+            };
+            if has_body || has_params {
+                add(
+                    "400",
+                    "Malformed request: JSON syntax, a path or query parameter of the wrong type, an unknown parameter",
+                );
+                add("422", "A field or parameter out of its range");
+            }
+            if has_body {
+                add("413", "Request body larger than 64 KiB");
+                add("415", "The body is not `Content-Type: application/json`");
+            }
+            if !open {
+                add("401", "Not logged in, login expired, or an unknown API token");
+            }
+            if unsafe_method {
+                add("403", "Cross-site request (Origin check), or made with a read-only API token");
+            }
+            add("503", "The database is busy; retry");
+            if unsafe_method {
+                add("507", "The database's disk is full");
+            }
+        }
     }
 }
 
@@ -188,14 +224,22 @@ async fn devices(State(s): State<AppState>) -> Json<Value> {
 
 #[derive(Deserialize, utoipa::ToSchema)]
 struct PortReq {
+    #[schema(min_length = 1, max_length = 4096)]
     port: String,
+}
+
+impl PortReq {
+    fn check(&self) -> ApiResult<()> {
+        if self.port.is_empty() || self.port.chars().count() > 4096 {
+            return Err(ApiError::unprocessable("`port` must name a serial port (a path of at most 4096 characters)"));
+        }
+        Ok(())
+    }
 }
 
 #[utoipa::path(post, path = "/devices", tag = "devices", request_body = PortReq, responses((status = 201, description = "Connecting", body = serde_json::Value), (status = 409, description = "Already connected", body = error::ErrorBody), (status = 422, description = "Invalid request", body = error::ErrorBody)))]
 async fn connect(State(s): State<AppState>, Body(r): Body<PortReq>) -> ApiResult<(StatusCode, Json<Value>)> {
-    if r.port.is_empty() {
-        return Err(ApiError::unprocessable("`port` must name a serial port"));
-    }
+    r.check()?;
     let port = r.port.clone();
     s.hub.call(|reply| HubCmd::Connect { port, reply }).await.map_err(ApiError::conflict)?;
     Ok((StatusCode::CREATED, Json(json!({ "port": r.port, "state": "connecting" }))))
@@ -203,6 +247,7 @@ async fn connect(State(s): State<AppState>, Body(r): Body<PortReq>) -> ApiResult
 
 #[utoipa::path(post, path = "/devices/disconnect", tag = "devices", request_body = PortReq, responses((status = 200, description = "Disconnected", body = serde_json::Value), (status = 404, description = "Not connected", body = error::ErrorBody)))]
 async fn disconnect(State(s): State<AppState>, Body(r): Body<PortReq>) -> ApiResult<Json<Value>> {
+    r.check()?;
     s.hub.call(|reply| HubCmd::Disconnect { port: r.port, reply }).await.map_err(ApiError::not_found)?;
     Ok(Json(json!({ "disconnected": true })))
 }
@@ -210,6 +255,7 @@ async fn disconnect(State(s): State<AppState>, Body(r): Body<PortReq>) -> ApiRes
 #[derive(Deserialize, utoipa::ToSchema)]
 struct RoleReq {
     port: String,
+    #[schema(pattern = "^(upper_arm|forearm|encoder)$")]
     role: String,
 }
 
@@ -230,6 +276,7 @@ async fn set_role(State(s): State<AppState>, Body(r): Body<RoleReq>) -> ApiResul
 struct GyroReq {
     port: String,
     #[serde(default)]
+    #[schema(minimum = 50)]
     samples: Option<u16>,
 }
 
@@ -256,6 +303,7 @@ async fn acquisition(State(s): State<AppState>) -> Json<Value> {
 
 #[derive(Deserialize, utoipa::ToSchema)]
 struct AlgorithmReq {
+    #[schema(pattern = "^(madgwick|complementary|ekf|gonio)$")]
     algorithm: String,
     #[serde(default)]
     params: std::collections::BTreeMap<String, f32>,
@@ -274,6 +322,7 @@ async fn algorithm(State(s): State<AppState>, Body(r): Body<AlgorithmReq>) -> Ap
 
 #[derive(Deserialize, utoipa::ToSchema)]
 struct MethodReq {
+    #[schema(pattern = "^(total|flexion)$")]
     method: String,
 }
 
@@ -287,6 +336,7 @@ async fn method(State(s): State<AppState>, Body(r): Body<MethodReq>) -> ApiResul
 #[derive(Deserialize, Default, utoipa::ToSchema)]
 #[serde(default)]
 struct SecondsReq {
+    #[schema(minimum = 0.5, maximum = 300.0)]
     seconds: Option<f64>,
 }
 
@@ -319,9 +369,7 @@ async fn start(
     Extension(who): Extension<Principal>,
     Body(mut r): Body<NewSession>,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
-    if let Some(pid) = r.patient_id {
-        s.store.patient(pid).await.map_err(|_| ApiError::unprocessable(format!("patient {pid} not found")))?;
-    }
+    records::check_new_session(&s, &mut r).await?;
     if r.therapist.is_empty() {
         r.therapist = who.user.username.clone();
     }

@@ -6,24 +6,29 @@
 //! says `?with_sessions=true`, which deletes the sessions and all their
 //! recorded data with the patient.
 
-use axum::extract::{Path, Query, State};
+use axum::extract::State;
 use axum::http::StatusCode;
 use axum::{Extension, Json};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
 use super::audit::record;
-use super::error::{ApiError, ApiResult, Body};
+use super::error::{ApiError, ApiResult, Body, Path, Query};
 use super::AppState;
 use crate::auth::Principal;
 use crate::store::{DeleteOutcome, NewSession, Patient, PatientFields, Session, SessionQuery};
 
 pub const MAX_PAGE: i64 = 500;
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, utoipa::IntoParams)]
 #[serde(default, deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct Page {
+    /// Items per page (default 100).
+    #[param(minimum = 1, maximum = 500)]
     limit: Option<i64>,
+    /// Items to skip (default 0).
+    #[param(minimum = 0)]
     offset: Option<i64>,
 }
 
@@ -48,8 +53,15 @@ fn check_patient(f: &PatientFields, creating: bool) -> ApiResult<()> {
     match &f.name {
         Some(n) if n.trim().is_empty() => return Err(ApiError::unprocessable("`name` must not be empty")),
         None if creating => return Err(ApiError::unprocessable("`name` is required")),
-        Some(n) if n.len() > 200 => return Err(ApiError::unprocessable("`name` is longer than 200 characters")),
+        Some(n) if n.chars().count() > 200 => {
+            return Err(ApiError::unprocessable("`name` is longer than 200 characters"))
+        }
         _ => {}
+    }
+    for (name, v, max) in [("code", &f.code, 200), ("notes", &f.notes, 10_000)] {
+        if v.as_ref().is_some_and(|v| v.chars().count() > max) {
+            return Err(ApiError::unprocessable(format!("`{name}` is longer than {max} characters")));
+        }
     }
     if let Some(side) = &f.side {
         if side != "left" && side != "right" {
@@ -68,22 +80,43 @@ fn check_patient(f: &PatientFields, creating: bool) -> ApiResult<()> {
     Ok(())
 }
 
-#[utoipa::path(post, path = "/patients", tag = "records", request_body = PatientFields, responses((status = 201, description = "The stored patient", body = Patient), (status = 422, description = "Missing or invalid fields", body = super::error::ErrorBody)))]
+/// A new patient: the name (or a pseudonymous code) is required.
+#[derive(Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct NewPatient {
+    #[schema(min_length = 1, max_length = 200, pattern = "\\S")]
+    name: String,
+    #[schema(max_length = 200)]
+    code: Option<String>,
+    #[schema(pattern = "^[0-9]{4}-[0-9]{2}-[0-9]{2}$")]
+    date_of_birth: Option<String>,
+    #[schema(pattern = "^(left|right)$")]
+    side: Option<String>,
+    #[schema(max_length = 10000)]
+    notes: Option<String>,
+}
+
+#[utoipa::path(post, path = "/patients", tag = "records", request_body = NewPatient, responses((status = 201, description = "The stored patient", body = Patient), (status = 422, description = "Missing or invalid fields", body = super::error::ErrorBody)))]
 pub async fn create_patient(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,
-    Body(f): Body<PatientFields>,
+    Body(n): Body<NewPatient>,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
+    let f = PatientFields {
+        name: Some(n.name),
+        code: n.code,
+        date_of_birth: n.date_of_birth,
+        side: n.side,
+        notes: n.notes,
+        version: None,
+    };
     check_patient(&f, true)?;
-    if f.version.is_some() {
-        return Err(ApiError::unprocessable("`version` belongs to an update, not to a new patient"));
-    }
     let p = s.store.create_patient(&f).await?;
     record(&s, &who, "patient.create", Some(p.id), None, "").await?;
     Ok((StatusCode::CREATED, Json(json!(p))))
 }
 
-#[utoipa::path(get, path = "/patients", tag = "records", params(("limit" = Option<i64>, Query, description = "1..=500, default 100"), ("offset" = Option<i64>, Query, description = "default 0")), responses((status = 200, description = "`{items, total, limit, offset}`", body = serde_json::Value), (status = 422, description = "Invalid page", body = super::error::ErrorBody)))]
+#[utoipa::path(get, path = "/patients", tag = "records", params(Page), responses((status = 200, description = "`{items, total, limit, offset}`", body = serde_json::Value), (status = 422, description = "Invalid page", body = super::error::ErrorBody)))]
 pub async fn list_patients(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,
@@ -122,13 +155,16 @@ pub async fn update_patient(
     Ok(Json(json!(p)))
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, utoipa::IntoParams)]
 #[serde(default, deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct DeleteQuery {
+    /// Also delete the patient's sessions and their data; without it a
+    /// patient with sessions is refused (409).
     with_sessions: bool,
 }
 
-#[utoipa::path(delete, path = "/patients/{id}", tag = "records", params(("id" = i64, Path, description = "Patient id"), ("with_sessions" = Option<bool>, Query, description = "Also delete the patient's sessions and their data; without it a patient with sessions is refused (409)")), responses((status = 200, description = "Deleted", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 403, description = "Not an admin", body = super::error::ErrorBody), (status = 409, description = "Has sessions", body = super::error::ErrorBody)))]
+#[utoipa::path(delete, path = "/patients/{id}", tag = "records", params(("id" = i64, Path, description = "Patient id"), DeleteQuery), responses((status = 200, description = "Deleted", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 403, description = "Not an admin", body = super::error::ErrorBody), (status = 409, description = "Has sessions", body = super::error::ErrorBody)))]
 pub async fn delete_patient(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,
@@ -168,6 +204,53 @@ fn changed_fields(f: &PatientFields) -> String {
     set.iter().filter(|(_, on)| *on).map(|(k, _)| *k).collect::<Vec<_>>().join(",")
 }
 
+/// Fills a new session's defaults and refuses what it cannot hold (the
+/// same rules for `POST /sessions` and for starting a recording, where the
+/// hub labels the session with the algorithm and method that run).
+pub async fn check_new_session(s: &AppState, n: &mut NewSession) -> ApiResult<()> {
+    if let Some(pid) = n.patient_id {
+        s.store.patient(pid).await.map_err(|e| match e {
+            crate::store::StoreError::NotFound => ApiError::unprocessable(format!("patient {pid} not found")),
+            e => e.into(),
+        })?;
+    }
+    for (field, default) in [(&mut n.protocol, "validation"), (&mut n.configuration, "P1")] {
+        if field.is_empty() {
+            *field = default.into();
+        }
+    }
+    if n.configuration != "P1" && n.configuration != "P2" {
+        return Err(ApiError::unprocessable("`configuration` must be P1 or P2"));
+    }
+    if !n.algorithm.is_empty() && gonio_firmware::fusion::Algorithm::from_name(&n.algorithm).is_none() {
+        return Err(ApiError::unprocessable(format!("unknown algorithm `{}`", n.algorithm)));
+    }
+    if !n.method.is_empty() && !crate::pipeline::METHODS.contains(&n.method.as_str()) {
+        return Err(ApiError::unprocessable(format!(
+            "unknown method `{}` ({})",
+            n.method,
+            crate::pipeline::METHODS.join(", ")
+        )));
+    }
+    if !n.algorithm_params.is_empty() && serde_json::from_str::<Value>(&n.algorithm_params).is_err() {
+        return Err(ApiError::unprocessable("`algorithm_params` must be JSON text, e.g. `[]` or `{\"beta\":0.1}`"));
+    }
+    if !(-180.0..=180.0).contains(&n.inclination_deg) {
+        return Err(ApiError::unprocessable("`inclination_deg` must be between -180 and 180"));
+    }
+    for (name, v, max) in [
+        ("therapist", &n.therapist, 200),
+        ("protocol", &n.protocol, 200),
+        ("notes", &n.notes, 10_000),
+        ("algorithm_params", &n.algorithm_params, 10_000),
+    ] {
+        if v.chars().count() > max {
+            return Err(ApiError::unprocessable(format!("`{name}` is longer than {max} characters")));
+        }
+    }
+    Ok(())
+}
+
 /// A session with its JSON columns as JSON.
 pub fn session_json(x: &Session) -> Value {
     let parse = |s: &str| serde_json::from_str::<Value>(s).unwrap_or(Value::String(s.to_string()));
@@ -179,17 +262,25 @@ pub fn session_json(x: &Session) -> Value {
     v
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, utoipa::IntoParams)]
 #[serde(default, deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct SessionFilter {
+    /// Only this patient's.
     patient_id: Option<i64>,
+    /// Started at or after (ISO 8601).
     from: Option<String>,
+    /// Started before (ISO 8601).
     to: Option<String>,
+    /// Items per page (default 100).
+    #[param(minimum = 1, maximum = 500)]
     limit: Option<i64>,
+    /// Items to skip (default 0).
+    #[param(minimum = 0)]
     offset: Option<i64>,
 }
 
-#[utoipa::path(get, path = "/sessions", tag = "records", params(("patient_id" = Option<i64>, Query, description = "Only this patient's"), ("from" = Option<String>, Query, description = "Started at or after (ISO 8601)"), ("to" = Option<String>, Query, description = "Started before (ISO 8601)"), ("limit" = Option<i64>, Query, description = "1..=500, default 100"), ("offset" = Option<i64>, Query, description = "default 0")), responses((status = 200, description = "`{items, total, limit, offset}`, newest first", body = serde_json::Value), (status = 422, description = "Invalid filter", body = super::error::ErrorBody)))]
+#[utoipa::path(get, path = "/sessions", tag = "records", params(SessionFilter), responses((status = 200, description = "`{items, total, limit, offset}`, newest first", body = serde_json::Value), (status = 422, description = "Invalid filter", body = super::error::ErrorBody)))]
 pub async fn list_sessions(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,
@@ -211,24 +302,11 @@ pub async fn create_session(
     Extension(who): Extension<Principal>,
     Body(mut n): Body<NewSession>,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
-    if let Some(pid) = n.patient_id {
-        s.store.patient(pid).await.map_err(|_| ApiError::unprocessable(format!("patient {pid} not found")))?;
-    }
-    for (field, default) in [
-        (&mut n.protocol, "validation"),
-        (&mut n.configuration, "P1"),
-        (&mut n.algorithm, "gonio"),
-        (&mut n.method, "flexion"),
-    ] {
+    check_new_session(&s, &mut n).await?;
+    for (field, default) in [(&mut n.algorithm, "gonio"), (&mut n.method, "flexion"), (&mut n.algorithm_params, "[]")] {
         if field.is_empty() {
             *field = default.into();
         }
-    }
-    if n.configuration != "P1" && n.configuration != "P2" {
-        return Err(ApiError::unprocessable("`configuration` must be P1 or P2"));
-    }
-    if n.algorithm_params.is_empty() {
-        n.algorithm_params = "[]".into();
     }
     let id = s.store.create_session(&n).await?;
     let x = s.store.session(id).await?;
@@ -252,10 +330,13 @@ pub async fn get_session(
 #[derive(Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SessionPatch {
+    #[schema(max_length = 10000)]
     notes: Option<String>,
+    #[schema(max_length = 200)]
     therapist: Option<String>,
     /// The version the edit was made on; if the session changed since, the
     /// edit is refused (409) instead of overwriting the other one.
+    #[serde(default, deserialize_with = "super::error::integer")]
     version: Option<i64>,
 }
 
@@ -266,7 +347,8 @@ pub async fn update_session(
     Path(id): Path<i64>,
     Body(p): Body<SessionPatch>,
 ) -> ApiResult<Json<Value>> {
-    if p.notes.as_ref().is_some_and(|n| n.len() > 10_000) || p.therapist.as_ref().is_some_and(|t| t.len() > 200) {
+    let long = |v: &Option<String>, max: usize| v.as_ref().is_some_and(|v| v.chars().count() > max);
+    if long(&p.notes, 10_000) || long(&p.therapist, 200) {
         return Err(ApiError::unprocessable("`notes` is at most 10000 bytes, `therapist` 200"));
     }
     let x =
@@ -323,13 +405,16 @@ pub async fn validate(
     Ok(Json(json!(f)))
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, utoipa::IntoParams)]
 #[serde(default, deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
 pub struct SummaryQuery {
+    /// Plot resolution (default 1500).
+    #[param(minimum = 10, maximum = 10000)]
     points: Option<usize>,
 }
 
-#[utoipa::path(get, path = "/sessions/{id}/summary", tag = "records", params(("id" = i64, Path, description = "Session id"), ("points" = Option<usize>, Query, description = "Plot resolution, 10..=10000, default 1500")), responses((status = 200, description = "The session's joint angle and encoder thinned for a plot (every peak kept), and the range of motion over trusted angles", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Invalid resolution", body = super::error::ErrorBody)))]
+#[utoipa::path(get, path = "/sessions/{id}/summary", tag = "records", params(("id" = i64, Path, description = "Session id"), SummaryQuery), responses((status = 200, description = "The session's joint angle and encoder thinned for a plot (every peak kept), and the range of motion over trusted angles", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Invalid resolution", body = super::error::ErrorBody)))]
 pub async fn summary(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,

@@ -64,11 +64,14 @@ pub struct Lifetimes {
     pub absolute_s: i64,
     /// Without any request (an open live view counts) the login ends.
     pub idle_s: i64,
+    /// How often an open live view re-checks its login (and keeps it
+    /// alive: watching the live view is using the server).
+    pub live_recheck_s: u64,
 }
 
 impl Default for Lifetimes {
     fn default() -> Self {
-        Lifetimes { absolute_s: 12 * 3600, idle_s: 3600 }
+        Lifetimes { absolute_s: 12 * 3600, idle_s: 3600, live_recheck_s: 30 }
     }
 }
 

@@ -7,7 +7,8 @@ use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, Salt
 use argon2::Argon2;
 
 pub const MIN_LEN: usize = 10;
-/// Hashing cost grows with the input; a megabyte password is an attack.
+/// In characters. Hashing cost grows with the input; a megabyte password
+/// is an attack.
 pub const MAX_LEN: usize = 256;
 
 /// Why a new password is refused, in words for the person choosing it.
@@ -16,11 +17,8 @@ pub fn check_policy(password: &str) -> Result<(), String> {
     if n < MIN_LEN {
         return Err(format!("the password must have at least {MIN_LEN} characters"));
     }
-    if password.len() > MAX_LEN {
-        return Err(format!("the password must have at most {MAX_LEN} bytes"));
-    }
-    if password.chars().all(|c| c == password.chars().next().unwrap_or(' ')) {
-        return Err("the password must not be one character repeated".into());
+    if n > MAX_LEN {
+        return Err(format!("the password must have at most {MAX_LEN} characters"));
     }
     Ok(())
 }
@@ -33,7 +31,7 @@ pub fn hash(password: &str) -> Result<String, String> {
 /// Whether `password` matches the PHC string `phc` (any argon2 variant
 /// and parameters it names).
 pub fn verify(password: &str, phc: &str) -> bool {
-    if password.len() > MAX_LEN {
+    if password.len() > 4 * MAX_LEN {
         return false;
     }
     PasswordHash::new(phc).is_ok_and(|h| Argon2::default().verify_password(password.as_bytes(), &h).is_ok())
@@ -65,7 +63,6 @@ mod tests {
     #[test]
     fn policy() {
         assert!(check_policy("short").is_err());
-        assert!(check_policy("aaaaaaaaaaaa").is_err());
         assert!(check_policy(&"x".repeat(300)).is_err());
         assert!(check_policy("elbow-flexion-42").is_ok());
     }

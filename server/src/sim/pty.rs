@@ -64,6 +64,8 @@ struct Shared {
     counters: FaultCounters,
     /// Current slave path (changes on replug).
     slave: Mutex<Option<PathBuf>>,
+    /// Every byte the host was sent, faults included, while capturing.
+    capture: Mutex<Option<Vec<u8>>>,
 }
 
 /// A running virtual device.
@@ -100,6 +102,17 @@ impl VirtualDevice {
     /// Power-cycles the board: the firmware boots again (new state, same body).
     pub fn reboot(&self) {
         self.shared.ctl.lock().unwrap().push_back(Ctl::Reboot);
+    }
+
+    /// Starts keeping a copy of every byte written to the host (what went
+    /// over the line, after the faults): the ground truth of what arrived.
+    pub fn start_capture(&self) {
+        *self.shared.capture.lock().unwrap() = Some(Vec::new());
+    }
+
+    /// The bytes captured since `start_capture` (and stops capturing).
+    pub fn take_capture(&self) -> Vec<u8> {
+        self.shared.capture.lock().unwrap().take().unwrap_or_default()
     }
 }
 
@@ -226,6 +239,7 @@ fn spawn(
         ctl: Mutex::new(VecDeque::new()),
         stop: AtomicBool::new(false),
         counters: FaultCounters::default(),
+        capture: Mutex::new(None),
         slave: Mutex::new(Some(pty.path.clone())),
     });
     let sh = shared.clone();
@@ -302,6 +316,9 @@ fn spawn(
                     let (a, b) = queue.as_slices();
                     let chunk: Vec<u8> = a.iter().chain(b.iter()).take(n).copied().collect();
                     let w = write_master(&p.master, &chunk);
+                    if let Some(c) = sh.capture.lock().unwrap().as_mut() {
+                        c.extend_from_slice(&chunk[..w]);
+                    }
                     queue.drain(..w);
                     budget -= w as f64;
                     sh.counters.sent.fetch_add(w as u64, Ordering::Relaxed);

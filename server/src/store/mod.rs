@@ -112,6 +112,13 @@ pub struct Chunk {
 impl Store {
     /// Opens (creating if needed) and migrates the database at `path`.
     pub async fn open(path: &Path) -> StoreResult<Store> {
+        Store::open_with_quota(path, None).await
+    }
+
+    /// Opens with a size cap on the database file: beyond it writes fail as
+    /// a full disk would (`DiskFull`), so a clinic PC's disk is never filled
+    /// by recordings, and the behaviour of a full disk can be tested.
+    pub async fn open_with_quota(path: &Path, max_bytes: Option<u64>) -> StoreResult<Store> {
         if let Some(dir) = path.parent() {
             if !dir.as_os_str().is_empty() {
                 std::fs::create_dir_all(dir).map_err(|e| StoreError::Other(format!("{}: {e}", dir.display())))?;
@@ -128,6 +135,10 @@ impl Store {
             .synchronous(SqliteSynchronous::Full)
             .busy_timeout(Duration::from_secs(5))
             .foreign_keys(true);
+        let opts = match max_bytes {
+            Some(b) => opts.pragma("max_page_count", (b / 32_768).max(16).to_string()),
+            None => opts,
+        };
         let pool = SqlitePoolOptions::new().max_connections(4).connect_with(opts).await?;
         let store = Store { pool };
         store.check_integrity().await?;
@@ -327,13 +338,20 @@ pub struct Patient {
 #[derive(Clone, Debug, Default, serde::Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PatientFields {
+    /// Name or pseudonymous code; required on creation.
+    #[schema(min_length = 1, max_length = 200, pattern = "\\S")]
     pub name: Option<String>,
+    #[schema(max_length = 200)]
     pub code: Option<String>,
+    #[schema(pattern = "^[0-9]{4}-[0-9]{2}-[0-9]{2}$")]
     pub date_of_birth: Option<String>,
+    #[schema(pattern = "^(left|right)$")]
     pub side: Option<String>,
+    #[schema(max_length = 10000)]
     pub notes: Option<String>,
     /// On an update: the version the edit was made on. If the patient has
     /// changed since, the update is refused (409) instead of overwriting.
+    #[serde(default, deserialize_with = "crate::api::error::integer")]
     pub version: Option<i64>,
 }
 
@@ -430,7 +448,11 @@ impl Store {
     /// Deletes a patient. With sessions on record: refused unless
     /// `with_sessions`, which deletes them and their data too.
     pub async fn delete_patient(&self, id: i64, with_sessions: bool) -> StoreResult<DeleteOutcome> {
-        let mut tx = self.pool.begin().await?;
+        // IMMEDIATE: this transaction reads before it writes, and a deferred
+        // one that finds another writer got in between cannot wait for it
+        // (SQLite answers "busy" at once instead of using the busy timeout).
+        // On PostgreSQL this is a plain BEGIN: its row locks wait anyway.
+        let mut tx = self.pool.begin_with("BEGIN IMMEDIATE").await?;
         let exists = sqlx::query("SELECT 1 FROM patients WHERE id = $1").bind(id).fetch_optional(&mut *tx).await?;
         if exists.is_none() {
             return Err(StoreError::NotFound);
@@ -645,13 +667,24 @@ pub struct ResultRow {
 #[serde(default)]
 pub struct NewSession {
     pub patient_id: Option<i64>,
+    #[schema(max_length = 200)]
     pub therapist: String,
+    #[schema(max_length = 200)]
     pub protocol: String,
+    /// P1 or P2 (the thesis' placements); empty: P1.
+    #[schema(pattern = "^(P1|P2)?$")]
     pub configuration: String,
+    #[schema(minimum = -180.0, maximum = 180.0)]
     pub inclination_deg: f64,
+    /// Empty: gonio.
+    #[schema(pattern = "^(madgwick|complementary|ekf|gonio)?$")]
     pub algorithm: String,
+    #[schema(max_length = 10000)]
     pub algorithm_params: String,
+    /// Empty: flexion.
+    #[schema(pattern = "^(total|flexion)?$")]
     pub method: String,
+    #[schema(max_length = 10000)]
     pub notes: String,
 }
 

@@ -1,11 +1,19 @@
 //! What several integration tests share: an account and its login, made
 //! the way a user makes them (the account in the database, the login
-//! through `POST /api/login`).
+//! through `POST /api/login`), and a server in-process on a real port
+//! with a logged-in therapist.
 #![allow(dead_code)]
+
+use std::time::Duration;
 
 use axum::body::Body as HttpBody;
 use axum::http::{Request, StatusCode};
+use gonio::acquisition::BoardSetup;
+use gonio::api::{app, AppState};
+use gonio::sim::pty::VirtualRig;
 use gonio::store::Store;
+use http_body_util::BodyExt;
+use serde_json::{json, Value};
 use tower::ServiceExt;
 
 pub const PASSWORD: &str = "elbow-flexion-42";
@@ -27,4 +35,91 @@ pub async fn login(router: &axum::Router, name: &str, password: &str) -> Result<
     }
     let cookie = resp.headers().get("set-cookie").expect("a login sets the cookie").to_str().unwrap();
     Ok(cookie.split(';').next().unwrap().to_string())
+}
+
+/// A server in-process: the router (for `oneshot`) and a real listening
+/// port (for WebSockets), with a logged-in therapist's cookie.
+pub struct Server {
+    pub router: axum::Router,
+    pub addr: std::net::SocketAddr,
+    pub store: Store,
+    pub cookie: String,
+    _shutdown: tokio::sync::watch::Sender<bool>,
+}
+
+pub async fn server(db: &std::path::Path) -> Server {
+    server_on(Store::open(db).await.unwrap()).await
+}
+
+pub async fn server_on(store: Store) -> Server {
+    server_with(store, gonio::auth::Auth::default()).await
+}
+
+pub async fn server_with(store: Store, auth: gonio::auth::Auth) -> Server {
+    let clock = gonio::clock::Clock::default();
+    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), clock);
+    let (tx, shutdown) = tokio::sync::watch::channel(false);
+    let mut state = AppState::new(hub, store.clone(), vec![], shutdown);
+    state.auth = auth;
+    let router = app(state, None);
+    let cookie = login_as(&router, &store, "therapist", "therapist").await;
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let r = router.clone();
+    tokio::spawn(async move { axum::serve(listener, r).await.unwrap() });
+    Server { router, addr, store, cookie, _shutdown: tx }
+}
+
+pub async fn call(s: &Server, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
+    let req = Request::builder()
+        .method(method)
+        .uri(uri)
+        .header("content-type", "application/json")
+        .header("cookie", &s.cookie);
+    let req = req.body(HttpBody::from(body.map(|b| b.to_string()).unwrap_or_default())).unwrap();
+    let resp = s.router.clone().oneshot(req).await.unwrap();
+    let status = resp.status();
+    let bytes = resp.into_body().collect().await.unwrap().to_bytes();
+    (status, serde_json::from_slice(&bytes).unwrap_or(Value::Null))
+}
+
+pub async fn wait_streaming(s: &Server, n: usize) -> Vec<Value> {
+    for _ in 0..100 {
+        let (_, v) = call(s, "GET", "/api/devices", None).await;
+        let d = v["devices"].as_array().cloned().unwrap_or_default();
+        if d.len() == n && d.iter().all(|d| d["state"] == "streaming" && d["rate_hz"].as_f64().unwrap_or(0.0) > 50.0) {
+            return d;
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    panic!("devices never all streamed");
+}
+
+pub fn port_of(devices: &[Value], role: &str) -> String {
+    devices.iter().find(|d| d["role"] == role).unwrap_or_else(|| panic!("no {role} in {devices:?}"))["port"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+/// Connects the rig's three devices and assigns their roles.
+pub async fn connect_rig(s: &Server, rig: &VirtualRig) -> Vec<Value> {
+    for (d, role) in [(&rig.upper, "upper_arm"), (&rig.forearm, "forearm"), (&rig.encoder, "encoder")] {
+        let port = d.link.to_string_lossy().to_string();
+        let (st, _) = call(s, "POST", "/api/devices", Some(json!({ "port": port }))).await;
+        assert_eq!(st, StatusCode::CREATED);
+        let (st, v) = call(s, "PUT", "/api/devices/role", Some(json!({ "port": port, "role": role }))).await;
+        assert_eq!(st, StatusCode::OK, "{v}");
+    }
+    wait_streaming(s, 3).await
+}
+
+/// The live feed, opened with the server's login.
+pub async fn live(
+    s: &Server,
+) -> tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>> {
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+    let mut req = format!("ws://{}/api/live", s.addr).into_client_request().unwrap();
+    req.headers_mut().insert("cookie", s.cookie.parse().unwrap());
+    tokio_tungstenite::connect_async(req).await.unwrap().0
 }

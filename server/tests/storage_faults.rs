@@ -1,0 +1,154 @@
+//! The database failing under a recording: locked by another process for
+//! longer than the busy timeout, and full. Either way the API says so with
+//! a clear status, the live view keeps running, the recording keeps every
+//! sample in memory, and once the database works again it is all stored.
+
+use std::time::Duration;
+
+use futures_util::StreamExt;
+use gonio::sim::arm::Scenario;
+use gonio::sim::pty::VirtualRig;
+use gonio::store::{NewSession, Record, Store};
+use serde_json::{json, Value};
+use sqlx::Connection;
+
+mod common;
+use common::{call, connect_rig, live, server, server_on, Server};
+
+/// Joint messages on the live feed within `secs`.
+async fn joints_within(
+    ws: &mut (impl StreamExt<Item = Result<tokio_tungstenite::tungstenite::Message, tokio_tungstenite::tungstenite::Error>>
+              + Unpin),
+    secs: f64,
+) -> usize {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+    let mut n = 0;
+    while let Ok(Some(Ok(m))) = tokio::time::timeout_at(deadline, ws.next()).await {
+        if m.to_text().is_ok_and(|t| t.contains(r#""type":"joint""#)) {
+            n += 1;
+        }
+    }
+    n
+}
+
+async fn recorder(s: &Server) -> Value {
+    call(s, "GET", "/api/acquisition", None).await.1["recording"].clone()
+}
+
+/// Every sample of both boards, without a gap in their sequence numbers.
+async fn assert_complete(s: &Server, session: i64) {
+    for stream in ["upper", "forearm"] {
+        let seqs: Vec<u32> = s
+            .store
+            .read_stream(session, stream)
+            .await
+            .unwrap()
+            .iter()
+            .filter_map(|r| if let Record::Imu(i) = r { Some(i.seq) } else { None })
+            .collect();
+        assert!(seqs.len() > 600, "{stream}: {} samples", seqs.len());
+        let gaps = seqs.windows(2).filter(|w| w[1] != w[0] + 1).count();
+        assert_eq!(gaps, 0, "{stream}: the sequence has {gaps} gaps");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_locked_database_delays_the_recording_and_loses_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let db = tmp.path().join("gonio.db");
+    let rig = VirtualRig::start(&tmp.path().join("dev"), 31, Scenario::default()).unwrap();
+    let s = std::sync::Arc::new(server(&db).await);
+    connect_rig(&s, &rig).await;
+    let mut ws = live(&s).await;
+    let (_, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({}))).await;
+    let session = v["session_id"].as_i64().unwrap();
+    tokio::time::sleep(Duration::from_secs(1)).await;
+
+    // Another process takes the database for 8 s (longer than the busy
+    // timeout of 5 s).
+    let mut other = sqlx::SqliteConnection::connect(&format!("sqlite://{}", db.display())).await.unwrap();
+    sqlx::query("BEGIN EXCLUSIVE").execute(&mut other).await.unwrap();
+    let api_write = tokio::spawn({
+        let s = s.clone();
+        async move { call(&s, "POST", "/api/patients", Some(json!({ "name": "while locked" }))).await }
+    });
+    let during = joints_within(&mut ws, 7.0).await;
+    let rec = recorder(&s).await;
+    let (st, v) = api_write.await.unwrap();
+    sqlx::query("ROLLBACK").execute(&mut other).await.unwrap();
+    drop(other);
+    println!("locked 8 s: {during} joint angles on the live feed meanwhile; recorder {rec}; an API write got {st} {v}");
+    assert!(during > 300, "the live view went on while the database was locked ({during} joint messages in 7 s)");
+    assert!(rec["error"].as_str().is_some_and(|e| e.contains("locked")), "the recording says why it waits: {rec}");
+    assert!(rec["rows_pending"].as_u64().unwrap() > 0, "{rec}");
+    assert_eq!(st.as_u16(), 503, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("busy, retry"), "{v}");
+
+    // Free again: the pending rows go in, the error clears.
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    let rec = recorder(&s).await;
+    assert!(rec["error"].is_null() && rec["rows_pending"] == 0, "caught up: {rec}");
+    let (_, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    assert_eq!(v["status"], "completed", "{v}");
+    assert_complete(&s, session).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_disk_keeps_the_recording_in_memory_until_space_is_freed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let db = tmp.path().join("gonio.db");
+    let rig = VirtualRig::start(&tmp.path().join("dev"), 32, Scenario::default()).unwrap();
+    // A 3 MiB cap stands for the disk: SQLite's own "database or disk is full".
+    let store = Store::open_with_quota(&db, Some(3 << 20)).await.unwrap();
+    let s = server_on(store.clone()).await;
+    connect_rig(&s, &rig).await;
+    let mut ws = live(&s).await;
+    let (_, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({}))).await;
+    let session = v["session_id"].as_i64().unwrap();
+    tokio::time::sleep(Duration::from_secs(1)).await;
+
+    // Something else fills the disk.
+    let mut ballast = Vec::new();
+    let filler = NewSession { notes: "x".repeat(200_000), ..Default::default() };
+    loop {
+        match store.create_session(&filler).await {
+            Ok(id) => ballast.push(id),
+            Err(gonio::store::StoreError::DiskFull(_)) => break,
+            Err(e) => panic!("{e}"),
+        }
+    }
+    let during = joints_within(&mut ws, 4.0).await;
+    let rec = recorder(&s).await;
+    // An API write answers 507 once it needs room (a small one may still
+    // fit in a page's free space).
+    let mut answer = None;
+    for _ in 0..40 {
+        let (st, v) =
+            call(&s, "POST", "/api/patients", Some(json!({ "name": "no room", "notes": "n".repeat(9000) }))).await;
+        assert!(st.as_u16() == 201 || st.as_u16() == 507, "{st} {v}");
+        if st.as_u16() == 507 {
+            answer = Some((st, v));
+            break;
+        }
+    }
+    let (st, v) = answer.expect("the API said the disk is full");
+    println!("disk full: {during} joint angles on the live feed in 4 s; recorder {rec}; an API write got {st} {v}");
+    assert!(during > 200, "the live view went on with the disk full ({during} joint messages in 4 s)");
+    assert!(rec["error"].as_str().is_some_and(|e| e.contains("disk full")), "the recording says why it waits: {rec}");
+    assert!(rec["rows_pending"].as_u64().unwrap() > 400, "{rec}");
+    assert_eq!(st.as_u16(), 507, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("disk full"), "{v}");
+
+    // The therapist frees space by deleting old sessions; the recording catches up.
+    for id in &ballast {
+        let (st, v) = call(&s, "DELETE", &format!("/api/sessions/{id}"), None).await;
+        assert_eq!(st.as_u16(), 200, "deleting works on a full disk: {v}");
+    }
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    let rec = recorder(&s).await;
+    assert!(rec["error"].is_null() && rec["rows_pending"] == 0, "caught up: {rec}");
+    assert_eq!(rec["rows_dropped"], 0, "{rec}");
+    let (_, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    assert_eq!(v["status"], "completed", "{v}");
+    assert_complete(&s, session).await;
+}
