@@ -148,8 +148,9 @@ struct Device {
     gyro_waiter: Option<Reply<Value>>,
     /// Timestamps collected by a frequency measurement: (first, last, n).
     freq: Option<(f64, f64, u64)>,
-    /// Restarted for a recording, its Config not back yet: its samples
-    /// belong to the filter run before, which the recording cannot replay.
+    /// Restarted for a recording, its first new sample not here yet: the
+    /// samples still arriving belong to the filter run before, which the
+    /// recording cannot replay.
     awaiting_restart: bool,
     /// Heading continuity across filter restarts (see [`HeadingContinuity`]).
     heading: HeadingContinuity,
@@ -713,7 +714,6 @@ impl Hub {
                 });
             }
             Report::Config(c) => {
-                d.awaiting_restart = false;
                 d.setup = ProcessingSetup::from_report(&c);
                 d.status.algorithm = Some(c.algorithm.name().into());
                 d.config_json = Some(json!({
@@ -722,10 +722,12 @@ impl Hub {
                     "gyro_bias": c.calibration.gyro_bias, "accel_matrix": c.calibration.accel_matrix,
                     "accel_offset": c.calibration.accel_offset,
                 }));
-                // A new acquisition: its counters start over.
+                // A new acquisition: its clock starts over. Its sequence
+                // numbers do too, but `last_seq` is kept: the first sample
+                // numbered below it is how a restarted filter (at an
+                // arbitrary heading) is told from a Config on request.
                 d.unwrap = TickUnwrapper::new();
                 d.sync = ClockSync::new();
-                d.last_seq = None;
             }
             Report::Sample(s) => self.sample(port, s, host_s),
             Report::Encoder(e) => self.encoder_sample(port, e, host_s),
@@ -779,8 +781,12 @@ impl Hub {
     fn sample(&mut self, port: &str, s: gonio_firmware::protocol::Sample, host_s: f64) {
         let Some(d) = self.devices.get_mut(port) else { return };
         let Some(setup) = d.setup else { return };
-        if d.last_seq.is_some_and(|last| s.seq <= last) {
+        // The first sample of a new acquisition (its numbers start again):
+        // the filter restarted at an arbitrary heading, and samples still in
+        // flight from before are behind us.
+        if d.last_seq.is_none_or(|last| s.seq <= last) {
             d.heading.restarted = true;
+            d.awaiting_restart = false;
         }
         d.note_seq(s.seq);
         if s.flags & sf::TICKS_VALID == 0 {

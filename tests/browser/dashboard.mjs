@@ -169,7 +169,13 @@ try {
   check(/^\d+°$/.test(listed), `the sessions list shows the range of motion kept with the session: ${listed}`);
   await page.click("#sv-validate");
   await page.waitForFunction(() => [...document.querySelectorAll("#sv-results tr")].some((r) => r.textContent.startsWith("session")), null, { timeout: 30000 });
-  check(true, "validation against the encoder gives the session's figures");
+  const rmse = await page.$$eval("#sv-results tr", (rows) => {
+    const r = rows.find((x) => x.cells[0].textContent === "session");
+    return Number(r.cells[3].textContent);
+  });
+  // The forearm board was unplugged and plugged back mid-recording: the
+  // angles trusted after it must still follow the encoder.
+  check(rmse < 5, `validation against the encoder: session RMSE ${rmse}° (< 5°, through the replug)`);
   await shot(page, "05-session-view", "the saved session: its angle and encoder over the whole recording, range of motion, validation figures, exports");
 
   // Download the joint-angle export.
