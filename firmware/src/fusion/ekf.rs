@@ -55,19 +55,26 @@ impl Ekf {
         let s = if wn > 1e-9 { sin_th / wn } else { 0.5 * dt };
         let (a, b, d) = (s * g[0], s * g[1], s * g[2]);
         let phi: M4 = [[c, -a, -b, -d], [a, c, d, -b], [b, -d, c, a], [d, b, -a, c]];
-        let q = mat4_vec(&phi, self.q);
-        // Ξ(q): q ⊗ (0, n) = Ξ n.
-        let [w, x, y, z] = q;
-        let xi = [[-x, -y, -z], [w, -z, y], [z, w, -x], [-y, x, w]];
+        let q = normalize4(mat4_vec(&phi, self.q));
+        // Q = k Ξ(q) Ξ(q)ᵀ with q ⊗ (0, n) = Ξ(q) n. For a unit q the
+        // columns of Ξ(q) and q itself are orthonormal, so Ξ Ξᵀ = I − q qᵀ:
+        // the same matrix for 10 products instead of 48.
         let k = 0.25 * dt * dt * self.gyro_var;
-        let mut p = mul4(&mul4(&phi, &self.p), &transpose4(&phi));
-        for (i, xi_i) in xi.iter().enumerate() {
-            for (j, xi_j) in xi.iter().enumerate() {
-                p[i][j] += k * (xi_i[0] * xi_j[0] + xi_i[1] * xi_j[1] + xi_i[2] * xi_j[2]);
+        let phi_p = mul4(&phi, &self.p);
+        // P⁻ = Φ P Φᵀ + Q, symmetric: the upper triangle, mirrored.
+        for i in 0..4 {
+            for j in i..4 {
+                let fpf = phi_p[i][0] * phi[j][0]
+                    + phi_p[i][1] * phi[j][1]
+                    + phi_p[i][2] * phi[j][2]
+                    + phi_p[i][3] * phi[j][3];
+                let eye = if i == j { 1.0 } else { 0.0 };
+                let v = fpf + k * (eye - q[i] * q[j]);
+                self.p[i][j] = v;
+                self.p[j][i] = v;
             }
         }
-        self.q = normalize4(q);
-        self.p = p;
+        self.q = q;
     }
 
     fn correct(&mut self, a: Vec3) {
@@ -87,12 +94,16 @@ impl Ekf {
         }
         let mut s = [[0.0f32; 3]; 3];
         for i in 0..3 {
-            for j in 0..3 {
-                s[i][j] = (0..4).map(|k| hm[i][k] * pht[k][j]).sum::<f32>() + if i == j { self.accel_var } else { 0.0 };
+            for j in i..3 {
+                let v = (0..4).map(|k| hm[i][k] * pht[k][j]).sum::<f32>() + if i == j { self.accel_var } else { 0.0 };
+                s[i][j] = v;
+                s[j][i] = v;
             }
         }
         let Some(si) = crate::math::inverse(&s) else { return };
-        // K = PHᵀ S⁻¹; q = q + K (z − h); P = (I − K H) P.
+        // K = PHᵀ S⁻¹; q = q + K (z − h); P = (I − K H) P, computed as
+        // P − K (PHᵀ)ᵀ (H P = (P Hᵀ)ᵀ for a symmetric P), which is
+        // symmetric: the upper triangle, mirrored.
         let mut kg = [[0.0f32; 3]; 4];
         for i in 0..4 {
             for j in 0..3 {
@@ -104,17 +115,11 @@ impl Ekf {
         for i in 0..4 {
             q[i] += kg[i][0] * r[0] + kg[i][1] * r[1] + kg[i][2] * r[2];
         }
-        let mut ikh = diag4(1.0);
         for i in 0..4 {
-            for j in 0..4 {
-                ikh[i][j] -= (0..3).map(|k| kg[i][k] * hm[k][j]).sum::<f32>();
-            }
-        }
-        let p = mul4(&ikh, &self.p);
-        // Keep P symmetric against rounding.
-        for i in 0..4 {
-            for j in 0..4 {
-                self.p[i][j] = 0.5 * (p[i][j] + p[j][i]);
+            for j in i..4 {
+                let v = self.p[i][j] - (kg[i][0] * pht[j][0] + kg[i][1] * pht[j][1] + kg[i][2] * pht[j][2]);
+                self.p[i][j] = v;
+                self.p[j][i] = v;
             }
         }
         self.q = normalize4(q);
@@ -170,10 +175,6 @@ fn mul4(a: &M4, b: &M4) -> M4 {
         }
     }
     m
-}
-
-fn transpose4(a: &M4) -> M4 {
-    core::array::from_fn(|i| core::array::from_fn(|j| a[j][i]))
 }
 
 fn mat4_vec(a: &M4, v: [f32; 4]) -> [f32; 4] {
