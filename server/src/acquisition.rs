@@ -154,6 +154,8 @@ struct Device {
     awaiting_restart: bool,
     /// Heading continuity across filter restarts (see [`HeadingContinuity`]).
     heading: HeadingContinuity,
+    /// Raw samples given to the current recording.
+    recorded: u64,
 }
 
 /// A board's filter starts its heading from nothing at every (re)start:
@@ -382,6 +384,7 @@ impl Hub {
                         freq: None,
                         awaiting_restart: false,
                         heading: HeadingContinuity::default(),
+                        recorded: 0,
                     },
                 );
                 let _ = reply.send(Ok(()));
@@ -558,6 +561,7 @@ impl Hub {
                 // recording holds every sample the orientation came from.
                 for d in self.devices.values_mut().filter(|d| d.kind == Some(DeviceKind::Imu)) {
                     d.awaiting_restart = true;
+                    d.recorded = 0;
                     let link = d.link.clone();
                     tokio::spawn(async move {
                         let _ = link.ack(|seq| Command::Stop { seq }).await;
@@ -812,6 +816,7 @@ impl Hub {
             if let Some(stream) = stream {
                 let rec = ImuRecord { t, seq: s.seq, ticks: s.ticks, flags: s.flags, gyro: s.gyro, accel: s.accel };
                 let _ = r.recorder.tx.send(RecMsg::Row { stream, record: Record::Imu(rec) });
+                d.recorded += 1;
             }
         }
         if s.flags & (sf::GYRO_VALID | sf::ACCEL_VALID) != sf::GYRO_VALID | sf::ACCEL_VALID {
@@ -838,12 +843,17 @@ impl Hub {
                 self.pipeline.pairer = Default::default();
                 self.pipeline.method.begin_recording();
                 // What re-processing needs to start where the live pipeline
-                // did: the method's state and the boards' heading offsets.
-                let offset =
-                    |r: Role| self.devices.values().find(|d| d.role == Some(r)).map_or(0.0, |d| d.heading.offset_rad);
+                // did: the method's state, the boards' heading offsets, and
+                // how many of each board's recorded samples came before this
+                // one (the board that restarted first has a few; its filter
+                // ran on them, the joint pipeline did not).
+                let board = |r: Role| self.devices.values().find(|d| d.role == Some(r));
+                let offset = |r: Role| board(r).map_or(0.0, |d| d.heading.offset_rad);
+                let skip = |r: Role| board(r).map_or(0, |d| d.recorded.saturating_sub(u64::from(role == Some(r))));
                 let state = json!({
                     "method": self.pipeline.method.state(),
                     "heading_offset_rad": { "upper": offset(Role::UpperArm), "forearm": offset(Role::Forearm) },
+                    "skip_samples": { "upper": skip(Role::UpperArm), "forearm": skip(Role::Forearm) },
                 })
                 .to_string();
                 let (store, id) = (self.store.clone(), r.session_id);

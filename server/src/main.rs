@@ -444,6 +444,18 @@ fn export(id: i64, out: &std::path::Path, db: Option<PathBuf>) -> Result<(), Str
         let db = db.unwrap_or_else(default_db);
         let store = gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))?;
         let session = store.session(id).await.map_err(|_| format!("session {id} not found in {}", db.display()))?;
+        // Health data leaving the database by the console is on the audit
+        // trail too, under the operating-system user who ran it.
+        let who = format!("(console: {})", std::env::var("USER").unwrap_or_else(|_| "unknown".into()));
+        let entry = gonio::store::accounts::AuditEntry {
+            username: &who,
+            action: "session.export",
+            patient_id: session.patient_id,
+            session_id: Some(id),
+            detail: format!("csv to {}", out.display()),
+            ..Default::default()
+        };
+        store.audit(&entry).await.map_err(|e| format!("audit log: {e}"))?;
         std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
         let meta =
             serde_json::to_string_pretty(&gonio::api::records::session_json(&session)).map_err(|e| e.to_string())?;

@@ -355,9 +355,9 @@ pub async fn reprocess_session(
         serde_json::from_str(&store.method_state(id).await.map_err(|e| e.to_string())?).unwrap_or_default();
     // `{"method": state, "heading_offset_rad": {...}}`; sessions recorded
     // before the heading offsets were stored hold the method's state alone.
-    let (state, offsets) = match stored.get("method") {
-        Some(m) => (m.clone(), stored["heading_offset_rad"].clone()),
-        None => (stored.clone(), serde_json::Value::Null),
+    let (state, offsets, skips) = match stored.get("method") {
+        Some(m) => (m.clone(), stored["heading_offset_rad"].clone(), stored["skip_samples"].clone()),
+        None => (stored.clone(), serde_json::Value::Null, serde_json::Value::Null),
     };
     if !state.is_null() && !state.as_object().is_some_and(|o| o.is_empty()) {
         method.restore(&state)?;
@@ -375,8 +375,9 @@ pub async fn reprocess_session(
         let mut proc = SampleProcessor::new(setup);
         let turn =
             crate::pipeline::Q::from_axis_angle(&nalgebra::Vector3::z_axis(), offsets[stream].as_f64().unwrap_or(0.0));
+        let skip = skips[stream].as_u64().unwrap_or(0) as usize;
         let mut out = Vec::new();
-        for r in store.read_stream(id, stream).await.map_err(|e| e.to_string())? {
+        for (k, r) in store.read_stream(id, stream).await.map_err(|e| e.to_string())?.into_iter().enumerate() {
             let crate::store::Record::Imu(x) = r else { continue };
             let valid = |bit: u8| x.flags & bit != 0;
             let p = proc.process(
@@ -384,7 +385,9 @@ pub async fn reprocess_session(
                 valid(sf::GYRO_VALID).then_some(x.gyro),
                 valid(sf::ACCEL_VALID).then_some(x.accel),
             );
-            if valid(sf::TICKS_VALID) && valid(sf::GYRO_VALID) && valid(sf::ACCEL_VALID) {
+            // The board's filter ran on every sample; the joint pipeline
+            // only on those after it started.
+            if k >= skip && valid(sf::TICKS_VALID) && valid(sf::GYRO_VALID) && valid(sf::ACCEL_VALID) {
                 let (g, a) = setup.physical(x.gyro, x.accel);
                 let mut b = BoardSample::new(x.t, p.quat.to_array(), g, a);
                 b.q = turn * b.q;

@@ -449,3 +449,53 @@ fn serve_refuses_a_public_address_without_tls() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("without TLS") && err.contains("--behind-tls-proxy"), "{err}");
 }
+
+/// `gonio user` works on the database without the server, reads the
+/// password from standard input and holds the same rules as the API.
+#[test]
+fn the_user_command_on_the_database() {
+    use std::io::Write;
+    let tmp = tempfile::tempdir().unwrap();
+    let db = tmp.path().join("g.db");
+    let gonio = |args: &[&str], stdin: &str| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_gonio"))
+            .args(args)
+            .arg("--db")
+            .arg(&db)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        c.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
+        let out = c.wait_with_output().unwrap();
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr),
+        )
+    };
+    assert!(gonio(&["user", "add", "ana", "--role", "admin"], "a-long-password\n").0);
+    let (ok, msg) = gonio(&["user", "add", "ana", "--role", "therapist"], "another-password\n");
+    assert!(!ok && msg.contains("taken"), "{msg}");
+    let (ok, msg) = gonio(&["user", "add", "bruno", "--role", "therapist"], "short\n");
+    assert!(!ok && msg.contains("at least 10"), "{msg}");
+    assert!(gonio(&["user", "add", "bruno", "--role", "therapist"], "bruno-password-1\n").0);
+    let (ok, msg) = gonio(&["user", "disable", "ana"], "");
+    assert!(!ok && msg.contains("no enabled admin"), "the last admin stays: {msg}");
+    assert!(gonio(&["user", "disable", "bruno"], "").0);
+    let (_, list) = gonio(&["user", "list"], "");
+    assert!(
+        list.contains("ana") && list.contains("admin") && list.contains("bruno") && list.contains("(disabled)"),
+        "{list}"
+    );
+    assert!(gonio(&["user", "passwd", "ana"], "a-new-long-password\n").0);
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let store = Store::open(&db).await.unwrap();
+        let (_, hash) = store.user_with_hash("ana").await.unwrap().unwrap();
+        assert!(gonio::auth::password::verify("a-new-long-password", &hash));
+        let (items, _) =
+            store.audit_log(&gonio::store::accounts::AuditQuery { limit: 100, ..Default::default() }).await.unwrap();
+        assert_eq!(items.iter().filter(|e| e.username == "(console)").count(), 4, "{items:?}");
+    });
+}

@@ -99,7 +99,12 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
     assert!(s.store.read_stream(session, "encoder").await.unwrap().len() > 600);
 
     // Offline re-processing from the raw samples, with the boards' own code
-    // and the stored method state, gives back exactly the live angles.
+    // and the stored method state, gives back exactly the live angles. The
+    // board that restarted first sent samples before the other: its filter
+    // ran on them, the joint pipeline did not, and the state says how many.
+    let state: Value = serde_json::from_str(&s.store.method_state(session).await.unwrap()).unwrap();
+    let skipped = state["skip_samples"]["upper"].as_u64().unwrap() + state["skip_samples"]["forearm"].as_u64().unwrap();
+    assert!(skipped >= 1, "{state}");
     let offline = gonio::validation::reprocess_session(&s.store, session, None).await.unwrap();
     let live: Vec<_> = joints.iter().filter_map(|r| if let Record::Joint(j) = r { Some(*j) } else { None }).collect();
     assert_eq!(offline.len(), live.len(), "offline {} vs live {}", offline.len(), live.len());
