@@ -46,7 +46,11 @@ cookie=$(curl -s -i -X POST -H 'content-type: application/json' \
   sed -n 's/^set-cookie: gonio_session=\([0-9a-f]*\).*/\1/Ip')
 [ -n "$cookie" ] || { echo "[api-fuzz] could not log in"; cat "$work/serve.log"; exit 1; }
 printf '[auth.openapi.session]\napi_key = "%s"\n' "$cookie" > "$work/schemathesis.toml"
-echo "[api-fuzz] schemathesis, $examples examples per operation, against $base"
+# Under CI one fixed seed, so a red run can be replayed; elsewhere a new one
+# each time (printed at the end) to explore further.
+seed=()
+if [ "${CI:-}" = true ]; then seed=(--seed "${API_FUZZ_SEED:-20261213}"); fi
+echo "[api-fuzz] schemathesis, $examples examples per operation, against $base ${seed[*]}"
 set +e
 "$venv/bin/schemathesis" --config-file "$work/schemathesis.toml" run "$base/api/openapi.json" \
   --checks all --max-examples "$examples" --request-timeout 20 --workers 2 \
@@ -54,7 +58,7 @@ set +e
   --exclude-path /api/login --exclude-path /api/setup --exclude-path /api/live \
   --exclude-path /api/acquisition/frequency --exclude-path /api/acquisition/relative-calibration \
   --exclude-path /api/devices/gyro-calibration \
-  --suppress-health-check all --baseline tests/api-fuzz-baseline.json ${ST_EXTRA:-} 2>&1 | tee target/api-fuzz-report.txt | grep -vE '^\s*$' | tail -40
+  --suppress-health-check all "${seed[@]}" --baseline tests/api-fuzz-baseline.json ${ST_EXTRA:-} 2>&1 | tee target/api-fuzz-report.txt | grep -vE '^\s*$' | tail -40
 rc=${PIPESTATUS[0]}
 set -e
 alive=ok
