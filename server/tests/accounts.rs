@@ -499,3 +499,25 @@ fn the_user_command_on_the_database() {
         assert_eq!(items.iter().filter(|e| e.username == "(console)").count(), 4, "{items:?}");
     });
 }
+
+/// Behind the TLS proxy the per-address limit counts the client the proxy
+/// names, not the proxy; without the proxy flag that header is ignored.
+#[tokio::test]
+async fn behind_the_proxy_the_address_limit_counts_clients() {
+    let body = |i: usize| Some(json!({ "username": format!("u{i}"), "password": "wrong password!" }));
+    let (r, _store, _t) = setup_with(Auth::new(Lifetimes::default(), true)).await;
+    for i in 0..20 {
+        let st = send(&r, "POST", "/api/login", &[("x-forwarded-for", "198.51.100.1, 203.0.113.5")], body(i)).await.0;
+        assert_eq!(st, StatusCode::UNAUTHORIZED);
+    }
+    let st = send(&r, "POST", "/api/login", &[("x-forwarded-for", "198.51.100.1, 203.0.113.5")], body(99)).await.0;
+    assert_eq!(st, StatusCode::TOO_MANY_REQUESTS, "that client is blocked");
+    let st = send(&r, "POST", "/api/login", &[("x-forwarded-for", "203.0.113.6")], body(99)).await.0;
+    assert_eq!(st, StatusCode::UNAUTHORIZED, "another client is not");
+
+    let (r, _store, _t) = setup().await;
+    for i in 0..25 {
+        let st = send(&r, "POST", "/api/login", &[("x-forwarded-for", "203.0.113.5")], body(i)).await.0;
+        assert_eq!(st, StatusCode::UNAUTHORIZED, "not behind a proxy, the header names nobody");
+    }
+}

@@ -19,12 +19,23 @@ use crate::auth::{self, token, unix_now, CreateUserError, Principal, Via, COOKIE
 use crate::store::StoreError;
 
 /// The client's address, where the server knows it (not in router tests).
+/// Behind the TLS proxy every connection comes from the proxy: the client
+/// is the last address the proxy appended to `X-Forwarded-For`.
 pub struct ClientAddr(pub Option<IpAddr>);
 
-impl<S: Send + Sync> FromRequestParts<S> for ClientAddr {
+impl FromRequestParts<AppState> for ClientAddr {
     type Rejection = std::convert::Infallible;
-    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Self::Rejection> {
-        Ok(ClientAddr(parts.extensions.get::<ConnectInfo<SocketAddr>>().map(|c| c.0.ip())))
+    async fn from_request_parts(parts: &mut Parts, s: &AppState) -> Result<Self, Self::Rejection> {
+        let peer = parts.extensions.get::<ConnectInfo<SocketAddr>>().map(|c| c.0.ip());
+        let forwarded = s
+            .auth
+            .behind_proxy()
+            .then(|| parts.headers.get("x-forwarded-for"))
+            .flatten()
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.rsplit(',').next())
+            .and_then(|a| a.trim().parse().ok());
+        Ok(ClientAddr(forwarded.or(peer)))
     }
 }
 
