@@ -363,15 +363,14 @@ async function loadSessions() {
   const v = await getJson(`/api/sessions?limit=50${pid ? `&patient_id=${pid}` : ""}`);
   const names = Object.fromEntries(patients.map((p) => [p.id, p.name]));
   $("sessions-filter").textContent = pid ? `of ${names[pid] || "this patient"}` : "(all patients)";
-  const rows = await Promise.all(v.items.map(async (s) => {
-    const res = await getJson(`/api/sessions/${s.id}/results`);
-    const sess = (res.items || []).find((r) => r.segment === "session");
+  const rows = v.items.map((s) => {
+    const sess = s.validation[0];
     return `<tr><td>${s.id}</td><td>${escapeHtml(names[s.patient_id] || "–")}</td>` +
       `<td>${escapeHtml(s.started_at.slice(0, 16).replace("T", " "))}</td><td>${escapeHtml(s.status)}</td>` +
       `<td>${escapeHtml(s.configuration)} ${s.inclination_deg}° · ${escapeHtml(s.method)}</td>` +
       `<td>${s.range_of_motion ? `${fmt(s.range_of_motion.rom_deg, 0)}°` : "–"}</td><td>${sess ? `${fmt(sess.rmse_deg, 2)}°` : "–"}</td>` +
       `<td><button data-open="${s.id}">View</button></td></tr>`;
-  }));
+  });
   $("sessions").innerHTML = rows.join("") || `<tr><td colspan="8" class="sub">No sessions yet.</td></tr>`;
 }
 $("sessions").onclick = (e) => { if (e.target.dataset.open) openSession(Number(e.target.dataset.open)); };

@@ -138,9 +138,29 @@ fn password_from_stdin() -> Result<String, String> {
     }
     let mut line = String::new();
     io::stdin().read_line(&mut line).map_err(|e| format!("reading the password: {e}"))?;
-    let pw = line.trim_end_matches(['\n', '\r']).to_string();
-    gonio::auth::password::check_policy(&pw)?;
-    Ok(pw)
+    // The policy is checked where the hash is made.
+    Ok(line.trim_end_matches(['\n', '\r']).to_string())
+}
+
+/// An audit entry for something done from the console (no account): the
+/// operating-system user who ran it goes into the detail.
+async fn console_audit(
+    store: &gonio::store::Store,
+    action: &str,
+    patient_id: Option<i64>,
+    session_id: Option<i64>,
+    detail: String,
+) -> Result<(), String> {
+    let os_user = std::env::var("USER").unwrap_or_else(|_| "unknown".into());
+    let entry = gonio::store::accounts::AuditEntry {
+        username: "(console)",
+        action,
+        patient_id,
+        session_id,
+        detail: format!("{detail} (as {os_user})"),
+        ..Default::default()
+    };
+    store.audit(&entry).await.map_err(|e| format!("audit log: {e}"))
 }
 
 fn user(cmd: UserCommand) -> Result<(), String> {
@@ -156,16 +176,12 @@ fn user(cmd: UserCommand) -> Result<(), String> {
                 None => Err(format!("no account `{name}`")),
             }
         };
-        let audit = |store: gonio::store::Store, action: &'static str, detail: String| async move {
-            let e = gonio::store::accounts::AuditEntry { username: "(console)", action, detail, ..Default::default() };
-            store.audit(&e).await.map_err(|e| e.to_string())
-        };
         match cmd {
             UserCommand::Add { name, role, db } => {
                 let store = open(db).await?;
                 let pw = password_from_stdin()?;
                 let u = gonio::auth::create_user(&store, &name, &pw, &role).await.map_err(|e| e.to_string())?;
-                audit(store, "user.create", format!("{} ({})", u.username, u.role)).await?;
+                console_audit(&store, "user.create", None, None, format!("{} ({})", u.username, u.role)).await?;
                 println!("created {} ({})", u.username, u.role);
             }
             UserCommand::Passwd { name, db } => {
@@ -174,7 +190,7 @@ fn user(cmd: UserCommand) -> Result<(), String> {
                 let pw = password_from_stdin()?;
                 let hash = gonio::auth::new_password_hash(&pw).await?;
                 store.update_user(u.id, None, None, Some(&hash)).await.map_err(|e| e.to_string())?;
-                audit(store, "user.update", format!("{}: password reset", u.username)).await?;
+                console_audit(&store, "user.update", None, None, format!("{}: password reset", u.username)).await?;
                 println!("new password for {}; their logins ended", u.username);
             }
             UserCommand::Disable { name, enable, db } => {
@@ -182,7 +198,7 @@ fn user(cmd: UserCommand) -> Result<(), String> {
                 let u = find(store.clone(), name).await?;
                 store.update_user(u.id, None, Some(!enable), None).await.map_err(|e| e.to_string())?;
                 let what = if enable { "enabled" } else { "disabled" };
-                audit(store, "user.update", format!("{}: {what}", u.username)).await?;
+                console_audit(&store, "user.update", None, None, format!("{}: {what}", u.username)).await?;
                 println!("{} {what}", u.username);
             }
             UserCommand::List { db } => {
@@ -445,17 +461,9 @@ fn export(id: i64, out: &std::path::Path, db: Option<PathBuf>) -> Result<(), Str
         let store = gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))?;
         let session = store.session(id).await.map_err(|_| format!("session {id} not found in {}", db.display()))?;
         // Health data leaving the database by the console is on the audit
-        // trail too, under the operating-system user who ran it.
-        let who = format!("(console: {})", std::env::var("USER").unwrap_or_else(|_| "unknown".into()));
-        let entry = gonio::store::accounts::AuditEntry {
-            username: &who,
-            action: "session.export",
-            patient_id: session.patient_id,
-            session_id: Some(id),
-            detail: format!("csv to {}", out.display()),
-            ..Default::default()
-        };
-        store.audit(&entry).await.map_err(|e| format!("audit log: {e}"))?;
+        // trail too.
+        console_audit(&store, "session.export", session.patient_id, Some(id), format!("csv to {}", out.display()))
+            .await?;
         std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
         let meta =
             serde_json::to_string_pretty(&gonio::api::records::session_json(&session)).map_err(|e| e.to_string())?;

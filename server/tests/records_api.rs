@@ -407,6 +407,16 @@ async fn validating_a_stored_session_stores_its_results() {
     call(&r, "POST", &format!("/api/sessions/{sid}/validate"), None).await;
     let (_, again) = call(&r, "GET", &format!("/api/sessions/{sid}/results"), None).await;
     assert_eq!(again["items"].as_array().unwrap().len(), items.len());
+    // The list carries each session's whole-session figures (one query for
+    // the page, not one request per session).
+    let (_, list) = call(&r, "GET", "/api/sessions", None).await;
+    let listed = list["items"].as_array().unwrap().iter().find(|x| x["id"] == sid).unwrap();
+    let figures = listed["validation"].as_array().unwrap();
+    assert_eq!(figures.len(), 1, "{listed}");
+    assert_eq!(
+        figures[0]["rmse_deg"],
+        again["items"].as_array().unwrap().iter().find(|i| i["segment"] == "session").unwrap()["rmse_deg"]
+    );
 }
 
 /// The session page's plot and range of motion, and a patient's progress:

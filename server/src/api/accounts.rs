@@ -87,13 +87,7 @@ pub async fn login(
     match found {
         Some((user, _)) if ok && !user.disabled => {
             s.auth.limiter().succeeded(&r.username);
-            let who = Principal {
-                role: auth::Role::from_name(&user.role).unwrap_or(auth::Role::Therapist),
-                user: user.clone(),
-                via: Via::Session,
-                secret_digest: String::new(),
-                expires_at: None,
-            };
+            let who = Principal::new(user.clone(), Via::Session, String::new(), None);
             record(&s, &who, "login", None, None, addr.map(|a| a.to_string()).unwrap_or_default()).await?;
             logged_in(&s, user, StatusCode::OK).await
         }
@@ -154,13 +148,7 @@ pub async fn setup(
         return Err(ApiError::forbidden("wrong or used setup secret (see the server's console)"));
     }
     let user = auth::create_user(&s.store, &r.username, &r.password, "admin").await.map_err(create_error)?;
-    let who = Principal {
-        role: auth::Role::Admin,
-        user: user.clone(),
-        via: Via::Session,
-        secret_digest: String::new(),
-        expires_at: None,
-    };
+    let who = Principal::new(user.clone(), Via::Session, String::new(), None);
     record(&s, &who, "setup", None, None, "first admin account").await?;
     logged_in(&s, user, StatusCode::CREATED).await
 }

@@ -174,7 +174,9 @@ fn document_common_responses(doc: &mut utoipa::openapi::OpenApi) {
                 op.security = Some(vec![SecurityRequirement::default()]);
             }
             let has_body = op.request_body.is_some();
-            let has_params = op.parameters.as_ref().is_some_and(|p| !p.is_empty());
+            let params = op.parameters.as_deref().unwrap_or_default();
+            let has_params = !params.is_empty();
+            let has_query = params.iter().any(|p| p.parameter_in == utoipa::openapi::path::ParameterIn::Query);
             let mut add = |code: &str, what: &str| {
                 op.responses.responses.entry(code.to_string()).or_insert_with(|| RefOr::T(Response::new(what)));
             };
@@ -183,6 +185,8 @@ fn document_common_responses(doc: &mut utoipa::openapi::OpenApi) {
                     "400",
                     "Malformed request: JSON syntax, a path or query parameter of the wrong type, an unknown parameter",
                 );
+            }
+            if has_body || has_query {
                 add("422", "A field or parameter out of its range");
             }
             if has_body {

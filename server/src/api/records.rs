@@ -49,10 +49,9 @@ pub fn page_of(limit: Option<i64>, offset: Option<i64>) -> ApiResult<(i64, i64)>
     Ok((limit, offset))
 }
 
-fn check_patient(f: &PatientFields, creating: bool) -> ApiResult<()> {
+fn check_patient(f: &PatientFields) -> ApiResult<()> {
     match &f.name {
         Some(n) if n.trim().is_empty() => return Err(ApiError::unprocessable("`name` must not be empty")),
-        None if creating => return Err(ApiError::unprocessable("`name` is required")),
         Some(n) if n.chars().count() > 200 => {
             return Err(ApiError::unprocessable("`name` is longer than 200 characters"))
         }
@@ -110,7 +109,7 @@ pub async fn create_patient(
         notes: n.notes,
         version: None,
     };
-    check_patient(&f, true)?;
+    check_patient(&f)?;
     let p = s.store.create_patient(&f).await?;
     record(&s, &who, "patient.create", Some(p.id), None, "").await?;
     Ok((StatusCode::CREATED, Json(json!(p))))
@@ -146,7 +145,7 @@ pub async fn update_patient(
     Path(id): Path<i64>,
     Body(f): Body<PatientFields>,
 ) -> ApiResult<Json<Value>> {
-    check_patient(&f, false)?;
+    check_patient(&f)?;
     let p = s.store.update_patient(id, &f).await.map_err(|e| match e {
         crate::store::StoreError::NotFound => ApiError::not_found(format!("patient {id} not found")),
         e => e.into(),
@@ -280,7 +279,7 @@ pub struct SessionFilter {
     offset: Option<i64>,
 }
 
-#[utoipa::path(get, path = "/sessions", tag = "records", params(SessionFilter), responses((status = 200, description = "`{items, total, limit, offset}`, newest first", body = serde_json::Value), (status = 422, description = "Invalid filter", body = super::error::ErrorBody)))]
+#[utoipa::path(get, path = "/sessions", tag = "records", params(SessionFilter), responses((status = 200, description = "`{items, total, limit, offset}`, newest first; each session with `validation`, its whole-session figures per algorithm × method", body = serde_json::Value), (status = 422, description = "Invalid filter", body = super::error::ErrorBody)))]
 pub async fn list_sessions(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,
@@ -290,10 +289,18 @@ pub async fn list_sessions(
     let patient = f.patient_id;
     let (items, total) =
         s.store.sessions(&SessionQuery { patient_id: f.patient_id, from: f.from, to: f.to, limit, offset }).await?;
+    let ids: Vec<i64> = items.iter().map(|x| x.id).collect();
+    let figures = s.store.session_figures(&ids).await?;
     record(&s, &who, "session.list", patient, None, format!("{} of {total} from {offset}", items.len())).await?;
-    Ok(Json(
-        json!({ "items": items.iter().map(session_json).collect::<Vec<_>>(), "total": total, "limit": limit, "offset": offset }),
-    ))
+    let items: Vec<Value> = items
+        .iter()
+        .map(|x| {
+            let mut v = session_json(x);
+            v["validation"] = json!(figures.iter().filter(|f| f.session_id == x.id).collect::<Vec<_>>());
+            v
+        })
+        .collect();
+    Ok(Json(json!({ "items": items, "total": total, "limit": limit, "offset": offset })))
 }
 
 #[utoipa::path(post, path = "/sessions", tag = "records", request_body = NewSession, responses((status = 201, description = "The stored session", body = serde_json::Value), (status = 422, description = "Unknown patient or invalid field", body = super::error::ErrorBody)))]

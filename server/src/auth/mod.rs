@@ -57,6 +57,14 @@ pub struct Principal {
     pub expires_at: Option<i64>,
 }
 
+impl Principal {
+    /// The caller `user` proved to be; the role is read off the account.
+    pub fn new(user: User, via: Via, secret_digest: String, expires_at: Option<i64>) -> Principal {
+        let role = Role::from_name(&user.role).unwrap_or(Role::Therapist);
+        Principal { user, role, via, secret_digest, expires_at }
+    }
+}
+
 /// Lifetimes of a login.
 #[derive(Clone, Copy, Debug)]
 pub struct Lifetimes {
@@ -159,8 +167,7 @@ impl Auth {
         if now - last_seen >= 60 {
             store.touch_login_session(&digest, now).await?;
         }
-        let role = Role::from_name(&user.role).unwrap_or(Role::Therapist);
-        Ok(Some(Principal { user, role, via: Via::Session, secret_digest: digest, expires_at: Some(expires_at) }))
+        Ok(Some(Principal::new(user, Via::Session, digest, Some(expires_at))))
     }
 
     pub async fn token_principal(&self, store: &Store, secret: &str) -> StoreResult<Option<Principal>> {
@@ -169,8 +176,7 @@ impl Auth {
         }
         let digest = token::digest(secret);
         let Some(user) = store.api_token_user(&digest, unix_now()).await? else { return Ok(None) };
-        let role = Role::from_name(&user.role).unwrap_or(Role::Therapist);
-        Ok(Some(Principal { user, role, via: Via::Token, secret_digest: digest, expires_at: None }))
+        Ok(Some(Principal::new(user, Via::Token, digest, None)))
     }
 }
 

@@ -599,6 +599,25 @@ impl Store {
         .await?)
     }
 
+    /// The whole-session validation figures of these sessions, in one
+    /// query (a list shows them beside each session).
+    pub async fn session_figures(&self, ids: &[i64]) -> StoreResult<Vec<ResultRow>> {
+        if ids.is_empty() {
+            return Ok(Vec::new());
+        }
+        let marks: Vec<String> = (1..=ids.len()).map(|i| format!("${i}")).collect();
+        let sql = format!(
+            "SELECT id, session_id, algorithm, method, segment, rmse_deg, mean_error_deg, max_error_deg, correlation, details, created_at \
+             FROM results WHERE segment = 'session' AND session_id IN ({}) ORDER BY session_id, algorithm, method",
+            marks.join(", ")
+        );
+        let mut q = sqlx::query_as::<_, ResultRow>(&sql);
+        for id in ids {
+            q = q.bind(id);
+        }
+        Ok(q.fetch_all(&self.pool).await?)
+    }
+
     /// Chunks of one stream from `after_seq` on, `limit` at a time: the
     /// export walks a session with bounded memory.
     pub async fn stream_page(
