@@ -193,11 +193,20 @@ impl Quat {
     /// division. Larger drifts take the exact path.
     #[inline(always)]
     pub fn renormalized(self) -> Self {
-        let n2 = self.w * self.w + self.x * self.x + self.y * self.y + self.z * self.z;
+        let n2 = (self.w * self.w + self.x * self.x) + (self.y * self.y + self.z * self.z);
+        self.renormalized_with(n2, 1.5 - 0.5 * n2)
+    }
+
+    /// [`Quat::renormalized`] for a filter step that knows |self|² = `n2`
+    /// and the Newton factor (3 − n2)/2 = `newton` from the quantities it
+    /// made `self` of, computed beside `self` instead of after it: the sum
+    /// of squares is then off the chain of dependent operations one update
+    /// waits on. `newton` is used only when it is exact to f32 (as above).
+    #[inline(always)]
+    pub fn renormalized_with(self, n2: f32, newton: f32) -> Self {
         let e = n2 - 1.0;
         if e > -1e-3 && e < 1e-3 {
-            let k = 1.5 - 0.5 * n2;
-            Quat::new(self.w * k, self.x * k, self.y * k, self.z * k)
+            Quat::new(self.w * newton, self.x * newton, self.y * newton, self.z * newton)
         } else {
             self.normalized()
         }

@@ -110,24 +110,31 @@ impl OrientationFilter for Complementary {
             }
             flags |= status::INITIALISING;
         }
-        let mut omega = gyro;
+        // ½ Δt ω', the rotation of this step at half angle, with ω' = ω + K e
+        // the gyroscope corrected by the accelerometer error. The factors
+        // ½ and Δt are folded into K and ω once, off the chain of operations
+        // each update waits on (q → v → e → ω' → q).
+        let h = 0.5 * dt;
+        let mut u = [gyro[0] * h, gyro[1] * h, gyro[2] * h];
         match acc {
             Some((a, _)) => {
-                // Estimated direction of gravity in the sensor frame: third
-                // row of R(q), i.e. q* ⊗ e_z ⊗ q.
+                // Half the estimated direction of gravity in the sensor frame
+                // (third row of R(q), q* ⊗ e_z ⊗ q, halved; unit q).
                 let Quat { w, x, y, z } = self.q;
-                let v = [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), w * w - x * x - y * y + z * z];
+                let v = [x * z - w * y, y * z + w * x, (w * w - 0.5) + z * z];
                 // Error e = â × v̂; beyond 90° its direction at full strength.
                 let mut e = cross(a, v);
                 let d = dot(a, v);
                 if d < 0.0 {
                     let n = norm(e);
                     if n > 0.0 {
-                        e = [e[0] / n, e[1] / n, e[2] / n];
+                        let k = 0.5 / n;
+                        e = [e[0] * k, e[1] * k, e[2] * k];
                     }
                 }
-                // Angle between â and v̂ within the threshold ⟺ cos ≥ cos θ.
-                let mut use_accel = self.initialising || d >= self.cos_rejection;
+                // Angle between â and v̂ within the threshold ⟺ cos ≥ cos θ
+                // (d is half the cosine).
+                let mut use_accel = self.initialising || d >= 0.5 * self.cos_rejection;
                 if use_accel {
                     self.recovery_trigger -= 9.0 * dt;
                 } else {
@@ -141,17 +148,29 @@ impl OrientationFilter for Complementary {
                 }
                 self.recovery_trigger = self.recovery_trigger.clamp(0.0, self.timeout_s);
                 if use_accel {
-                    // ω' = ω + K e.
-                    let k = self.ramped_gain;
-                    omega = [gyro[0] + k * e[0], gyro[1] + k * e[1], gyro[2] + k * e[2]];
+                    // ½ Δt (ω + K e), with e here at half scale.
+                    let k = self.ramped_gain * dt;
+                    u = [u[0] + k * e[0], u[1] + k * e[1], u[2] + k * e[2]];
                 } else {
                     flags |= status::ACCEL_REJECTED;
                 }
             }
             None => flags |= status::ACCEL_REJECTED,
         }
-        // q̇ = ½ q ⊗ ω', integrated over dt.
-        self.q = super::integrate(self.q, omega, dt);
+        // q̇ = ½ q ⊗ (0, ω') integrated over Δt to first order, as the paper
+        // and the authors' implementation do: q + q ⊗ (0, u). Since
+        // q ⊗ (0, u) ⟂ q, its squared norm is |q|² (1 + |u|²) exactly, so
+        // the renormalisation need not wait for the sum of its squares.
+        let Quat { w, x, y, z } = self.q;
+        let next = Quat::new(
+            (w - x * u[0]) - (y * u[1] + z * u[2]),
+            (x + w * u[0]) + (y * u[2] - z * u[1]),
+            (y + w * u[1]) + (z * u[0] - x * u[2]),
+            (z + w * u[2]) + (x * u[1] - y * u[0]),
+        );
+        let q2 = (w * w + x * x) + (y * y + z * z);
+        let u2 = dot(u, u);
+        self.q = next.renormalized_with(q2 + q2 * u2, (1.5 - 0.5 * q2) - (0.5 * q2) * u2);
         flags
     }
 

@@ -48,32 +48,63 @@ impl Ekf {
     }
 
     fn predict(&mut self, g: Vec3, dt: f32) {
-        // Φ = cos(θ) I + sin(θ)/‖ω‖ Ω, θ = ‖ω‖Δt/2.
-        let wn = crate::math::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
-        let th = 0.5 * wn * dt;
-        let (sin_th, c) = crate::math::sin_cos(th);
-        let s = if wn > 1e-9 { sin_th / wn } else { 0.5 * dt };
+        // Φ = cos(θ) I + sin(θ)/‖ω‖ Ω(ω), θ = ‖ω‖Δt/2. A step turns by well
+        // under θ = 0.05, where the series are exact to f32 (next terms
+        // θ⁶/720 and θ⁶/5040) and need no root, division or trigonometry.
+        let w2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+        let th2 = 0.25 * w2 * dt * dt;
+        let (c, s) = if th2 < 0.0025 {
+            (
+                1.0 - 0.5 * th2 + th2 * th2 * (1.0 / 24.0),
+                0.5 * dt * (1.0 - th2 * (1.0 / 6.0) + th2 * th2 * (1.0 / 120.0)),
+            )
+        } else {
+            let wn = crate::math::sqrt(w2);
+            let (sin_th, c) = crate::math::sin_cos(0.5 * wn * dt);
+            (c, sin_th / wn)
+        };
         let (a, b, d) = (s * g[0], s * g[1], s * g[2]);
-        let phi: M4 = [[c, -a, -b, -d], [a, c, d, -b], [b, -d, c, a], [d, b, -a, c]];
-        let q = normalize4(mat4_vec(&phi, self.q));
+        // Φ = c I + S with S = s Ω(ω) skew-symmetric; each row of S as its
+        // three (column, value) entries.
+        let sr = [
+            [(1, -a), (2, -b), (3, -d)],
+            [(0, a), (2, d), (3, -b)],
+            [(0, b), (1, -d), (3, a)],
+            [(0, d), (1, b), (2, -a)],
+        ];
+        let [q0, q1, q2, q3] = self.q;
+        let q = Quat::new(
+            c * q0 - a * q1 - b * q2 - d * q3,
+            a * q0 + c * q1 + d * q2 - b * q3,
+            b * q0 - d * q1 + c * q2 + a * q3,
+            d * q0 + b * q1 - a * q2 + c * q3,
+        )
+        .renormalized()
+        .to_array();
+        // P⁻ = Φ P Φᵀ + Q. With Φᵀ = c I − S and P symmetric, and M = S P:
+        // Φ P Φᵀ = c² P + c (M + Mᵀ) + M Sᵀ — the sparsity of S spares half
+        // the products of two dense 4×4 multiplications.
         // Q = k Ξ(q) Ξ(q)ᵀ with q ⊗ (0, n) = Ξ(q) n. For a unit q the
-        // columns of Ξ(q) and q itself are orthonormal, so Ξ Ξᵀ = I − q qᵀ:
-        // the same matrix for 10 products instead of 48.
+        // columns of Ξ(q) and q itself are orthonormal, so Ξ Ξᵀ = I − q qᵀ.
+        let p = &self.p;
+        let m: M4 = core::array::from_fn(|i| {
+            let [(k0, s0), (k1, s1), (k2, s2)] = sr[i];
+            core::array::from_fn(|j| s0 * p[k0][j] + s1 * p[k1][j] + s2 * p[k2][j])
+        });
         let k = 0.25 * dt * dt * self.gyro_var;
-        let phi_p = mul4(&phi, &self.p);
-        // P⁻ = Φ P Φᵀ + Q, symmetric: the upper triangle, mirrored.
+        let c2 = c * c;
+        let mut next = [[0.0f32; 4]; 4];
         for i in 0..4 {
             for j in i..4 {
-                let fpf = phi_p[i][0] * phi[j][0]
-                    + phi_p[i][1] * phi[j][1]
-                    + phi_p[i][2] * phi[j][2]
-                    + phi_p[i][3] * phi[j][3];
+                let [(k0, s0), (k1, s1), (k2, s2)] = sr[j];
+                let mst = m[i][k0] * s0 + m[i][k1] * s1 + m[i][k2] * s2;
                 let eye = if i == j { 1.0 } else { 0.0 };
-                let v = fpf + k * (eye - q[i] * q[j]);
-                self.p[i][j] = v;
-                self.p[j][i] = v;
+                let v = (c2 * p[i][j] + c * (m[i][j] + m[j][i])) + mst + k * (eye - q[i] * q[j]);
+                next[i][j] = v;
+                next[j][i] = v;
             }
         }
+        self.p = next;
         self.q = q;
     }
 
@@ -85,44 +116,39 @@ impl Ekf {
             [2.0 * x, 2.0 * w, 2.0 * z, 2.0 * y],
             [2.0 * w, -2.0 * x, -2.0 * y, 2.0 * z],
         ];
-        // PHᵀ (4×3) and S = H P Hᵀ + R (3×3, symmetric).
-        let mut pht = [[0.0f32; 3]; 4];
-        for i in 0..4 {
-            for j in 0..3 {
-                pht[i][j] = (0..4).map(|k| self.p[i][k] * hm[j][k]).sum();
+        // K = P Hᵀ (H P Hᵀ + R)⁻¹, q += K (z − h(q)), P = (I − K H) P. With
+        // R = σ_a² I diagonal this equals three scalar updates, one per axis,
+        // each against the same linearisation (H and h at the prior q, so
+        // each axis' innovation discounts the correction already applied):
+        // no 3×3 inverse, and a third fewer operations.
+        let mut p = self.p;
+        let mut dq = [0.0f32; 4];
+        for j in 0..3 {
+            let hj = hm[j];
+            let ph: [f32; 4] =
+                core::array::from_fn(|i| (p[i][0] * hj[0] + p[i][1] * hj[1]) + (p[i][2] * hj[2] + p[i][3] * hj[3]));
+            let sj = (hj[0] * ph[0] + hj[1] * ph[1]) + (hj[2] * ph[2] + hj[3] * ph[3]) + self.accel_var;
+            // σ_a² > 0 and P positive semi-definite make sj ≥ σ_a²; anything
+            // else is a broken covariance, and the step is not taken.
+            if !(sj > 0.0 && sj <= f32::MAX) {
+                return;
+            }
+            let inv = 1.0 / sj;
+            let innovation = (a[j] - h[j]) - ((hj[0] * dq[0] + hj[1] * dq[1]) + (hj[2] * dq[2] + hj[3] * dq[3]));
+            let kg: [f32; 4] = core::array::from_fn(|i| ph[i] * inv);
+            for i in 0..4 {
+                dq[i] += kg[i] * innovation;
+                // P − K (P hᵀ)ᵀ, symmetric: the upper triangle, mirrored.
+                for l in i..4 {
+                    let v = p[i][l] - kg[i] * ph[l];
+                    p[i][l] = v;
+                    p[l][i] = v;
+                }
             }
         }
-        let mut s = [[0.0f32; 3]; 3];
-        for i in 0..3 {
-            for j in i..3 {
-                let v = (0..4).map(|k| hm[i][k] * pht[k][j]).sum::<f32>() + if i == j { self.accel_var } else { 0.0 };
-                s[i][j] = v;
-                s[j][i] = v;
-            }
-        }
-        let Some(si) = crate::math::inverse(&s) else { return };
-        // K = PHᵀ S⁻¹; q = q + K (z − h); P = (I − K H) P, computed as
-        // P − K (PHᵀ)ᵀ (H P = (P Hᵀ)ᵀ for a symmetric P), which is
-        // symmetric: the upper triangle, mirrored.
-        let mut kg = [[0.0f32; 3]; 4];
-        for i in 0..4 {
-            for j in 0..3 {
-                kg[i][j] = (0..3).map(|k| pht[i][k] * si[k][j]).sum();
-            }
-        }
-        let r = [a[0] - h[0], a[1] - h[1], a[2] - h[2]];
-        let mut q = self.q;
-        for i in 0..4 {
-            q[i] += kg[i][0] * r[0] + kg[i][1] * r[1] + kg[i][2] * r[2];
-        }
-        for i in 0..4 {
-            for j in i..4 {
-                let v = self.p[i][j] - (kg[i][0] * pht[j][0] + kg[i][1] * pht[j][1] + kg[i][2] * pht[j][2]);
-                self.p[i][j] = v;
-                self.p[j][i] = v;
-            }
-        }
-        self.q = normalize4(q);
+        self.p = p;
+        let [q0, q1, q2, q3] = self.q;
+        self.q = Quat::new(q0 + dq[0], q1 + dq[1], q2 + dq[2], q3 + dq[3]).renormalized().to_array();
     }
 }
 
@@ -165,22 +191,4 @@ fn diag4(v: f32) -> M4 {
         row[i] = v;
     }
     m
-}
-
-fn mul4(a: &M4, b: &M4) -> M4 {
-    let mut m = [[0.0; 4]; 4];
-    for i in 0..4 {
-        for j in 0..4 {
-            m[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] + a[i][3] * b[3][j];
-        }
-    }
-    m
-}
-
-fn mat4_vec(a: &M4, v: [f32; 4]) -> [f32; 4] {
-    core::array::from_fn(|i| a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2] + a[i][3] * v[3])
-}
-
-fn normalize4(q: [f32; 4]) -> [f32; 4] {
-    Quat::from_array(q).normalized().to_array()
 }

@@ -41,47 +41,61 @@ impl OrientationFilter for Madgwick {
             }
         }
         let Quat { w: q0, x: q1, y: q2, z: q3 } = self.q;
-        let [gx, gy, gz] = gyro;
-        // Written as 4-lane array operations so the compiler can keep q,
-        // q̇ and the gradient in SIMD registers: the step is latency-bound.
-        // Rate of change from the gyroscope: ½ q ⊗ (0, ω)  (eq. 11).
-        let mut dq = [
-            0.5 * (-q1 * gx - q2 * gy - q3 * gz),
-            0.5 * (q0 * gx + q2 * gz - q3 * gy),
-            0.5 * (q0 * gy - q1 * gz + q3 * gx),
-            0.5 * (q0 * gz + q1 * gy - q2 * gx),
+        // The step is a chain of dependent operations (q → gradient → its
+        // norm → q), so it is written to keep that chain short: what does
+        // not depend on the gradient is computed beside it, constant factors
+        // are folded in once, and sums are paired rather than chained.
+        // Gyroscope part of eq. 42 with q̇_ω = ½ q ⊗ (0, ω) (eq. 11):
+        // p = q + ½ Δt q ⊗ (0, ω).
+        let h = 0.5 * dt;
+        let [wx, wy, wz] = [gyro[0] * h, gyro[1] * h, gyro[2] * h];
+        let p = [
+            (q0 - q1 * wx) - (q2 * wy + q3 * wz),
+            (q1 + q0 * wx) + (q2 * wz - q3 * wy),
+            (q2 + q0 * wy) + (q3 * wx - q1 * wz),
+            (q3 + q0 * wz) + (q1 * wy - q2 * wx),
         ];
-        if let Some(([ax, ay, az], _)) = acc {
-            // Objective f_g (eq. 25) and its Jacobian J_g (eq. 26); the
-            // gradient ∇f = J_gᵀ f_g (eq. 20), normalised (eq. 44).
-            let f1 = 2.0 * (q1 * q3 - q0 * q2) - ax;
-            let f2 = 2.0 * (q0 * q1 + q2 * q3) - ay;
-            let f3 = 2.0 * (0.5 - q1 * q1 - q2 * q2) - az;
-            let j1 = [-2.0 * q2, 2.0 * q3, -2.0 * q0, 2.0 * q1];
-            let j2 = [2.0 * q1, 2.0 * q0, 2.0 * q3, 2.0 * q2];
-            let j3 = [0.0, -4.0 * q1, -4.0 * q2, 0.0];
-            let mut g = [0.0f32; 4];
-            for i in 0..4 {
-                g[i] = j1[i] * f1 + j2[i] * f2 + j3[i] * f3;
-            }
-            let n2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2] + g[3] * g[3];
-            if n2 > 0.0 {
-                let k = self.beta / crate::math::sqrt(n2);
-                // q̇ = q̇_ω − β ∇f/‖∇f‖  (eq. 43).
-                for i in 0..4 {
-                    dq[i] -= k * g[i];
+        let p2 = (p[0] * p[0] + p[1] * p[1]) + (p[2] * p[2] + p[3] * p[3]);
+        let (next, n2, newton) = match acc {
+            Some(([ax, ay, az], _)) => {
+                // Objective f_g (eq. 25), Jacobian J_g (eq. 26), gradient
+                // ∇f = J_gᵀ f_g (eq. 20). Only its direction is used (eq. 44),
+                // so f and J are taken at half scale: g = ∇f / 4.
+                let f1 = (q1 * q3 - q0 * q2) - 0.5 * ax;
+                let f2 = (q0 * q1 + q2 * q3) - 0.5 * ay;
+                let f3 = (0.5 - 0.5 * az) - (q1 * q1 + q2 * q2);
+                let g = [
+                    q1 * f2 - q2 * f1,
+                    (q3 * f1 + q0 * f2) - (2.0 * q1) * f3,
+                    (q3 * f2 - q0 * f1) - (2.0 * q2) * f3,
+                    q1 * f1 + q2 * f2,
+                ];
+                let g2 = (g[0] * g[0] + g[1] * g[1]) + (g[2] * g[2] + g[3] * g[3]);
+                // Below 1e-30 (‖∇f‖ < 1e-15) there is no direction to follow,
+                // and βΔt/|g|² below could overflow.
+                if g2 > 1e-30 {
+                    // q_t = p − β Δt ∇f/‖∇f‖ (eqs. 42–44) = p − k g with
+                    // k = βΔt/‖g‖, taken as √g2 · (βΔt/g2): the root and the
+                    // division run side by side instead of one after the other.
+                    let bdt = self.beta * dt;
+                    let k = crate::math::sqrt(g2) * (bdt / g2);
+                    let next = [p[0] - k * g[0], p[1] - k * g[1], p[2] - k * g[2], p[3] - k * g[3]];
+                    // |q_t|² = |p|² − 2k (p·g) + k²|g|², and k²|g|² = (βΔt)²:
+                    // known without summing the squares of q_t, so the
+                    // renormalisation waits on k only.
+                    let pg = (p[0] * g[0] + p[1] * g[1]) + (p[2] * g[2] + p[3] * g[3]);
+                    let c = p2 + bdt * bdt;
+                    (next, c - 2.0 * k * pg, (1.5 - 0.5 * c) + k * pg)
+                } else {
+                    (p, p2, 1.5 - 0.5 * p2)
                 }
             }
-        } else {
-            flags |= status::ACCEL_REJECTED;
-        }
-        // q_t = q_{t−1} + q̇ Δt, renormalised (eq. 42).
-        let q = [q0, q1, q2, q3];
-        let mut next = [0.0f32; 4];
-        for i in 0..4 {
-            next[i] = q[i] + dq[i] * dt;
-        }
-        self.q = Quat::from_array(next).renormalized();
+            None => {
+                flags |= status::ACCEL_REJECTED;
+                (p, p2, 1.5 - 0.5 * p2)
+            }
+        };
+        self.q = Quat::from_array(next).renormalized_with(n2, newton);
         flags
     }
 

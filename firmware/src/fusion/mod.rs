@@ -12,7 +12,7 @@ pub mod gonio;
 pub mod madgwick;
 
 use crate::calibration::STANDARD_GRAVITY;
-use crate::math::{norm, Quat, Vec3};
+use crate::math::{dot, Quat, Vec3};
 
 pub use complementary::Complementary;
 pub use ekf::Ekf;
@@ -163,6 +163,7 @@ impl OrientationFilter for AnyFilter {
             AnyFilter::Gonio(f) => f.update(gyro, accel, dt),
         }
     }
+    #[inline]
     fn quaternion(&self) -> Quat {
         match self {
             AnyFilter::Madgwick(f) => f.quaternion(),
@@ -187,7 +188,13 @@ impl OrientationFilter for AnyFilter {
 /// Common input screening: `Some(dt)` if the step can run at all.
 #[inline]
 pub(crate) fn usable_dt(gyro: Vec3, dt: f32) -> Option<f32> {
-    if dt > 0.0 && dt.is_finite() && gyro.iter().all(|g| g.is_finite()) {
+    // Written as float comparisons, not `is_finite` (which compiles to bit
+    // tests on every value): x − x is 0 for a finite x and NaN otherwise,
+    // and NaN fails every comparison. A fifth of a Madgwick step was these
+    // checks.
+    #[allow(clippy::eq_op)]
+    let finite_gyro = (gyro[0] - gyro[0]) + (gyro[1] - gyro[1]) + (gyro[2] - gyro[2]) == 0.0;
+    if dt > 0.0 && dt <= f32::MAX && finite_gyro {
         Some(dt.min(MAX_DT))
     } else {
         None
@@ -197,10 +204,13 @@ pub(crate) fn usable_dt(gyro: Vec3, dt: f32) -> Option<f32> {
 /// Unit accelerometer direction, if the reading can say anything.
 #[inline]
 pub(crate) fn accel_direction(accel: Vec3) -> Option<(Vec3, f32)> {
-    let n = norm(accel);
+    let n2 = dot(accel, accel);
     // Below 0.05 g there is no direction to speak of (free fall, or zeros
-    // passed for a saturated/missing reading).
-    if n.is_finite() && n > 0.05 * STANDARD_GRAVITY {
+    // passed for a saturated/missing reading). A non-finite component makes
+    // n2 NaN or ∞, which both comparisons together reject.
+    const MIN: f32 = 0.05 * STANDARD_GRAVITY;
+    if n2 > MIN * MIN && n2 <= f32::MAX {
+        let n = crate::math::sqrt(n2);
         let k = 1.0 / n;
         Some(([accel[0] * k, accel[1] * k, accel[2] * k], n))
     } else {

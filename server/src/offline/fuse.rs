@@ -5,7 +5,7 @@ use std::io::BufRead;
 
 use gonio_firmware::fusion::{Algorithm, AnyFilter, OrientationFilter};
 
-use crate::csv::{push_f64, CsvError, NumericRows};
+use crate::csv::{push_f32, CsvError, NumericRows};
 
 pub const INPUT_COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];
 pub const OUTPUT_HEADER: &str = "t,qw,qx,qy,qz\n";
@@ -64,14 +64,14 @@ pub fn fuse(input: impl BufRead, algorithm: Algorithm, params: [f32; 4]) -> Resu
     let mut filter = RowFilter::new(algorithm, params);
     let mut out = Vec::with_capacity(1 << 20);
     out.extend_from_slice(OUTPUT_HEADER.as_bytes());
-    let mut buf = ryu::Buffer::new();
     while let Some(row) = rows.next_row() {
         let row = row?;
         let q = filter.step(&row).map_err(|reason| CsvError { line: rows.line(), reason })?;
-        push_f64(&mut out, row[0], &mut buf);
+        // t as the input wrote it: the rows join on it exactly.
+        out.extend_from_slice(rows.first_field());
         for v in [q.w, q.x, q.y, q.z] {
             out.push(b',');
-            out.extend_from_slice(buf.format(v).as_bytes());
+            push_f32(&mut out, v);
         }
         out.push(b'\n');
     }
@@ -98,7 +98,7 @@ mod tests {
         let lines: Vec<&str> = out.lines().collect();
         assert_eq!(lines[0], "t,qw,qx,qy,qz");
         assert_eq!(lines.len(), 4);
-        assert!(lines[1].starts_with("0.0,1.0,"), "{}", lines[1]);
+        assert!(lines[1].starts_with("0,1.0,"), "{}", lines[1]);
         let bad = "t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.81\n0.01,0,0,x,0,0,9.81\n";
         let e = fuse(bad.as_bytes(), Algorithm::Ekf, Algorithm::Ekf.default_params()).unwrap_err();
         assert_eq!(e.line, 3);
