@@ -10,6 +10,7 @@ pub mod complementary;
 pub mod ekf;
 pub mod gonio;
 pub mod madgwick;
+pub mod reference;
 
 use crate::calibration::STANDARD_GRAVITY;
 use crate::math::{dot, Quat, Vec3};

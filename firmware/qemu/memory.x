@@ -1,0 +1,7 @@
+/* QEMU's mps2-an386 (ARM's AN386 FPGA image, Cortex-M4): code in ZBT SSRAM1,
+   data in ZBT SSRAM2/3. */
+MEMORY
+{
+  FLASH : ORIGIN = 0x00000000, LENGTH = 4M
+  RAM   : ORIGIN = 0x20000000, LENGTH = 4M
+}
