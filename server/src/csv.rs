@@ -183,18 +183,29 @@ pub fn parse_f64(b: &[u8]) -> Option<f64> {
     Some(if neg { -v } else { v })
 }
 
-/// Appends `x` in decimal with 9 significant digits, trailing zeros
+/// Appends `,x` for each value, then the newline: the end of an output row,
+/// in one copy. Each x in decimal with 9 significant digits, trailing zeros
 /// trimmed: always enough to read back the same f32 (the decimal is within
 /// 0.5·10⁻⁸ of x relative, and f32 values are 6·10⁻⁸ apart relative), and a
 /// few integer operations instead of a shortest-form search. Values outside
 /// [10⁻¹⁰, 10) (never a unit quaternion's components) go to `ryu`.
-pub fn push_f32(out: &mut Vec<u8>, x: f32) {
-    let mut text = [0u8; 24];
-    let n = write_f32(x, &mut text);
-    out.extend_from_slice(&text[..n]);
+pub fn push_f32_fields(out: &mut Vec<u8>, values: &[f32]) {
+    let mut line = [0u8; 256];
+    let mut n = 0;
+    for &x in values {
+        if n + 26 > line.len() {
+            out.extend_from_slice(&line[..n]);
+            n = 0;
+        }
+        line[n] = b',';
+        n += 1;
+        n += write_f32(x, (&mut line[n..n + 24]).try_into().unwrap());
+    }
+    line[n] = b'\n';
+    out.extend_from_slice(&line[..n + 1]);
 }
 
-/// [`push_f32`] into a buffer; returns the length written.
+/// One value of [`push_f32_fields`]; returns the length written.
 fn write_f32(x: f32, text: &mut [u8; 24]) -> usize {
     let a = f64::from(x).abs();
     if !(1e-10..10.0).contains(&a) {
@@ -530,12 +541,12 @@ mod tests {
     }
 
     #[test]
-    fn push_f32_reads_back_the_same_value() {
+    fn written_f32_reads_back_the_same_value() {
         let mut checked = 0;
         let mut check = |x: f32| {
-            let mut out = Vec::new();
-            push_f32(&mut out, x);
-            let text = std::str::from_utf8(&out).unwrap();
+            let mut out = [0u8; 24];
+            let n = write_f32(x, &mut out);
+            let text = std::str::from_utf8(&out[..n]).unwrap();
             let back: f32 = text.parse().unwrap_or_else(|e| panic!("{x:e}: `{text}` {e}"));
             assert_eq!(back.to_bits(), x.to_bits(), "{x:e} wrote `{text}`");
             if (1e-10..10.0).contains(&x.abs()) {
@@ -556,8 +567,8 @@ mod tests {
         assert!(checked > 200_000);
         let text = |x: f32| {
             let mut out = Vec::new();
-            push_f32(&mut out, x);
-            String::from_utf8(out).unwrap()
+            push_f32_fields(&mut out, &[x]);
+            String::from_utf8(out).unwrap().trim_start_matches(',').trim_end().to_string()
         };
         assert_eq!(text(1.0), "1.0");
         assert_eq!(text(-0.5), "-0.5");

@@ -19,7 +19,7 @@
 //! small enough for the board (see the BROAD table in the README).
 
 use super::{accel_direction, from_gravity, status, usable_dt, OrientationFilter};
-use crate::math::{norm, sub, Quat, Vec3};
+use crate::math::{dot, norm, sub, Quat, Vec3};
 
 /// τ_acc 3 s, motion-bias time constant 80 s, rest thresholds 2 dps and
 /// 0.5 m/s² (tuned on the BROAD trials: `cargo run -p gonio-bench --bin tune`).
@@ -114,11 +114,13 @@ impl Gonio {
             self.rest_gyr[i] += k * (gyro[i] - self.rest_gyr[i]);
             self.rest_acc[i] += k * (accel[i] - self.rest_acc[i]);
         }
-        let th_g = self.params[2].to_radians();
-        let th_a = self.params[3];
-        let still = norm(sub(gyro, self.rest_gyr)) < th_g
-            && norm(sub(accel, self.rest_acc)) < th_a
-            && norm(sub(self.rest_gyr, self.bias)) < th_g;
+        // Squared norms against squared thresholds: no roots.
+        let th_g2 = self.params[2].to_radians() * self.params[2].to_radians();
+        let th_a2 = self.params[3] * self.params[3];
+        let norm2 = |v: Vec3| dot(v, v);
+        let still = norm2(sub(gyro, self.rest_gyr)) < th_g2
+            && norm2(sub(accel, self.rest_acc)) < th_a2
+            && norm2(sub(self.rest_gyr, self.bias)) < th_g2;
         self.rest_for = if still { self.rest_for + dt } else { 0.0 };
         if self.at_rest() {
             let kb = (dt / REST_BIAS_TAU_S).min(1.0);
@@ -156,16 +158,26 @@ impl OrientationFilter for Gonio {
         let a_e = self.q_inc.rotate(a_lp);
         let n = norm(a_e);
         if n > 0.0 {
-            let a_e = [a_e[0] / n, a_e[1] / n, a_e[2] / n];
-            let c = Quat::between(a_e, [0.0, 0.0, 1.0]);
-            self.q_inc = c.mul(self.q_inc).normalized();
+            // The shortest rotation taking a_e/n onto the vertical:
+            // (1 + âz, ây, −âx, 0) normalised, ∝ (n + az, ay, −ax, 0) whose
+            // squared norm is 2n(n + az) — one root and one division. Near
+            // upside down (n + az → 0) that loses precision: the general way.
+            let w = n + a_e[2];
+            let c = if w > 1e-3 * n {
+                let k = 1.0 / crate::math::sqrt(2.0 * n * w);
+                Quat::new(w * k, a_e[1] * k, -a_e[0] * k, 0.0)
+            } else {
+                let k = 1.0 / n;
+                Quat::between([a_e[0] * k, a_e[1] * k, a_e[2] * k], [0.0, 0.0, 1.0])
+            };
+            self.q_inc = c.mul(self.q_inc).renormalized();
             if !self.at_rest() {
                 // The correction rate (earth frame, horizontal) a bias
-                // would cause, brought back into the sensor frame.
+                // would cause, 2 (c.x, c.y, 0)/Δt, brought back into the
+                // sensor frame, integrated with gain Δt/τ: Δt cancels.
                 let q = self.q_inc.mul(self.q_gyr);
-                let rate = [2.0 * c.x / dt, 2.0 * c.y / dt, 0.0];
-                let r_s = q.rotate_inv(rate);
-                let k = dt / self.params[1];
+                let r_s = q.rotate_inv([c.x, c.y, 0.0]);
+                let k = 2.0 / self.params[1];
                 for i in 0..3 {
                     self.bias[i] = (self.bias[i] - k * r_s[i]).clamp(-MAX_BIAS_RAD_S, MAX_BIAS_RAD_S);
                 }
@@ -177,7 +189,7 @@ impl OrientationFilter for Gonio {
     }
 
     fn quaternion(&self) -> Quat {
-        self.q_inc.mul(self.q_gyr).normalized()
+        self.q_inc.mul(self.q_gyr).renormalized()
     }
 
     fn reset(&mut self) {

@@ -5,7 +5,7 @@ use std::io::BufRead;
 
 use gonio_firmware::fusion::{Algorithm, AnyFilter, OrientationFilter};
 
-use crate::csv::{push_f32, CsvError, NumericRows};
+use crate::csv::{push_f32_fields, CsvError, NumericRows};
 
 pub const INPUT_COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];
 pub const OUTPUT_HEADER: &str = "t,qw,qx,qy,qz\n";
@@ -69,11 +69,7 @@ pub fn fuse(input: impl BufRead, algorithm: Algorithm, params: [f32; 4]) -> Resu
         let q = filter.step(&row).map_err(|reason| CsvError { line: rows.line(), reason })?;
         // t as the input wrote it: the rows join on it exactly.
         out.extend_from_slice(rows.first_field());
-        for v in [q.w, q.x, q.y, q.z] {
-            out.push(b',');
-            push_f32(&mut out, v);
-        }
-        out.push(b'\n');
+        push_f32_fields(&mut out, &[q.w, q.x, q.y, q.z]);
     }
     Ok(out)
 }
