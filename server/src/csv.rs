@@ -350,9 +350,9 @@ mod fast {
         let (mut m, mut n_frac) = (int, 0);
         if b.get(p) == Some(&b'.') {
             let (frac, n) = digits(b, p + 1);
-            if n > 0 {
-                m = int.checked_mul(*POW10_U64.get(n)?)?.checked_add(frac)?;
-            }
+            // Cannot overflow within the 19 digits kept below; beyond, the
+            // value is refused there.
+            m = int.wrapping_mul(POW10_U64[n.min(19)]).wrapping_add(frac);
             n_frac = n;
             p += 1 + n;
         }
