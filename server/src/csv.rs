@@ -530,6 +530,16 @@ mod tests {
         };
         let whole = read(1 << 20);
         assert!(whole.len() > 300);
+        // A last row without its newline is a row too.
+        let cut = text.trim_end_matches('\n').to_string();
+        let input = std::io::BufReader::new(cut.as_bytes());
+        let mut rows = NumericRows::new(input, ["t", "a", "b", "c", "d", "e", "f"]).unwrap();
+        let mut n = 0;
+        while let Some(r) = rows.next_row() {
+            assert_eq!(r.unwrap().map(f64::to_bits), whole[n].0);
+            n += 1;
+        }
+        assert_eq!(n, whole.len());
         // Small buffers cut rows, and numbers, at every position.
         for capacity in [7, 13, 64, 100] {
             assert_eq!(read(capacity), whole, "buffer of {capacity}");

@@ -71,8 +71,8 @@ impl OrientationFilter for Madgwick {
                     q1 * f1 + q2 * f2,
                 ];
                 let g2 = (g[0] * g[0] + g[1] * g[1]) + (g[2] * g[2] + g[3] * g[3]);
-                // Below 1e-30 (‖∇f‖ < 1e-15) there is no direction to follow,
-                // and βΔt/|g|² below could overflow.
+                // Below g2 = 1e-30 (‖g‖ < 1e-15) there is no direction to
+                // follow, and βΔt/g2 below could overflow.
                 if g2 > 1e-30 {
                     // q_t = p − β Δt ∇f/‖∇f‖ (eqs. 42–44) = p − k g with
                     // k = βΔt/‖g‖, taken as √g2 · (βΔt/g2): the root and the
