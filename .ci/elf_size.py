@@ -5,8 +5,7 @@ import struct
 import sys
 
 
-def sections(path):
-    b = open(path, "rb").read()
+def sections(b):
     assert b[:4] == b"\x7fELF" and b[4] == 1, "expects a 32-bit ELF"
     shoff, = struct.unpack_from("<I", b, 0x20)
     shentsize, shnum, shstrndx = struct.unpack_from("<HHH", b, 0x2E)
@@ -19,10 +18,9 @@ def sections(path):
         yield name, typ, flags, addr, size
 
 
-def symbols(path):
+def symbols(b):
     """(name, size) of every function and object in the symbol table."""
-    b = open(path, "rb").read()
-    secs = list(sections(path))
+    secs = list(sections(b))
     shoff, = struct.unpack_from("<I", b, 0x20)
     shentsize, = struct.unpack_from("<H", b, 0x2E)
     for i, (name, typ, *_rest) in enumerate(secs):
@@ -38,11 +36,11 @@ def symbols(path):
                 yield b[start:b.index(b"\0", start)].decode(errors="replace"), st_size
 
 
-def per_filter(path):
+def per_filter(b):
     """Flash of each filter's own code (its module's functions), and of the
     code they share (the fusion module's helpers, the maths, libm)."""
     groups = {"madgwick": 0, "complementary": 0, "ekf": 0, "gonio": 0, "shared": 0}
-    for name, size in symbols(path):
+    for name, size in symbols(b):
         # Legacy Rust mangling: a path is length-prefixed segments
         # (_ZN14gonio_firmware6fusion3ekf…), impl paths read `fusion..ekf..`.
         for g in ("madgwick", "complementary", "ekf", "gonio"):
@@ -57,9 +55,10 @@ def per_filter(path):
 
 
 def main(path):
+    b = open(path, "rb").read()
     flash = ram = 0
     rows = []
-    for name, typ, flags, addr, size in sections(path):
+    for name, typ, flags, addr, size in sections(b):
         alloc = flags & 0x2
         if not alloc or size == 0:
             continue
@@ -75,7 +74,7 @@ def main(path):
     for name, addr, size in rows:
         print(f"  {name:<16} 0x{addr:08x} {size:>8} B")
     print(f"board image: flash {flash} B ({flash / 1024:.1f} KiB), RAM {ram} B ({ram / 1024:.1f} KiB, static)")
-    groups = per_filter(path)
+    groups = per_filter(b)
     shared = groups.pop("shared")
     print("flash per filter (its own functions; all four share " f"{shared} B of fusion helpers, maths and libm):")
     for g, size in groups.items():

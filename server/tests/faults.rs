@@ -15,7 +15,7 @@ use gonio_firmware::protocol::{FrameDecoder, Report, Sample};
 use serde_json::json;
 
 mod common;
-use common::{call, connect_rig, server, wait_streaming};
+use common::{call, connect_rig, server, start_recording, wait_streaming};
 
 /// What one sample is, for comparing the line with the database.
 type Key = (u32, u32, u8, [i16; 3], [i16; 3]);
@@ -61,8 +61,7 @@ async fn every_intact_sample_is_stored_through_every_fault() {
     connect_rig(&s, &rig).await;
     rig.upper.start_capture();
     rig.forearm.start_capture();
-    let (_, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({}))).await;
-    let session = v["session_id"].as_i64().unwrap();
+    let session = start_recording(&s, json!({})).await;
     tokio::time::sleep(Duration::from_secs(1)).await;
 
     // One fault after another, then two at once.

@@ -15,7 +15,7 @@ use serde_json::{json, Value};
 
 mod common;
 
-use common::{call, connect_rig, port_of, server, wait_streaming};
+use common::{call, connect_rig, port_of, server, start_recording, wait_streaming};
 
 fn imu_seqs(records: &[Record]) -> Vec<u32> {
     records.iter().filter_map(|r| if let Record::Imu(i) = r { Some(i.seq) } else { None }).collect()
@@ -55,9 +55,7 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
 
     // A real WebSocket client watches while we record.
     let mut ws = common::live(&s).await;
-    let (st, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({ "notes": "integration test" }))).await;
-    assert_eq!(st, StatusCode::CREATED, "{v}");
-    let session = v["session_id"].as_i64().unwrap();
+    let session = start_recording(&s, json!({ "notes": "integration test" })).await;
     let mut joints_recorded = 0usize;
     let mut encoder_msgs = 0usize;
     let deadline = tokio::time::Instant::now() + Duration::from_secs(4);
@@ -129,8 +127,7 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
     let rig = VirtualRig::start(&tmp.path().join("dev"), 12, Scenario::default()).unwrap();
     let s = server(&tmp.path().join("gonio.db")).await;
     connect_rig(&s, &rig).await;
-    let (_, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({}))).await;
-    let session = v["session_id"].as_i64().unwrap();
+    let session = start_recording(&s, json!({})).await;
     tokio::time::sleep(Duration::from_secs(1)).await;
 
     // Unplugged for a second, then back: the server reconnects by itself.

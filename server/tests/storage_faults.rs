@@ -13,7 +13,7 @@ use serde_json::{json, Value};
 use sqlx::Connection;
 
 mod common;
-use common::{call, connect_rig, live, server, server_on, Server};
+use common::{call, connect_rig, live, server, server_on, start_recording, Server};
 
 /// Joint messages on the live feed within `secs`.
 async fn joints_within(
@@ -60,8 +60,7 @@ async fn a_locked_database_delays_the_recording_and_loses_nothing() {
     let s = std::sync::Arc::new(server(&db).await);
     connect_rig(&s, &rig).await;
     let mut ws = live(&s).await;
-    let (_, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({}))).await;
-    let session = v["session_id"].as_i64().unwrap();
+    let session = start_recording(&s, json!({})).await;
     tokio::time::sleep(Duration::from_secs(1)).await;
 
     // Another process takes the database for 8 s (longer than the busy
@@ -103,8 +102,7 @@ async fn a_full_disk_keeps_the_recording_in_memory_until_space_is_freed() {
     let s = server_on(store.clone()).await;
     connect_rig(&s, &rig).await;
     let mut ws = live(&s).await;
-    let (_, v) = call(&s, "POST", "/api/acquisition/start", Some(json!({}))).await;
-    let session = v["session_id"].as_i64().unwrap();
+    let session = start_recording(&s, json!({})).await;
     tokio::time::sleep(Duration::from_secs(1)).await;
 
     // Something else fills the disk.

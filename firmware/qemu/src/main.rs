@@ -13,8 +13,6 @@ use gonio_firmware::fusion::reference::{self, Motion, DT};
 use gonio_firmware::fusion::{Algorithm, AnyFilter, OrientationFilter};
 use gonio_firmware::math::Vec3;
 
-/// Updates in each digest (the host prints the same).
-const DIGEST_UPDATES: usize = 2000;
 /// Updates timed per filter, after as many to settle.
 const TIMED: usize = 256;
 
@@ -56,9 +54,7 @@ fn main() -> ! {
         *slot = s;
     }
     for a in Algorithm::ALL {
-        let (hash, q) = reference::digest(a, DIGEST_UPDATES);
-        let [w, x, y, z] = q.to_array().map(f32::to_bits);
-        hprintln!("digest {} {:016x} {:08x} {:08x} {:08x} {:08x}", a.name(), hash, w, x, y, z);
+        hprintln!("{}", reference::digest(a, reference::UPDATES));
         let mut filter = AnyFilter::new(a, a.default_params());
         for (g, acc) in &samples[..TIMED] {
             filter.update(*g, *acc, DT);

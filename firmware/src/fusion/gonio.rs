@@ -115,7 +115,8 @@ impl Gonio {
             self.rest_acc[i] += k * (accel[i] - self.rest_acc[i]);
         }
         // Squared norms against squared thresholds: no roots.
-        let th_g2 = self.params[2].to_radians() * self.params[2].to_radians();
+        let th_g = self.params[2].to_radians();
+        let th_g2 = th_g * th_g;
         let th_a2 = self.params[3] * self.params[3];
         let norm2 = |v: Vec3| dot(v, v);
         let still = norm2(sub(gyro, self.rest_gyr)) < th_g2

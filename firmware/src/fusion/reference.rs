@@ -50,9 +50,27 @@ impl Iterator for Motion {
     }
 }
 
+/// Updates in the reference run the host and the emulated board compare.
+pub const UPDATES: usize = 2000;
+
+/// What a reference run leaves: the hash and the last orientation.
+pub struct Digest {
+    pub algorithm: Algorithm,
+    pub hash: u64,
+    pub q: Quat,
+}
+
+/// The line both sides print: `digest NAME HASH W X Y Z` (f32 bits in hex).
+impl core::fmt::Display for Digest {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let [w, x, y, z] = self.q.to_array().map(f32::to_bits);
+        write!(f, "digest {} {:016x} {w:08x} {x:08x} {y:08x} {z:08x}", self.algorithm.name(), self.hash)
+    }
+}
+
 /// FNV-1a (64-bit) over every quaternion component's bits and the status
 /// flags of `n` updates of `algorithm` with its defaults on [`Motion`].
-pub fn digest(algorithm: Algorithm, n: usize) -> (u64, Quat) {
+pub fn digest(algorithm: Algorithm, n: usize) -> Digest {
     let mut filter = AnyFilter::new(algorithm, algorithm.default_params());
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |v: u32| {
@@ -68,7 +86,7 @@ pub fn digest(algorithm: Algorithm, n: usize) -> (u64, Quat) {
             eat(c.to_bits());
         }
     }
-    (h, filter.quaternion())
+    Digest { algorithm, hash: h, q: filter.quaternion() }
 }
 
 #[cfg(test)]
@@ -80,17 +98,17 @@ mod tests {
         // The digest is only worth comparing if the run is a real one: each
         // filter ends near the motion's true inclination.
         let mut m = Motion::default();
-        for _ in 0..2000 {
+        for _ in 0..UPDATES {
             m.next();
         }
         let up = m.q.rotate_inv([0.0, 0.0, 1.0]);
         for a in Algorithm::ALL {
-            let (h, q) = digest(a, 2000);
-            let est = q.rotate_inv([0.0, 0.0, 1.0]);
+            let d = digest(a, UPDATES);
+            let est = d.q.rotate_inv([0.0, 0.0, 1.0]);
             let err = crate::math::dot(up, est).clamp(-1.0, 1.0);
             let deg = libm::acosf(err).to_degrees();
             assert!(deg < 3.0, "{a:?}: {deg:.2}° from the true inclination");
-            assert_ne!(h, digest(a, 1999).0, "the digest covers every update");
+            assert_ne!(d.hash, digest(a, UPDATES - 1).hash, "the digest covers every update");
         }
     }
 }

@@ -114,6 +114,13 @@ pub async fn connect_rig(s: &Server, rig: &VirtualRig) -> Vec<Value> {
     wait_streaming(s, 3).await
 }
 
+/// Starts a recording with `body` as its session's fields; its session id.
+pub async fn start_recording(s: &Server, body: Value) -> i64 {
+    let (st, v) = call(s, "POST", "/api/acquisition/start", Some(body)).await;
+    assert_eq!(st, StatusCode::CREATED, "{v}");
+    v["session_id"].as_i64().unwrap()
+}
+
 /// The live feed, opened with the server's login.
 pub async fn live(
     s: &Server,
