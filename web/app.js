@@ -407,6 +407,19 @@ async function openSession(id) {
     `<tr><td>${escapeHtml(x.segment)}</td><td>${escapeHtml(x.algorithm)}</td><td>${escapeHtml(x.method)}</td>` +
     `<td>${fmt(x.rmse_deg, 2)}</td><td>${fmt(x.mean_error_deg, 2)}</td><td>${fmt(x.max_error_deg, 2)}</td><td>${fmt(x.correlation, 4)}</td></tr>`,
   ).join("") || `<tr><td colspan="7" class="sub">Not validated yet.</td></tr>`;
+  // What the validation found besides the figures: how many trusted
+  // samples it scored and how far apart the encoder and the angle were.
+  const whole = (res.items || []).find((x) => x.segment === "session");
+  let found = "";
+  if (whole) {
+    try {
+      const d = JSON.parse(whole.details);
+      found = `Scored ${d.samples ?? "?"} trusted samples` +
+        (d.untrusted_fraction !== undefined ? ` (${fmt(100 * d.untrusted_fraction, 0)} % of the movement untrusted, left out)` : "") +
+        (d.encoder_lag_s !== undefined ? `; encoder ${fmt(1000 * d.encoder_lag_s, 1)} ms from the angle` : "") + ".";
+    } catch { found = ""; }
+  }
+  $("sv-validation").textContent = found;
   const el = $("plot-session");
   if (sessionPlot) sessionPlot.destroy();
   sessionPlot = new uPlot({
@@ -437,8 +450,17 @@ $("sv-save").onclick = async () => {
 };
 $("sv-validate").onclick = async () => {
   if (openId === null) return;
-  await post(`/api/sessions/${openId}/validate`);
-  await openSession(openId);
+  const id = openId;
+  try {
+    await post(`/api/sessions/${id}/validate`);
+  } catch (e) {
+    // A refusal says why (no trusted samples, streams not aligned): next
+    // to the results it is about, not a score of zero.
+    await openSession(id);
+    $("sv-validation").textContent = `Not scored: ${e.message}`;
+    return;
+  }
+  await openSession(id);
   loadSessions();
 };
 

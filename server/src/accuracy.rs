@@ -20,33 +20,59 @@ impl Trial {
     }
 }
 
-/// `../shared/data/broad` next to the repository.
+/// Where the full set comes from: BROAD (Laidig, Caruso, Cereatti & Seel,
+/// Data 6(7):72, 2021, CC BY 4.0), published with its authors' code
+/// (github.com/dlaidig/broad), as `.mat` files to convert to this CSV layout.
+pub const BROAD_SOURCE: &str = "BROAD (Laidig et al., Data 6(7):72, 2021; github.com/dlaidig/broad)";
+
+/// The BROAD trials this repository carries (`tests/data/broad`: two of
+/// them, gzipped, with their attribution). The benchmarks take a folder of
+/// the full set as their argument.
 pub fn broad_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/broad")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/broad")
 }
 
-/// Every `*.csv` trial in `dir`, sorted by name.
+/// Every trial in `dir` (`*.csv` or `*.csv.gz`), sorted by name.
 pub fn load_trials(dir: &Path) -> Result<Vec<Trial>, String> {
-    let entries = std::fs::read_dir(dir)
-        .map_err(|e| format!("{}: {e} (the BROAD trials live in ../shared/data/broad)", dir.display()))?;
+    let entries = std::fs::read_dir(dir).map_err(|e| {
+        format!("{}: {e} (a folder of BROAD trials in CSV: this repository has two in tests/data/broad; the full set is {BROAD_SOURCE})", dir.display())
+    })?;
     let mut files: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "csv"))
+        .filter(|p| p.to_string_lossy().ends_with(".csv") || p.to_string_lossy().ends_with(".csv.gz"))
         .collect();
     files.sort();
+    if files.is_empty() {
+        return Err(format!("{}: no BROAD trial (*.csv, *.csv.gz) in it", dir.display()));
+    }
     files.iter().map(|f| load_trial(f)).collect()
+}
+
+/// A file's text, gunzipped if its name ends in `.gz`.
+fn read_text(path: &Path) -> Result<String, String> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut text = String::new();
+    let r = if path.extension().is_some_and(|x| x == "gz") {
+        flate2::read::GzDecoder::new(f).read_to_string(&mut text)
+    } else {
+        std::io::BufReader::new(f).read_to_string(&mut text)
+    };
+    r.map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(text)
 }
 
 /// One trial in the BROAD CSV layout `t,gx,gy,gz,ax,ay,az,qw,qx,qy,qz,movement`
 /// (empty reference where the cameras lost track).
 pub fn load_trial(path: &Path) -> Result<Trial, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text = read_text(path)?;
     let mut lines = text.lines();
     let header = lines.next().unwrap_or("");
     if !header.starts_with("t,gx,gy,gz,ax,ay,az,qw,qx,qy,qz,movement") {
         return Err(format!("{}: line 1: not a BROAD trial header: `{header}`", path.display()));
     }
-    let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let file = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = file.trim_end_matches(".gz").trim_end_matches(".csv").to_string();
     let mut tr = Trial { name, t: vec![], gyr: vec![], acc: vec![], reference: vec![], movement: vec![] };
     for (i, line) in lines.enumerate() {
         let bad = |what: &str| format!("{}: line {}: {what}", path.display(), i + 2);

@@ -513,13 +513,8 @@ impl Hub {
                     let _ = reply.send(Err("a relative calibration is already running".into()));
                     return;
                 }
-                // The encoder is zeroed in the same pose.
-                if let Some(e) = self.role_device(Role::Encoder) {
-                    let link = e.link.clone();
-                    tokio::spawn(async move {
-                        let _ = link.ack(|seq| Command::Zero { seq }).await;
-                    });
-                }
+                // The encoder is zeroed in the same pose, once the pose is
+                // accepted (see `housekeeping`): a refused one leaves it be.
                 self.reference = Some(Collect { until: self.clock.now() + seconds, pairs: Vec::new(), reply });
             }
             HubCmd::StartRecording { mut session, reply } => {
@@ -731,7 +726,7 @@ impl Hub {
                 // numbered below it is how a restarted filter (at an
                 // arbitrary heading) is told from a Config on request.
                 d.unwrap = TickUnwrapper::new();
-                d.sync = ClockSync::new();
+                d.sync.restart();
             }
             Report::Sample(s) => self.sample(port, s, host_s),
             Report::Encoder(e) => self.encoder_sample(port, e, host_s),
@@ -923,6 +918,13 @@ impl Hub {
             if let Ok(v) = &result {
                 self.publish(json!({ "type": "reference", "result": v }));
                 self.reference_pairs = c.pairs.clone();
+                // The arm was still throughout: it is still in the pose now.
+                if let Some(e) = self.role_device(Role::Encoder) {
+                    let link = e.link.clone();
+                    tokio::spawn(async move {
+                        let _ = link.ack(|seq| Command::Zero { seq }).await;
+                    });
+                }
             }
             let _ = c.reply.send(result);
         } else if let Some(c) = &self.reference {

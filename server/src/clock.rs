@@ -19,4 +19,12 @@ impl Clock {
     pub fn now(&self) -> f64 {
         self.epoch.elapsed().as_secs_f64()
     }
+
+    /// An instant on this time base (negative before the epoch).
+    pub fn at(&self, i: Instant) -> f64 {
+        match i.checked_duration_since(self.epoch) {
+            Some(d) => d.as_secs_f64(),
+            None => -(self.epoch - i).as_secs_f64(),
+        }
+    }
 }

@@ -381,6 +381,7 @@ fn validate(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: O
                     .map_err(|e| format!("{}: {e}", dir.display()))?;
                 for (b, fig) in f.blocks.iter().enumerate() {
                     let label = format!("V{}-{placement}{suffix}{free}_{}", b + 1, a.name());
+                    let fig = fig.ok_or_else(|| format!("{}: block {}: no trusted sample", dir.display(), b + 1))?;
                     let cell = table.entry((label, m)).or_default();
                     cell.rmse.push(fig.rmse_deg);
                     cell.untrusted.push(f.untrusted_fraction);

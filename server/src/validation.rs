@@ -106,9 +106,9 @@ fn interp(series: &[(f64, f64)], t: f64) -> Option<f64> {
 }
 
 /// Encoder time offset (seconds to add to encoder times) that best matches
-/// the IMU angle, by cross-correlation over ±`max_lag` in 5 ms steps.
+/// the IMU angle, by cross-correlation over ±`max_lag` in 1 ms steps.
 pub fn align(imu: &[(f64, f64)], encoder: &[(f64, f64)], max_lag: f64) -> f64 {
-    let step = 0.005;
+    let step = 0.001;
     let n = (max_lag / step) as i64;
     // A few thousand samples spread over the recording decide the lag as
     // well as all of them, at a cost independent of its length.
@@ -250,11 +250,12 @@ pub struct Figures {
     pub samples: usize,
 }
 
-/// Error figures of `imu` against `reference`, paired sample by sample.
-pub fn figures(pairs: &[(f64, f64)]) -> Figures {
+/// Error figures of `imu` against `reference`, paired sample by sample;
+/// `None` for no pairs: nothing scored is not a score of 0.
+pub fn figures(pairs: &[(f64, f64)]) -> Option<Figures> {
     let n = pairs.len();
     if n == 0 {
-        return Figures::default();
+        return None;
     }
     let nf = n as f64;
     let err: Vec<f64> = pairs.iter().map(|(a, e)| a - e).collect();
@@ -269,16 +270,41 @@ pub fn figures(pairs: &[(f64, f64)]) -> Figures {
         sbb += (e - me).powi(2);
     }
     let corr = if saa > 0.0 && sbb > 0.0 { sab / (saa * sbb).sqrt() } else { 0.0 };
-    Figures { rmse_deg: rmse, mean_error_deg: mean, max_error_deg: max, correlation: corr, samples: n }
+    Some(Figures { rmse_deg: rmse, mean_error_deg: mean, max_error_deg: max, correlation: corr, samples: n })
 }
+
+/// How the encoder's time base relates to the joint angles'.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TimeBase {
+    /// One synchronised time base (a stored session: every stream on the
+    /// host's, see `pipeline::sync`): scored as stored. The lag found by
+    /// cross-correlation is reported; beyond `max_lag_s` the streams are
+    /// not on one time base after all and nothing is scored.
+    Shared { max_lag_s: f64 },
+    /// Separate clocks (a recording folder whose devices' clocks were not
+    /// synchronised): the encoder is shifted by the lag found within
+    /// ±`search_s`, and the figures say so.
+    Separate { search_s: f64 },
+}
+
+/// The encoder and the joint angles of a stored session may be this far
+/// apart: twice what the time base guarantees between two streams (half a
+/// sample period at 104 Hz), leaving room for a method's own latency.
+pub const MAX_SESSION_LAG_S: f64 = 0.010;
 
 #[derive(Clone, Debug, Serialize)]
 pub struct SessionFigures {
     pub algorithm: String,
     pub method: String,
-    pub encoder_offset_s: f64,
-    pub repetitions: Vec<(Repetition, Figures)>,
-    pub blocks: Vec<Figures>,
+    /// The encoder's lag behind the joint angle that cross-correlation
+    /// found (seconds; positive: the encoder is stamped late).
+    pub encoder_lag_s: f64,
+    /// Whether the encoder was shifted by that lag before scoring (only
+    /// for recordings whose clocks were not synchronised).
+    pub encoder_shifted: bool,
+    /// Per repetition; `None` where the method trusted none of its samples.
+    pub repetitions: Vec<(Repetition, Option<Figures>)>,
+    pub blocks: Vec<Option<Figures>>,
     pub session: Figures,
     /// Share of the repetitions' samples the method flagged untrusted
     /// (left out of the figures: the dashboard shows them as provisional).
@@ -288,24 +314,55 @@ pub struct SessionFigures {
 }
 
 /// The whole analysis of one recording folder (`gonio sim --record` layout).
+/// Its devices' clocks were not synchronised, so the encoder is aligned
+/// within ±0.5 s (and the figures say by how much).
 pub fn validate_folder(dir: &Path, algorithm: Algorithm, method: &str, rest_s: f64) -> Result<SessionFigures, String> {
     let upper = read_imu_csv(&dir.join("upper.csv"))?;
     let forearm = read_imu_csv(&dir.join("forearm.csv"))?;
     let encoder = read_angle_csv(&dir.join("encoder.csv"))?;
     let run = joint_angles(&upper, &forearm, algorithm, method, rest_s)?;
-    let mut f = analyse(&run.points(), &encoder, algorithm.name(), method);
+    let mut f = analyse(&run.points(), &encoder, algorithm.name(), method, TimeBase::Separate { search_s: 0.5 })?;
     f.method_status = run.status;
     Ok(f)
 }
 
 /// The analysis of joint angles `(t, degrees, trusted)` against the
-/// encoder `(t, degrees)`. All samples decide the encoder's time offset;
-/// only trusted ones count in the figures.
-pub fn analyse(imu: &[(f64, f64, bool)], encoder: &[(f64, f64)], algorithm: &str, method: &str) -> SessionFigures {
+/// encoder `(t, degrees)`. All samples decide the encoder's lag; only
+/// trusted ones count in the figures. Refused, with the reason, when the
+/// streams are not on the time base they claim or nothing can be scored.
+pub fn analyse(
+    imu: &[(f64, f64, bool)],
+    encoder: &[(f64, f64)],
+    algorithm: &str,
+    method: &str,
+    time_base: TimeBase,
+) -> Result<SessionFigures, String> {
     let all_points: Vec<(f64, f64)> = imu.iter().map(|p| (p.0, p.1)).collect();
-    let offset = align(&all_points, encoder, 0.5);
-    let shifted: Vec<(f64, f64)> = encoder.iter().map(|&(t, a)| (t + offset, a)).collect();
+    let search = match time_base {
+        TimeBase::Shared { max_lag_s } => (max_lag_s * 4.0).max(0.5),
+        TimeBase::Separate { search_s } => search_s,
+    };
+    // `align` gives the shift to add to encoder times: the lag is its negative.
+    let offset = align(&all_points, encoder, search);
+    let lag = -offset;
+    let shift = match time_base {
+        TimeBase::Shared { max_lag_s } if lag.abs() > max_lag_s => {
+            return Err(format!(
+                "the encoder is {:.0} ms {} the joint angle (at most {:.0} ms on one time base): \
+                 this session's streams are not aligned, so no figure would mean anything",
+                lag.abs() * 1e3,
+                if lag > 0.0 { "behind" } else { "ahead of" },
+                max_lag_s * 1e3
+            ));
+        }
+        TimeBase::Shared { .. } => 0.0,
+        TimeBase::Separate { .. } => offset,
+    };
+    let shifted: Vec<(f64, f64)> = encoder.iter().map(|&(t, a)| (t + shift, a)).collect();
     let reps = segment(&shifted, 30.0, 2.5);
+    if reps.is_empty() {
+        return Err("the encoder shows no repetition of at least 30°: nothing to score".into());
+    }
     let (mut total, mut untrusted) = (0usize, 0usize);
     // imu is in time order: a repetition's samples are one slice of it.
     let mut paired = |t0: f64, t1: f64| -> Vec<(f64, f64)> {
@@ -315,7 +372,8 @@ pub fn analyse(imu: &[(f64, f64, bool)], encoder: &[(f64, f64)], algorithm: &str
         imu[i..j].iter().filter(|s| s.2).filter_map(|&(t, a, _)| interp(&shifted, t).map(|e| (a, e))).collect()
     };
     let per_rep: Vec<Vec<(f64, f64)>> = reps.iter().map(|r| paired(r.start_s, r.end_s)).collect();
-    let repetitions: Vec<(Repetition, Figures)> = reps.iter().zip(&per_rep).map(|(r, p)| (*r, figures(p))).collect();
+    let repetitions: Vec<(Repetition, Option<Figures>)> =
+        reps.iter().zip(&per_rep).map(|(r, p)| (*r, figures(p))).collect();
     let nblocks = reps.iter().map(|r| r.block + 1).max().unwrap_or(0);
     let blocks = (0..nblocks)
         .map(|b| {
@@ -325,16 +383,23 @@ pub fn analyse(imu: &[(f64, f64, bool)], encoder: &[(f64, f64)], algorithm: &str
         })
         .collect();
     let all: Vec<(f64, f64)> = per_rep.concat();
-    SessionFigures {
+    let session = figures(&all).ok_or_else(|| {
+        format!(
+            "the method trusted none of its {total} samples during the {} repetitions: nothing to score",
+            reps.len()
+        )
+    })?;
+    Ok(SessionFigures {
         algorithm: algorithm.into(),
         method: method.into(),
-        encoder_offset_s: offset,
+        encoder_lag_s: lag,
+        encoder_shifted: shift != 0.0,
         repetitions,
         blocks,
-        session: figures(&all),
+        session,
         untrusted_fraction: if total > 0 { untrusted as f64 / total as f64 } else { 0.0 },
         method_status: serde_json::Value::Null,
-    }
+    })
 }
 
 /// Re-processes a stored session from its raw samples: the boards' own
@@ -428,17 +493,33 @@ pub async fn validate_session(store: &crate::store::Store, id: i64) -> Result<Se
             if joint.is_empty() { "joint angles" } else { "encoder data" }
         ));
     }
-    let f = analyse(&joint, &encoder, &session.algorithm, &session.method);
+    let f = analyse(
+        &joint,
+        &encoder,
+        &session.algorithm,
+        &session.method,
+        TimeBase::Shared { max_lag_s: MAX_SESSION_LAG_S },
+    )?;
     let mut rows = vec![(
         "session".to_string(),
         f.session,
-        serde_json::json!({ "encoder_offset_s": f.encoder_offset_s, "untrusted_fraction": f.untrusted_fraction }),
+        serde_json::json!({
+            "encoder_lag_s": f.encoder_lag_s,
+            "samples": f.session.samples,
+            "untrusted_fraction": f.untrusted_fraction,
+        }),
     )];
+    // Blocks and repetitions the method trusted nothing of have no figures
+    // and no row (the session's row counts them in its untrusted share).
     for (b, fig) in f.blocks.iter().enumerate() {
-        rows.push((format!("block-{}", b + 1), *fig, serde_json::json!({})));
+        if let Some(fig) = fig {
+            rows.push((format!("block-{}", b + 1), *fig, serde_json::json!({})));
+        }
     }
     for (k, (r, fig)) in f.repetitions.iter().enumerate() {
-        rows.push((format!("rep-{}", k + 1), *fig, serde_json::json!(r)));
+        if let Some(fig) = fig {
+            rows.push((format!("rep-{}", k + 1), *fig, serde_json::json!(r)));
+        }
     }
     store.replace_results(id, &f.algorithm, &f.method, &rows).await.map_err(|e| e.to_string())?;
     Ok(f)
@@ -501,7 +582,8 @@ mod tests {
 
     #[test]
     fn figures_against_hand_computed_values() {
-        let f = figures(&[(1.0, 0.0), (2.0, 0.0), (3.0, 6.0)]);
+        assert_eq!(figures(&[]), None, "nothing scored is no score");
+        let f = figures(&[(1.0, 0.0), (2.0, 0.0), (3.0, 6.0)]).unwrap();
         // Errors 1, 2, −3: RMSE √(14/3), mean 0, max 3.
         assert!((f.rmse_deg - (14.0f64 / 3.0).sqrt()).abs() < 1e-12);
         assert!(f.mean_error_deg.abs() < 1e-12);

@@ -9,9 +9,11 @@ use gonio::offline::fuse::fuse;
 use gonio_firmware::fusion::Algorithm;
 
 fn fused_errors(trial: &str, algorithm: Algorithm) -> (f64, f64) {
-    let path = broad_dir().join(format!("{trial}.csv"));
+    // The trials ship gzipped (tests/data/broad): `gonio fuse` reads the
+    // CSV as any reader gives it.
+    let path = broad_dir().join(format!("{trial}.csv.gz"));
     let reference = load_trial(&path).unwrap_or_else(|e| panic!("{e}"));
-    let file = std::fs::File::open(&path).unwrap();
+    let file = flate2::read::GzDecoder::new(std::fs::File::open(&path).unwrap());
     let out = fuse(BufReader::new(file), algorithm, algorithm.default_params()).unwrap();
     let text = String::from_utf8(out).unwrap();
     let q: Vec<[f64; 4]> = text

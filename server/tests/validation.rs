@@ -22,7 +22,7 @@ fn a_simulated_session_validates_like_the_thesis_reports() {
         }
         // The encoder's clock offset is found (the simulated bridge starts
         // its clock at its first reading, within a few ms of Start).
-        assert!(f.encoder_offset_s.abs() < 0.05, "{}", f.encoder_offset_s);
+        assert!(f.encoder_lag_s.abs() < 0.05, "{}", f.encoder_lag_s);
         // The thesis' total angle mixes in pronation and the carrying
         // angle: 8–11° RMSE at P1 over its subjects; this subject (seed 4)
         // couples little pronation into flexion and gets ≈ 2.5°.
@@ -47,7 +47,7 @@ fn a_small_cohort_keeps_its_figures() {
         let f = validate_folder(tmp.path(), Algorithm::Madgwick, "total", 8.0).unwrap();
         assert_eq!(f.blocks.len(), 3, "seed {seed}");
         for b in 0..3 {
-            sums[b] += f.blocks[b].rmse_deg / 3.0;
+            sums[b] += f.blocks[b].expect("trusted samples in every block").rmse_deg / 3.0;
         }
     }
     println!("per-block mean RMSE: {sums:?}");

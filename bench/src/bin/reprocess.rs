@@ -34,7 +34,14 @@ async fn main() {
         let t1 = t0.elapsed().as_secs_f64();
         let angles: Vec<(f64, f64, bool)> = joints.iter().map(|j| (j.t, j.angle_deg, j.trusted())).collect();
         let t2 = Instant::now();
-        let f = gonio::validation::analyse(&angles, &encoder, a.name(), "total");
+        let f = gonio::validation::analyse(
+            &angles,
+            &encoder,
+            a.name(),
+            "total",
+            gonio::validation::TimeBase::Shared { max_lag_s: gonio::validation::MAX_SESSION_LAG_S },
+        )
+        .expect("the session validates");
         println!(
             "| {} re-processing ({} pairs from {samples} samples) | {t1:.2} |\n| {} validation ({} repetitions) | {:.2} |",
             a.name(),

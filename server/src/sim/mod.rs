@@ -2,12 +2,14 @@
 //! ([`arm`]), sensors with the LSM6DSO32's errors on it ([`imu`]), the real
 //! firmware running on emulated parts, and two ways out: a recording folder
 //! written faster than real time ([`record`]) and live virtual devices on
-//! pseudo-terminals ([`pty`]).
+//! pseudo-terminals ([`pty`]); [`timing`] holds stored streams against the
+//! truth, for tests of the time base.
 pub mod arm;
 pub mod imu;
 pub mod pty;
 pub mod record;
 pub mod rng;
+pub mod timing;
 
 /// Device ids of a simulated subject's boards: IMU `k` (0 upper, 1 forearm)
 /// and the encoder bridge; the same in recordings and on live ports.

@@ -145,6 +145,8 @@ struct Encoder {
     board: VirtualEncoderBoard,
     arm: Arc<Arm>,
     looping: bool,
+    /// Rig time at the bridge's boot.
+    t0: f64,
 }
 
 impl Board for Encoder {
@@ -152,8 +154,15 @@ impl Board for Encoder {
         self.board.receive(bytes, out)
     }
     fn advance(&mut self, us: u64, out: &mut Vec<u8>) {
-        let (arm, looping) = (self.arm.clone(), self.looping);
-        self.board.advance(us, move |t| arm.flexion(if looping { t.rem_euclid(arm.duration_s) } else { t }).0, out)
+        let (arm, looping, t0) = (self.arm.clone(), self.looping, self.t0);
+        self.board.advance(
+            us,
+            move |t| {
+                let t = t + t0;
+                arm.flexion(if looping { t.rem_euclid(arm.duration_s) } else { t }).0
+            },
+            out,
+        )
     }
 }
 
@@ -252,6 +261,7 @@ fn spawn(
         let mut rng = Rng::new(seed);
         let mut last = Instant::now();
         let mut budget = 0.0f64;
+        let mut carry_ns = 0u128;
         let mut inbuf = [0u8; 512];
         let mut out = Vec::new();
         while !sh.stop.load(Ordering::Acquire) {
@@ -270,13 +280,16 @@ fn spawn(
                                 *sh.slave.lock().unwrap() = Some(p.path.clone());
                                 pty = Some(p);
                             }
-                            // A replugged board powers up afresh.
+                            // A replugged board powers up afresh, its time
+                            // starting now (not at the last loop's start).
                             board = make();
+                            last = Instant::now();
                         }
                     }
                     Ctl::Reboot => {
                         queue.clear();
                         board = make();
+                        last = Instant::now();
                     }
                 }
             }
@@ -293,7 +306,13 @@ fn spawn(
                         Ok(n) => board.receive(&inbuf[..n], &mut out),
                     }
                 }
-                board.advance(elapsed.as_micros().min(100_000) as u64, &mut out);
+                // Whole microseconds, the remainder carried: truncating each
+                // ~1.1 ms step lost ≈ 450 ppm, a clock error no board has. A
+                // thread descheduled for a while catches up (up to a second,
+                // as a board's FIFO would hold), so device time keeps real time.
+                let ns = carry_ns + elapsed.as_nanos();
+                carry_ns = ns % 1000;
+                board.advance(((ns / 1000) as u64).min(1_000_000), &mut out);
                 for &b in &out {
                     if faults.drop_prob > 0.0 && rng.uniform() < faults.drop_prob {
                         sh.counters.dropped.fetch_add(1, Ordering::Relaxed);
@@ -336,22 +355,84 @@ pub struct VirtualRig {
     pub upper: VirtualDevice,
     pub forearm: VirtualDevice,
     pub encoder: VirtualDevice,
+    truth: RigTruth,
+}
+
+/// Clock errors of a rig's devices, parts per million of what the host
+/// reads off them (positive: the device's clock runs fast). `None` keeps
+/// the subject's drawn values (a few tens of ppm after FREQ_FINE).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RigClocks {
+    pub upper_ppm: Option<f64>,
+    pub forearm_ppm: Option<f64>,
+    pub encoder_ppm: Option<f64>,
+}
+
+/// What really happened, for tests that check the host's time base: the
+/// arm the devices measure, on the rig's timeline (true seconds since the
+/// rig started; every device, rebooted or not, samples the arm there).
+#[derive(Clone)]
+pub struct RigTruth {
+    arm: Arc<Arm>,
+    pub started: Instant,
+}
+
+impl RigTruth {
+    fn looped(&self, t: f64) -> (f64, f64) {
+        let shift = if t > 0.0 { t - t.rem_euclid(self.arm.duration_s) } else { 0.0 };
+        (t, shift)
+    }
+
+    /// |ω| of a segment's board at rig time `t`, °/s (whatever the board's
+    /// mounting, the norm is the same).
+    pub fn gyro_norm_dps(&self, seg: Segment, t: f64) -> f64 {
+        let (t, shift) = self.looped(t);
+        self.arm.kinematics_on(seg, t, shift).0.norm().to_degrees()
+    }
+
+    /// The protocol's length: the subject repeats it on this period.
+    pub fn loop_s(&self) -> f64 {
+        self.arm.duration_s
+    }
+
+    /// Rig time now.
+    pub fn now(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    /// The encoder's shaft angle at rig time `t` (before zeroing), degrees.
+    pub fn encoder_deg(&self, t: f64) -> f64 {
+        self.arm.flexion(t.rem_euclid(self.arm.duration_s)).0
+    }
 }
 
 impl VirtualRig {
     /// Starts the subject `seed` repeating the scenario on a loop, with the
     /// devices' links in `dir`.
     pub fn start(dir: &Path, seed: u64, scenario: super::arm::Scenario) -> std::io::Result<VirtualRig> {
+        Self::start_with_clocks(dir, seed, scenario, RigClocks::default())
+    }
+
+    /// As [`start`](Self::start), with the devices' clocks off as given.
+    pub fn start_with_clocks(
+        dir: &Path,
+        seed: u64,
+        scenario: super::arm::Scenario,
+        clocks: RigClocks,
+    ) -> std::io::Result<VirtualRig> {
         std::fs::create_dir_all(dir)?;
         let subject = super::arm::Subject::generate(seed);
         let arm = Arc::new(Arm::new(scenario, subject));
         let root = Rng::new(seed);
-        let imu = |k: u64, seg: Segment| -> Box<dyn FnMut() -> Box<dyn Board> + Send> {
+        let started = Instant::now();
+        let imu = |k: u64, seg: Segment, ppm: Option<f64>| -> Box<dyn FnMut() -> Box<dyn Board> + Send> {
             let arm = arm.clone();
             let mut errors = SensorErrors::generate(&mut root.fork(10 + k));
             errors.gyro_drift_dps_per_rt_s *= arm.scenario.gyro_drift_scale;
+            if let Some(ppm) = ppm {
+                errors.clock_residual_ppm = ppm;
+            }
             let noise = root.fork(20 + k);
-            let started = Instant::now();
             Box::new(move || {
                 // Board time starts at its (re)boot; the arm's timeline is
                 // the real time since the rig started.
@@ -365,10 +446,10 @@ impl VirtualRig {
                 Box::new(BootThenRun { board: b, boot: out })
             })
         };
-        let upper = spawn("upper", dir, imu(0, Segment::Upper))?;
-        let forearm = spawn("forearm", dir, imu(1, Segment::Forearm))?;
+        let upper = spawn("upper", dir, imu(0, Segment::Upper, clocks.upper_ppm))?;
+        let forearm = spawn("forearm", dir, imu(1, Segment::Forearm, clocks.forearm_ppm))?;
         let enc_arm = arm.clone();
-        let ppm = 40.0 * root.fork(30).normal();
+        let ppm = clocks.encoder_ppm.unwrap_or_else(|| 40.0 * root.fork(30).normal());
         let encoder = spawn(
             "encoder",
             dir,
@@ -376,10 +457,17 @@ impl VirtualRig {
                 let mut out = Vec::new();
                 let mut board = VirtualEncoderBoard::new(super::encoder_id(seed), &mut out);
                 board.clock_ppm = ppm;
-                Box::new(BootThenRun { board: Encoder { board, arm: enc_arm.clone(), looping: true }, boot: out })
+                // The bridge's time starts at its (re)boot, the shaft turns
+                // on the rig's timeline.
+                let t0 = started.elapsed().as_secs_f64();
+                Box::new(BootThenRun { board: Encoder { board, arm: enc_arm.clone(), looping: true, t0 }, boot: out })
             }),
         )?;
-        Ok(VirtualRig { dir: dir.to_path_buf(), upper, forearm, encoder })
+        Ok(VirtualRig { dir: dir.to_path_buf(), upper, forearm, encoder, truth: RigTruth { arm, started } })
+    }
+
+    pub fn truth(&self) -> RigTruth {
+        self.truth.clone()
     }
 }
 

@@ -44,6 +44,7 @@ pub struct Server {
     pub addr: std::net::SocketAddr,
     pub store: Store,
     pub cookie: String,
+    pub clock: gonio::clock::Clock,
     _shutdown: tokio::sync::watch::Sender<bool>,
 }
 
@@ -67,7 +68,7 @@ pub async fn server_with(store: Store, auth: gonio::auth::Auth) -> Server {
     let addr = listener.local_addr().unwrap();
     let r = router.clone();
     tokio::spawn(async move { axum::serve(listener, r).await.unwrap() });
-    Server { router, addr, store, cookie, _shutdown: tx }
+    Server { router, addr, store, cookie, clock, _shutdown: tx }
 }
 
 pub async fn call(s: &Server, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
