@@ -12,15 +12,14 @@ use std::time::Duration;
 use gonio_firmware::fusion::Algorithm;
 use gonio_firmware::processing::ProcessingSetup;
 use gonio_firmware::protocol::{sample_flags as sf, Command, DeviceKind, Report, Role};
-use gonio_firmware::time::TickUnwrapper;
 use serde_json::{json, Value};
 use tokio::sync::{broadcast, mpsc, oneshot, watch};
 
 use crate::clock::Clock;
 use crate::device::link::{self, Link, LinkEvent};
 use crate::device::DeviceStatus;
-use crate::pipeline::sync::ClockSync;
-use crate::pipeline::{method_by_name, BoardSample, Pipeline, Q};
+use crate::pipeline::stream::{BoardStream, DeviceClock, RawSample, SeqTracker};
+use crate::pipeline::{method_by_name, BoardSample, Pipeline};
 use crate::recorder::{self, RecMsg, Recorder};
 use crate::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
 use crate::store::{NewSession, Record, Store};
@@ -140,9 +139,12 @@ struct Device {
     role: Option<Role>,
     setup: Option<ProcessingSetup>,
     config_json: Option<Value>,
-    unwrap: TickUnwrapper,
-    sync: ClockSync,
-    last_seq: Option<u32>,
+    /// The device's clock on the host's time base.
+    clock: DeviceClock,
+    /// An IMU board's samples through the stage re-processing shares.
+    stream: BoardStream,
+    /// The encoder bridge's sequence numbers.
+    encoder_seq: SeqTracker,
     /// Device-time window for the rate figure.
     rate_window: (f64, f64, u64),
     gyro_waiter: Option<Reply<Value>>,
@@ -152,66 +154,11 @@ struct Device {
     /// samples still arriving belong to the filter run before, which the
     /// recording cannot replay.
     awaiting_restart: bool,
-    /// Heading continuity across filter restarts (see [`HeadingContinuity`]).
-    heading: HeadingContinuity,
     /// Raw samples given to the current recording.
     recorded: u64,
 }
 
-/// A board's filter starts its heading from nothing at every (re)start:
-/// at Start, after a replug, on a new algorithm. Without a magnetometer the
-/// new heading is arbitrary, and every orientation-based estimate across
-/// the restart would jump. The hub turns the restarted board's orientations
-/// about the vertical so that its first new one continues its last old one
-/// (exact when the board is still across the restart, as at Start from
-/// rest; approximate when it moved during the gap).
-/// A restart after a longer gap than this carries the heading only
-/// approximately (a limb turns by degrees in that time).
-const MAX_CONTINUITY_GAP_S: f64 = 0.3;
-
-#[derive(Clone, Copy, Debug, Default)]
-struct HeadingContinuity {
-    offset_rad: f64,
-    last: Option<Q>,
-    last_t: f64,
-    /// This sample is the first of a new filter run (its sequence number
-    /// went back: the board restarts both together at Start).
-    restarted: bool,
-}
-
-impl HeadingContinuity {
-    /// The sample's orientation, turned; and whether a restart just now
-    /// came after a gap long enough for the arm to have moved.
-    fn apply(&mut self, t: f64, q: Q) -> (Q, bool) {
-        let turn = |o: f64| Q::from_axis_angle(&nalgebra::Vector3::z_axis(), o);
-        let mut uncertain = false;
-        if std::mem::take(&mut self.restarted) {
-            if let Some(last) = self.last {
-                let d = last * (turn(self.offset_rad) * q).inverse();
-                self.offset_rad += 2.0 * d.k.atan2(d.w);
-                uncertain = t - self.last_t > MAX_CONTINUITY_GAP_S;
-            }
-        }
-        let q = turn(self.offset_rad) * q;
-        self.last = Some(q);
-        self.last_t = t;
-        (q, uncertain)
-    }
-}
-
 impl Device {
-    /// Counts samples lost on the line from the sequence numbers.
-    fn note_seq(&mut self, seq: u32) {
-        if let Some(last) = self.last_seq {
-            let gap = seq.wrapping_sub(last).wrapping_sub(1);
-            // A huge "gap" is a restarted board, not a loss.
-            if gap > 0 && gap < 1_000_000 {
-                self.status.dropped_samples += u64::from(gap);
-            }
-        }
-        self.last_seq = Some(seq);
-    }
-
     /// The rate figure, over device time, refreshed every ~2 s.
     fn note_rate(&mut self, t_dev: f64) {
         let w = &mut self.rate_window;
@@ -376,14 +323,13 @@ impl Hub {
                         role: None,
                         setup: None,
                         config_json: None,
-                        unwrap: TickUnwrapper::new(),
-                        sync: ClockSync::new(),
-                        last_seq: None,
+                        clock: DeviceClock::default(),
+                        stream: BoardStream::live(),
+                        encoder_seq: SeqTracker::default(),
                         rate_window: (0.0, 0.0, 0),
                         gyro_waiter: None,
                         freq: None,
                         awaiting_restart: false,
-                        heading: HeadingContinuity::default(),
                         recorded: 0,
                     },
                 );
@@ -721,12 +667,12 @@ impl Hub {
                     "gyro_bias": c.calibration.gyro_bias, "accel_matrix": c.calibration.accel_matrix,
                     "accel_offset": c.calibration.accel_offset,
                 }));
-                // A new acquisition: its clock starts over. Its sequence
-                // numbers do too, but `last_seq` is kept: the first sample
-                // numbered below it is how a restarted filter (at an
-                // arbitrary heading) is told from a Config on request.
-                d.unwrap = TickUnwrapper::new();
-                d.sync.restart();
+                // A new acquisition: its clock starts over (its rate is kept:
+                // the same oscillator). Its sequence numbers do too, but the
+                // stream keeps the last one: the first sample numbered below
+                // it is how a restarted filter (at an arbitrary heading) is
+                // told from a Config on request.
+                d.clock.restart();
             }
             Report::Sample(s) => self.sample(port, s, host_s),
             Report::Encoder(e) => self.encoder_sample(port, e, host_s),
@@ -780,19 +726,21 @@ impl Hub {
     fn sample(&mut self, port: &str, s: gonio_firmware::protocol::Sample, host_s: f64) {
         let Some(d) = self.devices.get_mut(port) else { return };
         let Some(setup) = d.setup else { return };
-        // The first sample of a new acquisition (its numbers start again):
-        // the filter restarted at an arbitrary heading, and samples still in
-        // flight from before are behind us.
-        if d.last_seq.is_none_or(|last| s.seq <= last) {
-            d.heading.restarted = true;
-            d.awaiting_restart = false;
-        }
-        d.note_seq(s.seq);
         if s.flags & sf::TICKS_VALID == 0 {
+            // Not placeable in time, so neither stored nor used; it still
+            // tells a new filter run and losses.
+            let (restarted, lost) = d.stream.note(s.seq);
+            d.awaiting_restart &= !restarted;
+            d.status.dropped_samples += u64::from(lost);
             return;
         }
-        let t_dev = gonio_firmware::time::seconds(d.unwrap.unwrap(s.ticks), setup.freq_fine);
-        let t = crate::pipeline::quantize_time(d.sync.observe(t_dev, host_s));
+        let (t_dev, t) = d.clock.imu_time(s.ticks, setup.freq_fine, host_s);
+        let raw = RawSample { t, seq: s.seq, ticks: s.ticks, flags: s.flags, gyro: s.gyro, accel: s.accel };
+        let step = d.stream.push(&raw, s.quat, &setup);
+        // The first sample of a new acquisition: samples still in flight
+        // from before are behind us.
+        d.awaiting_restart &= !step.restarted;
+        d.status.dropped_samples += u64::from(step.lost);
         d.note_rate(t_dev);
         if let Some(f) = &mut d.freq {
             f.1 = t_dev;
@@ -814,16 +762,10 @@ impl Hub {
                 d.recorded += 1;
             }
         }
-        if s.flags & (sf::GYRO_VALID | sf::ACCEL_VALID) != sf::GYRO_VALID | sf::ACCEL_VALID {
-            return;
-        }
-        let (g, a) = setup.physical(s.gyro, s.accel);
-        let mut bs = BoardSample::new(t, s.quat, g, a);
-        let (q, uncertain) = d.heading.apply(t, bs.q);
-        bs.q = q;
-        if uncertain {
+        if step.heading_uncertain {
             self.pipeline.method.heading_uncertain();
         }
+        let Some(bs) = step.sample else { return };
         match role {
             Some(Role::UpperArm) => self.pipeline.pairer.push_upper(bs),
             Some(Role::Forearm) => self.pipeline.pairer.push_forearm(bs),
@@ -843,7 +785,7 @@ impl Hub {
                 // one (the board that restarted first has a few; its filter
                 // ran on them, the joint pipeline did not).
                 let board = |r: Role| self.devices.values().find(|d| d.role == Some(r));
-                let offset = |r: Role| board(r).map_or(0.0, |d| d.heading.offset_rad);
+                let offset = |r: Role| board(r).map_or(0.0, |d| d.stream.heading_offset_rad());
                 let skip = |r: Role| board(r).map_or(0, |d| d.recorded.saturating_sub(u64::from(role == Some(r))));
                 let state = json!({
                     "method": self.pipeline.method.state(),
@@ -894,9 +836,8 @@ impl Hub {
 
     fn encoder_sample(&mut self, port: &str, e: gonio_firmware::protocol::EncoderSample, host_s: f64) {
         let Some(d) = self.devices.get_mut(port) else { return };
-        d.note_seq(e.seq);
-        let t_dev = d.unwrap.unwrap(e.time_us) as f64 * 1e-6;
-        let t = crate::pipeline::quantize_time(d.sync.observe(t_dev, host_s));
+        d.status.dropped_samples += u64::from(d.encoder_seq.next(e.seq).1);
+        let (t_dev, t) = d.clock.encoder_time(e.time_us, host_s);
         d.note_rate(t_dev);
         let deg = gonio_firmware::encoder::position_degrees(e.position);
         if let Some(r) = &self.recording {
@@ -958,35 +899,5 @@ impl Hub {
         };
         self.publish(json!({ "type": "status", "status": snap }));
         let _ = self.snapshot.send(snap);
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::pipeline::V;
-
-    #[test]
-    fn a_restarted_filter_continues_the_heading_it_had() {
-        let mut h = HeadingContinuity::default();
-        let pose =
-            |deg: f64| Q::from_axis_angle(&V::z_axis(), deg.to_radians()) * Q::from_scaled_axis(V::new(0.4, -0.2, 0.0));
-        // The old filter run: heading 30° and turning.
-        for k in 0..10 {
-            let q = pose(30.0 + f64::from(k));
-            assert!(h.apply(f64::from(k) * 0.01, q).0.angle_to(&q) < 1e-12, "no restart, no change");
-        }
-        // Restart: the new filter starts at an arbitrary heading (−80°)
-        // for the same physical pose (the board was still).
-        h.restarted = true;
-        let (out, uncertain) = h.apply(0.1, pose(-80.0 + 9.0));
-        assert!(out.angle_to(&pose(39.0)) < 1e-9, "{}", out.angle_to(&pose(39.0)));
-        assert!(!uncertain, "a 10 ms gap");
-        // And the next samples follow, turned the same way.
-        let next = h.apply(0.11, pose(-80.0 + 12.0)).0;
-        assert!(next.angle_to(&pose(42.0)) < 1e-9);
-        // A restart after a second's gap (a replug) is flagged.
-        h.restarted = true;
-        assert!(h.apply(1.2, pose(0.0)).1);
     }
 }

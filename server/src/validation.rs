@@ -412,8 +412,8 @@ pub async fn reprocess_session(
     id: i64,
     algorithm: Option<Algorithm>,
 ) -> Result<Vec<crate::pipeline::JointSample>, String> {
-    use gonio_firmware::processing::{ProcessingSetup, SampleProcessor};
-    use gonio_firmware::protocol::sample_flags as sf;
+    use crate::pipeline::stream::{BoardStream, RawSample};
+    use gonio_firmware::processing::ProcessingSetup;
     let session = store.session(id).await.map_err(|e| e.to_string())?;
     let mut method = method_by_name(&session.method).ok_or_else(|| format!("unknown method `{}`", session.method))?;
     let stored: serde_json::Value =
@@ -437,26 +437,19 @@ pub async fn reprocess_session(
             }
             None => recorded,
         };
-        let mut proc = SampleProcessor::new(setup);
-        let turn =
-            crate::pipeline::Q::from_axis_angle(&nalgebra::Vector3::z_axis(), offsets[stream].as_f64().unwrap_or(0.0));
+        let offset = offsets[stream].as_f64().unwrap_or(0.0);
+        let mut board = BoardStream::replay(setup, offset);
         let skip = skips[stream].as_u64().unwrap_or(0) as usize;
         let mut out = Vec::new();
         for (k, r) in store.read_stream(id, stream).await.map_err(|e| e.to_string())?.into_iter().enumerate() {
             let crate::store::Record::Imu(x) = r else { continue };
-            let valid = |bit: u8| x.flags & bit != 0;
-            let p = proc.process(
-                valid(sf::TICKS_VALID).then_some(x.ticks),
-                valid(sf::GYRO_VALID).then_some(x.gyro),
-                valid(sf::ACCEL_VALID).then_some(x.accel),
-            );
+            let raw = RawSample { t: x.t, seq: x.seq, ticks: x.ticks, flags: x.flags, gyro: x.gyro, accel: x.accel };
+            // The orientation is the replay's own: the board's code again.
+            let step = board.push(&raw, [1.0, 0.0, 0.0, 0.0], &setup);
             // The board's filter ran on every sample; the joint pipeline
             // only on those after it started.
-            if k >= skip && valid(sf::TICKS_VALID) && valid(sf::GYRO_VALID) && valid(sf::ACCEL_VALID) {
-                let (g, a) = setup.physical(x.gyro, x.accel);
-                let mut b = BoardSample::new(x.t, p.quat.to_array(), g, a);
-                b.q = turn * b.q;
-                out.push(b);
+            if let (true, Some(b)) = (k >= skip, step.sample) {
+                out.push((b, step.heading_uncertain));
             }
         }
         streams.push(out);
@@ -467,12 +460,17 @@ pub async fn reprocess_session(
     let (mut i, mut j) = (0, 0);
     let mut joints = Vec::new();
     while i < upper.len() || j < forearm.len() {
-        let take_upper = j >= forearm.len() || (i < upper.len() && upper[i].t <= forearm[j].t);
+        let take_upper = j >= forearm.len() || (i < upper.len() && upper[i].0.t <= forearm[j].0.t);
+        let (sample, uncertain) = if take_upper { upper[i] } else { forearm[j] };
+        // As live: a heading carried across a gap is said before the sample.
+        if uncertain {
+            pipeline.method.heading_uncertain();
+        }
         if take_upper {
-            pipeline.pairer.push_upper(upper[i]);
+            pipeline.pairer.push_upper(sample);
             i += 1;
         } else {
-            pipeline.pairer.push_forearm(forearm[j]);
+            pipeline.pairer.push_forearm(sample);
             j += 1;
         }
         pipeline.step(&mut joints);

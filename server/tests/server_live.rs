@@ -139,7 +139,9 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
     rig.forearm.replug();
     wait_streaming(&s, 3).await;
 
+    let replugged_at = s.clock.now();
     // Bit flips on the upper arm's line for a second.
+    let noise_from = s.clock.now();
     rig.upper.set_faults(LineFaults { flip_prob: 0.001, ..LineFaults::default() });
     tokio::time::sleep(Duration::from_secs(1)).await;
     rig.upper.set_faults(LineFaults::default());
@@ -166,5 +168,29 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
     // Every upper sample that survived the noise is intact and in order.
     let seqs = imu_seqs(&s.store.read_stream(session, "upper").await.unwrap());
     assert!(seqs.windows(2).all(|w| w[1] > w[0]));
+    // Re-processing goes through the same per-board stage as the live
+    // pipeline: the forearm's filter restarted at the replug (the replay
+    // restarts there too) and its heading was carried across the gap (so
+    // is the replay's), and the angles come out the same, bit for bit, up
+    // to the line noise (the board's filter ran on the frames the noise
+    // then destroyed; a replay cannot).
+    let live: Vec<_> = s
+        .store
+        .read_stream(session, "joint")
+        .await
+        .unwrap()
+        .into_iter()
+        .filter_map(|r| if let Record::Joint(j) = r { Some(j) } else { None })
+        .collect();
+    let offline = gonio::validation::reprocess_session(&s.store, session, None).await.unwrap();
+    assert_eq!(offline.len(), live.len(), "offline {} vs live {}", offline.len(), live.len());
+    let exact = live.iter().take_while(|j| j.t < noise_from).count();
+    let after_replug = live[..exact].iter().filter(|j| j.t > replugged_at - 1.0).count();
+    assert!(after_replug > 100, "{after_replug} joint angles between the replug and the noise");
+    for (k, (o, l)) in offline.iter().zip(&live).take(exact).enumerate() {
+        assert_eq!(o.t.to_bits(), l.t.to_bits(), "joint {k}");
+        assert_eq!((o.angle_deg as f32).to_bits(), l.angle_deg.to_bits(), "joint {k} at {}", l.t);
+        assert_eq!(o.flags, l.flags, "joint {k}");
+    }
     drop(rig);
 }

@@ -1,7 +1,8 @@
 //! The joint-angle pipeline, the same code live (fed by the device
 //! manager) and offline (fed by stored or recorded samples):
 //!
-//! 1. [`sync`]: each board's timestamps onto the host time base;
+//! 1. [`stream`]: each board's samples onto the host time base ([`sync`]),
+//!    its filter restarts found, its heading carried across them, in units;
 //! 2. [`Pairer`]: the upper-arm orientation interpolated (slerp) at each
 //!    forearm sample's time (the thesis paired samples within one period);
 //! 3. a [`JointMethod`] turns the pair into angles: [`total::Total`] is the
@@ -11,6 +12,7 @@
 //!    angle on the estimated hinge axis, drift-free.
 
 pub mod flexion;
+pub mod stream;
 pub mod sync;
 pub mod total;
 
