@@ -21,7 +21,7 @@ use crate::device::DeviceStatus;
 use crate::pipeline::stream::{BoardStream, DeviceClock, RawSample, SeqTracker};
 use crate::pipeline::{method_by_name, BoardSample, Pipeline};
 use crate::recorder::{self, RecMsg, Recorder};
-use crate::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
+use crate::store::chunk::{EncoderRecord, JointRecord};
 use crate::store::{NewSession, Record, Store};
 
 /// How the server sets up every IMU board it finds.
@@ -757,8 +757,7 @@ impl Hub {
                 _ => None,
             };
             if let Some(stream) = stream {
-                let rec = ImuRecord { t, seq: s.seq, ticks: s.ticks, flags: s.flags, gyro: s.gyro, accel: s.accel };
-                let _ = r.recorder.tx.send(RecMsg::Row { stream, record: Record::Imu(rec) });
+                let _ = r.recorder.tx.send(RecMsg::Row { stream, record: Record::Imu(raw) });
                 d.recorded += 1;
             }
         }

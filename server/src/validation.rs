@@ -412,7 +412,7 @@ pub async fn reprocess_session(
     id: i64,
     algorithm: Option<Algorithm>,
 ) -> Result<Vec<crate::pipeline::JointSample>, String> {
-    use crate::pipeline::stream::{BoardStream, RawSample};
+    use crate::pipeline::stream::BoardStream;
     use gonio_firmware::processing::ProcessingSetup;
     let session = store.session(id).await.map_err(|e| e.to_string())?;
     let mut method = method_by_name(&session.method).ok_or_else(|| format!("unknown method `{}`", session.method))?;
@@ -442,8 +442,7 @@ pub async fn reprocess_session(
         let skip = skips[stream].as_u64().unwrap_or(0) as usize;
         let mut out = Vec::new();
         for (k, r) in store.read_stream(id, stream).await.map_err(|e| e.to_string())?.into_iter().enumerate() {
-            let crate::store::Record::Imu(x) = r else { continue };
-            let raw = RawSample { t: x.t, seq: x.seq, ticks: x.ticks, flags: x.flags, gyro: x.gyro, accel: x.accel };
+            let crate::store::Record::Imu(raw) = r else { continue };
             // The orientation is the replay's own: the board's code again.
             let step = board.push(&raw, [1.0, 0.0, 0.0, 0.0], &setup);
             // The board's filter ran on every sample; the joint pipeline

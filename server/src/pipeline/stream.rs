@@ -139,9 +139,9 @@ pub struct BoardStream {
     replay: Option<SampleProcessor>,
 }
 
-/// One sample as the board sent it (and as the recorder stores it), on the
-/// host's time base.
-#[derive(Clone, Copy, Debug)]
+/// One sample as the board sent it, on the host's time base (the recorder
+/// stores it as it is: `store::chunk::ImuRecord`).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RawSample {
     pub t: f64,
     pub seq: u32,

@@ -22,15 +22,9 @@ pub enum Kind {
     Joint = 3,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ImuRecord {
-    pub t: f64,
-    pub seq: u32,
-    pub ticks: u32,
-    pub flags: u8,
-    pub gyro: [i16; 3],
-    pub accel: [i16; 3],
-}
+/// An IMU board's sample as stored: what the board sent, on the host's
+/// time base, exactly what the per-board stage takes (live and replayed).
+pub type ImuRecord = crate::pipeline::stream::RawSample;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EncoderRecord {
