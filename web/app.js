@@ -474,11 +474,14 @@ async function loadProgress() {
   const best = Math.max(1, ...v.items.map((x) => (x.range_of_motion ? x.range_of_motion.rom_deg : 0)));
   $("progress").innerHTML = v.items.map((x) => {
     const r = x.range_of_motion;
-    const bar = r ? `<span class="bar" style="width:${(100 * r.rom_deg) / best}%"></span>` : "";
+    // The width is set below through the CSSOM: the page's Content-Security-
+    // Policy allows no inline style attributes.
+    const bar = r ? `<span class="bar" data-width="${(100 * r.rom_deg) / best}"></span>` : "";
     return `<tr><td>${x.session_id}</td><td>${escapeHtml(x.started_at.slice(0, 10))}</td>` +
       `<td>${escapeHtml(x.configuration)} ${x.inclination_deg}°</td><td>${r ? fmt(r.min_deg, 0) + "°" : "–"}</td>` +
       `<td>${r ? fmt(r.max_deg, 0) + "°" : "–"}</td><td class="rom-cell">${r ? fmt(r.rom_deg, 0) + "°" : "–"} ${bar}</td></tr>`;
   }).join("") || `<tr><td colspan="6" class="sub">No sessions yet.</td></tr>`;
+  for (const b of $("progress").querySelectorAll(".bar[data-width]")) b.style.width = `${b.dataset.width}%`;
 }
 
 // ---- account, tokens, administration ----------------------------------

@@ -243,6 +243,12 @@ struct ServeArgs {
     /// non-loopback --bind.
     #[arg(long)]
     behind_tls_proxy: bool,
+    /// A name (`host[:port]`, as the browser's address bar has it) by which
+    /// the proxy reaches this server (repeatable). Requests for any other
+    /// host are refused; without --behind-tls-proxy the bound address and,
+    /// on loopback, `localhost` are the names.
+    #[arg(long = "public-host", value_name = "HOST")]
+    public_hosts: Vec<String>,
     /// Cap the database at this many MiB: beyond it recordings are kept in
     /// memory and reported as "disk full" until space is freed (deleting
     /// sessions frees it), instead of filling the computer's disk.
@@ -554,9 +560,19 @@ fn serve(args: ServeArgs) -> Result<(), String> {
         let _ = store.purge_login_sessions(gonio::auth::unix_now()).await;
         let setup =
             if store.user_count().await.map_err(|e| e.to_string())? == 0 { Some(auth.arm_setup()) } else { None };
-        let state = gonio::api::AppState { hub: hub.clone(), store, port_dirs, shutdown, auth };
         let web = args.web.clone().unwrap_or_else(default_web);
         let listener = tokio::net::TcpListener::bind(args.bind).await.map_err(|e| format!("{}: {e}", args.bind))?;
+        let bound = listener.local_addr().map_err(|e| e.to_string())?;
+        // Behind the proxy the names are the public ones, which only the
+        // operator knows: without them the Host is not checked.
+        let hosts = if args.behind_tls_proxy && args.public_hosts.is_empty() {
+            println!("  warning: behind a TLS proxy without --public-host: requests for any host name are answered");
+            Vec::new()
+        } else {
+            gonio::api::guard::hosts_for(bound, &args.public_hosts)
+        };
+        let state =
+            gonio::api::AppState { hub: hub.clone(), store, port_dirs, shutdown, auth, hosts: std::sync::Arc::new(hosts) };
         println!("gonio serve: http://{} (database {}, dashboard {})", args.bind, db.display(), web.display());
         if args.simulate {
             println!("  virtual devices connected (a simulated subject repeats the validation protocol)");

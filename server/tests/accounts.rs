@@ -177,23 +177,30 @@ async fn failed_logins_are_limited_and_audited() {
     let (r, store, _t) = setup().await;
     gonio::auth::create_user(&store, "ana", PASSWORD, "therapist").await.unwrap();
     gonio::auth::create_user(&store, "bruno", PASSWORD, "therapist").await.unwrap();
-    for _ in 0..5 {
+    let free = gonio::auth::limiter::FREE_FAILURES + 1;
+    for _ in 0..free {
         assert_eq!(login(&r, "ana", "wrong password!").await, Err(StatusCode::UNAUTHORIZED));
     }
-    // Locked out now, even with the right password; Retry-After says how long.
+    // That account from this address waits now, even with the right
+    // password; Retry-After says how long: a growing delay, not a block.
     let (st, h, v) =
         send(&r, "POST", "/api/login", &[], Some(json!({ "username": "ana", "password": PASSWORD }))).await;
     assert_eq!(st, StatusCode::TOO_MANY_REQUESTS, "{v}");
-    assert!(h["retry-after"].to_str().unwrap().parse::<u64>().unwrap() > 60);
-    // Another account is not.
+    let wait: u64 = h["retry-after"].to_str().unwrap().parse().unwrap();
+    assert_eq!(wait, 1, "the first delay");
+    // Another account is not held up.
     assert!(login(&r, "bruno", PASSWORD).await.is_ok());
+    // After the delay the right password works, and clears the count.
+    tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
+    assert!(login(&r, "ana", PASSWORD).await.is_ok());
+    assert_eq!(login(&r, "ana", "wrong password!").await, Err(StatusCode::UNAUTHORIZED));
     // An unknown username gets the same answer as a wrong password.
     assert_eq!(login(&r, "nobody", PASSWORD).await, Err(StatusCode::UNAUTHORIZED));
     let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM audit_log WHERE action = 'login.failed'")
         .fetch_one(store.pool())
         .await
         .unwrap();
-    assert_eq!(n, 6);
+    assert_eq!(n, i64::from(free) + 2);
 }
 
 #[tokio::test]

@@ -72,32 +72,56 @@ pub async fn login(
     ClientAddr(addr): ClientAddr,
     Body(r): Body<LoginReq>,
 ) -> ApiResult<Response> {
-    if let Err(wait) = s.auth.limiter().check(&r.username, addr) {
-        let mut res = ApiError::new(
-            StatusCode::TOO_MANY_REQUESTS,
-            format!("too many failed logins for this account or address; try again in {} min", wait.div_ceil(60)),
-        )
-        .into_response();
-        res.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(wait));
-        return Ok(res);
+    // Counted before anything is hashed: a burst gets its share of
+    // attempts and `429` for the rest at once.
+    let attempt = match s.auth.limiter().begin(&r.username, addr) {
+        Ok(a) => a,
+        Err(wait) => return Ok(too_many("too many login attempts for this account from this address", wait)),
+    };
+    let detail = addr.map(|a| a.to_string()).unwrap_or_default();
+    // A name no account can have is refused without hashing anything (it
+    // tells an attacker nothing: no account has it).
+    if auth::check_username(&r.username).is_err() {
+        s.auth.limiter().failed(attempt);
+        record_anonymous(&s, &r.username, "login.failed", detail).await?;
+        return Err(ApiError::unauthorized("wrong username or password"));
     }
     let found = s.store.user_with_hash(&r.username).await?;
     let hash = found.as_ref().map_or_else(|| auth::password::decoy().to_string(), |(_, h)| h.clone());
-    let ok = auth::verify_password(r.password, hash).await;
+    let Ok(ok) = auth::verify_password(r.password, hash).await else {
+        s.auth.limiter().abandoned(attempt);
+        return Ok(busy());
+    };
     match found {
         Some((user, _)) if ok && !user.disabled => {
-            s.auth.limiter().succeeded(&r.username);
+            s.auth.limiter().succeeded(attempt);
             let who = Principal::new(user.clone(), Via::Session, String::new(), None);
-            record(&s, &who, "login", None, None, addr.map(|a| a.to_string()).unwrap_or_default()).await?;
+            record(&s, &who, "login", None, None, detail).await?;
             logged_in(&s, user, StatusCode::OK).await
         }
         _ => {
-            s.auth.limiter().failed(&r.username, addr);
-            let detail = addr.map(|a| a.to_string()).unwrap_or_default();
+            s.auth.limiter().failed(attempt);
             record_anonymous(&s, &r.username, "login.failed", detail).await?;
             Err(ApiError::unauthorized("wrong username or password"))
         }
     }
+}
+
+/// `429` with `Retry-After`.
+fn too_many(what: &str, wait: u64) -> Response {
+    let when = if wait < 90 { format!("{wait} s") } else { format!("{} min", wait.div_ceil(60)) };
+    let mut res = ApiError::new(StatusCode::TOO_MANY_REQUESTS, format!("{what}; try again in {when}")).into_response();
+    res.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(wait));
+    res
+}
+
+/// `503` with `Retry-After: 1`: every hashing slot is taken.
+fn busy() -> Response {
+    let mut res =
+        ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "the server is busy checking passwords; try again in a moment")
+            .into_response();
+    res.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(1u64));
+    res
 }
 
 #[utoipa::path(post, path = "/logout", tag = "accounts", responses((status = 200, description = "Logged out; the cookie is cleared", body = serde_json::Value)))]
@@ -133,20 +157,19 @@ pub async fn setup(
     if s.store.user_count().await? > 0 {
         return Err(ApiError::conflict("the server has accounts already; log in"));
     }
-    if s.auth.limiter().check("(setup)", addr).is_err() {
-        return Err(ApiError::new(
-            StatusCode::TOO_MANY_REQUESTS,
-            "too many wrong setup secrets; restart the server for a new one",
-        ));
-    }
     // Check the account first, so a typo in the password does not use up
     // the secret.
     auth::check_username(&r.username).map_err(ApiError::unprocessable)?;
     auth::password::check_policy(&r.password).map_err(ApiError::unprocessable)?;
+    let attempt = match s.auth.setup_limiter().begin("(setup)", addr) {
+        Ok(a) => a,
+        Err(wait) => return Ok(too_many("too many wrong setup secrets from this address", wait)),
+    };
     if !s.auth.take_setup(r.token.trim()) {
-        s.auth.limiter().failed("(setup)", addr);
+        s.auth.setup_limiter().failed(attempt);
         return Err(ApiError::forbidden("wrong or used setup secret (see the server's console)"));
     }
+    s.auth.setup_limiter().succeeded(attempt);
     let user = auth::create_user(&s.store, &r.username, &r.password, "admin").await.map_err(create_error)?;
     let who = Principal::new(user.clone(), Via::Session, String::new(), None);
     record(&s, &who, "setup", None, None, "first admin account").await?;
@@ -169,13 +192,28 @@ pub struct PasswordReq {
 #[utoipa::path(put, path = "/me/password", tag = "accounts", request_body = PasswordReq, responses((status = 200, description = "Changed; every other login of the account ends, this one is renewed", body = serde_json::Value), (status = 403, description = "Wrong current password", body = super::error::ErrorBody), (status = 422, description = "New password refused", body = super::error::ErrorBody)))]
 pub async fn change_password(
     State(s): State<AppState>,
+    ClientAddr(addr): ClientAddr,
     Extension(who): Extension<Principal>,
     Body(r): Body<PasswordReq>,
 ) -> ApiResult<Response> {
+    // A stolen login must not become a way to guess the password: the
+    // current one is limited like a login (its own count) and audited.
+    let key = format!("(current password) {}", who.user.username);
+    let attempt = match s.auth.limiter().begin(&key, addr) {
+        Ok(a) => a,
+        Err(wait) => return Ok(too_many("too many wrong current passwords", wait)),
+    };
     let (_, hash) = s.store.user_with_hash(&who.user.username).await?.ok_or(StoreError::NotFound)?;
-    if !auth::verify_password(r.current, hash).await {
+    let Ok(ok) = auth::verify_password(r.current, hash).await else {
+        s.auth.limiter().abandoned(attempt);
+        return Ok(busy());
+    };
+    if !ok {
+        s.auth.limiter().failed(attempt);
+        record(&s, &who, "user.password.failed", None, None, "wrong current password").await?;
         return Err(ApiError::forbidden("the current password is wrong"));
     }
+    s.auth.limiter().succeeded(attempt);
     let hash = auth::new_password_hash(&r.new).await.map_err(ApiError::unprocessable)?;
     let user = s.store.update_user(who.user.id, None, None, Some(&hash)).await?;
     record(&s, &who, "user.password", None, None, "own password").await?;
@@ -251,6 +289,22 @@ pub async fn update_user(
     let detail = format!("{}: {}", user.username, what.into_iter().flatten().collect::<Vec<_>>().join(", "));
     record(&s, &who, "user.update", None, None, detail).await?;
     Ok(Json(json!(user)))
+}
+
+#[utoipa::path(post, path = "/users/{id}/unlock", tag = "accounts", params(("id" = i64, Path, description = "Account id")), responses((status = 200, description = "`{addresses}`: how many addresses had to wait before trying this account again; none has to now", body = serde_json::Value), (status = 403, description = "Not an admin", body = super::error::ErrorBody), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
+pub async fn unlock_user(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Value>> {
+    require_admin(&who)?;
+    let user = s.store.user(id).await.map_err(|e| match e {
+        StoreError::NotFound => ApiError::not_found(format!("account {id} not found")),
+        e => e.into(),
+    })?;
+    let n = s.auth.limiter().unlock(&user.username);
+    record(&s, &who, "user.unlock", None, None, format!("{}: {n} waiting addresses", user.username)).await?;
+    Ok(Json(json!({ "addresses": n })))
 }
 
 #[utoipa::path(get, path = "/tokens", tag = "accounts", responses((status = 200, description = "`{items}`: your API tokens (never their secrets)", body = serde_json::Value)))]

@@ -46,6 +46,40 @@ pub async fn guard(State(s): State<AppState>, mut req: Request, next: Next) -> R
 }
 
 /// The login cookie's secret, if the request carries one.
+/// Refuses a request for a host name this server is not (DNS rebinding: a
+/// page on `evil.example` whose name resolves to 127.0.0.1 would otherwise
+/// be same-origin with itself and reach the API).
+pub async fn known_host(State(s): State<AppState>, req: Request, next: Next) -> Response {
+    if !s.hosts.is_empty() {
+        let host = req.headers().get(header::HOST).and_then(|v| v.to_str().ok()).map(str::to_ascii_lowercase);
+        if !host.as_ref().is_some_and(|h| s.hosts.contains(h)) {
+            return ApiError::new(
+                axum::http::StatusCode::MISDIRECTED_REQUEST,
+                format!("this server is not `{}`: open it at {}", host.unwrap_or_default(), s.hosts.join(" or ")),
+            )
+            .into_response();
+        }
+    }
+    next.run(req).await
+}
+
+/// The `Host` values of a server listening on `bind` (and, behind a TLS
+/// proxy, of the public names it is reached by).
+pub fn hosts_for(bind: std::net::SocketAddr, public: &[String]) -> Vec<String> {
+    let port = bind.port();
+    let mut v = vec![format!("{}:{port}", bind.ip()).to_ascii_lowercase()];
+    if let std::net::IpAddr::V6(ip) = bind.ip() {
+        v.push(format!("[{ip}]:{port}"));
+    }
+    if bind.ip().is_loopback() {
+        v.extend([format!("localhost:{port}"), format!("127.0.0.1:{port}"), format!("[::1]:{port}")]);
+    }
+    v.extend(public.iter().map(|h| h.to_ascii_lowercase()));
+    v.sort();
+    v.dedup();
+    v
+}
+
 pub fn session_cookie(h: &HeaderMap) -> Option<&str> {
     h.get_all(header::COOKIE)
         .iter()
@@ -92,9 +126,14 @@ fn same_origin(h: &HeaderMap, behind_proxy: bool) -> Result<(), ApiError> {
         .flatten()
         .or_else(|| h.get(header::HOST))
         .and_then(|v| v.to_str().ok());
+    // The dashboard is served over http on loopback, https behind the proxy.
+    let scheme = if behind_proxy { "https" } else { "http" };
     match h.get(header::ORIGIN).map(|v| v.to_str().unwrap_or("")) {
         Some(origin) => {
-            let authority = origin.split_once("://").map(|(_, a)| a.trim_end_matches('/'));
+            let authority = origin
+                .split_once("://")
+                .filter(|(s, _)| s.eq_ignore_ascii_case(scheme))
+                .map(|(_, a)| a.trim_end_matches('/'));
             match (authority, host) {
                 (Some(a), Some(h)) if a.eq_ignore_ascii_case(h) => Ok(()),
                 _ => Err(ApiError::forbidden(format!(
@@ -129,6 +168,15 @@ mod tests {
         );
         assert!(same_origin(&headers(&[("host", "127.0.0.1:8080"), ("origin", "http://evil.example")]), false).is_err());
         assert!(same_origin(&headers(&[("host", "127.0.0.1:8080"), ("origin", "null")]), false).is_err());
+        // The scheme counts: another scheme is another origin.
+        assert!(
+            same_origin(&headers(&[("host", "127.0.0.1:8080"), ("origin", "ftp://127.0.0.1:8080")]), false).is_err()
+        );
+        assert!(
+            same_origin(&headers(&[("host", "gonio.clinic"), ("origin", "http://gonio.clinic")]), true).is_err(),
+            "behind the TLS proxy the dashboard is https"
+        );
+        assert!(same_origin(&headers(&[("host", "gonio.clinic"), ("origin", "https://gonio.clinic")]), true).is_ok());
         assert!(same_origin(&headers(&[("host", "127.0.0.1:8080")]), false).is_ok(), "not a browser");
         assert!(same_origin(&headers(&[("host", "a"), ("sec-fetch-site", "cross-site")]), false).is_err());
         let proxied = [

@@ -34,14 +34,22 @@ pub struct AppState {
     pub port_dirs: Vec<PathBuf>,
     pub shutdown: watch::Receiver<bool>,
     pub auth: crate::auth::Auth,
+    /// The `Host` values this server answers to (`host:port`, lower case);
+    /// empty: any (in-process tests). A page on another name that resolves
+    /// here (DNS rebinding) is refused.
+    pub hosts: std::sync::Arc<Vec<String>>,
 }
 
 impl AppState {
     /// With default login lifetimes, not behind a proxy.
     pub fn new(hub: HubHandle, store: Store, port_dirs: Vec<PathBuf>, shutdown: watch::Receiver<bool>) -> AppState {
-        AppState { hub, store, port_dirs, shutdown, auth: crate::auth::Auth::default() }
+        AppState { hub, store, port_dirs, shutdown, auth: crate::auth::Auth::default(), hosts: Default::default() }
     }
 }
+
+/// What every response says to the browser: run only this server's own
+/// scripts and styles, in no frame, never guess a type, send no referrer.
+const CSP: &str = "default-src 'self'; frame-ancestors 'none'; object-src 'none'; base-uri 'none'; form-action 'self'";
 
 /// Largest request body: the API takes small JSON documents only.
 pub const MAX_BODY: usize = 64 * 1024;
@@ -96,6 +104,7 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(accounts::change_password))
         .routes(routes!(accounts::list_users, accounts::create_user))
         .routes(routes!(accounts::update_user))
+        .routes(routes!(accounts::unlock_user))
         .routes(routes!(accounts::list_tokens, accounts::create_token))
         .routes(routes!(accounts::delete_token))
         .routes(routes!(audit::list))
@@ -153,11 +162,33 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
         })
         .layer(axum::middleware::from_fn_with_state(state.clone(), guard::guard))
         .layer(DefaultBodyLimit::max(MAX_BODY))
-        .with_state(state);
-    match web_dir {
+        .with_state(state.clone());
+    let router = match web_dir {
         Some(dir) => router.fallback_service(ServeDir::new(dir)),
         None => router,
+    };
+    use axum::http::{header, HeaderValue};
+    use tower_http::set_header::SetResponseHeaderLayer;
+    // Outermost: every answer, the dashboard's files, the guard's refusals
+    // and the fallbacks included, carries the headers and passed the Host check.
+    router
+        .layer(axum::middleware::from_fn(no_store_for_api))
+        .layer(SetResponseHeaderLayer::overriding(header::CONTENT_SECURITY_POLICY, HeaderValue::from_static(CSP)))
+        .layer(SetResponseHeaderLayer::overriding(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff")))
+        .layer(SetResponseHeaderLayer::overriding(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY")))
+        .layer(SetResponseHeaderLayer::overriding(header::REFERRER_POLICY, HeaderValue::from_static("no-referrer")))
+        .layer(axum::middleware::from_fn_with_state(state, guard::known_host))
+}
+
+/// Patient data and exports are never kept by a browser or a proxy.
+async fn no_store_for_api(req: axum::extract::Request, next: axum::middleware::Next) -> axum::response::Response {
+    let api = req.uri().path().starts_with("/api");
+    let mut res = next.run(req).await;
+    if api {
+        res.headers_mut()
+            .insert(axum::http::header::CACHE_CONTROL, axum::http::HeaderValue::from_static("no-store"));
     }
+    res
 }
 
 /// What every route may answer besides its own outcomes, said once here

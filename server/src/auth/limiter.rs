@@ -1,70 +1,137 @@
-//! Failed-login limits: per username (an attack on one account) and per
-//! client address (one client trying many accounts), over a sliding window.
-//! Kept in memory: a restart forgets them, which costs an attacker a
-//! restart of our server they cannot cause.
+//! Limits on guessing passwords (and the setup secret), in memory: a
+//! restart forgets them, which costs an attacker a restart of our server
+//! they cannot cause.
+//!
+//! * **Per account and address**: failures make that pair wait, longer
+//!   each time (none for the first [`FREE_FAILURES`], then 1 s, 2 s, 4 s …
+//!   up to [`MAX_DELAY`]). An attacker elsewhere cannot lock the real user
+//!   out: the real user's own address has its own count. A success clears
+//!   the pair; so does an admin's unlock.
+//! * **Per address**: at most [`PER_ADDRESS`] attempts in [`ADDRESS_WINDOW`],
+//!   counted *before* any password is hashed, under one lock, so a burst of
+//!   parallel requests gets that many hashes at most and `429` for the rest
+//!   at once. A successful login gives its attempt back.
 
 use std::collections::HashMap;
 use std::net::IpAddr;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-pub const WINDOW: Duration = Duration::from_secs(15 * 60);
-pub const PER_USER: usize = 5;
+pub const FREE_FAILURES: u32 = 3;
+pub const MAX_DELAY: Duration = Duration::from_secs(15 * 60);
+/// A pair's failures older than this are forgotten.
+pub const FORGET_AFTER: Duration = Duration::from_secs(15 * 60);
 pub const PER_ADDRESS: usize = 20;
+pub const ADDRESS_WINDOW: Duration = Duration::from_secs(60);
+/// Entries kept at most (a spray of random usernames stays bounded).
+const MAX_ENTRIES: usize = 10_000;
+
+#[derive(Clone, Copy, Debug)]
+struct Pair {
+    failures: u32,
+    last: Instant,
+    until: Instant,
+}
+
+#[derive(Default)]
+struct State {
+    pairs: HashMap<(String, Option<IpAddr>), Pair>,
+    addresses: HashMap<IpAddr, Vec<Instant>>,
+}
 
 #[derive(Default)]
 pub struct Limiter {
-    users: Mutex<HashMap<String, Vec<Instant>>>,
-    addresses: Mutex<HashMap<IpAddr, Vec<Instant>>>,
+    state: Mutex<State>,
 }
 
-fn prune(v: &mut Vec<Instant>, now: Instant) {
-    v.retain(|t| now.duration_since(*t) < WINDOW);
+/// One counted attempt; hand it back with its outcome.
+#[derive(Debug)]
+pub struct Attempt {
+    key: (String, Option<IpAddr>),
+    at: Instant,
 }
 
-/// Seconds until the oldest failure leaves the window, if `limit` are in it.
-fn blocked<K: std::hash::Hash + Eq>(
-    map: &mut HashMap<K, Vec<Instant>>,
-    key: K,
-    limit: usize,
-    now: Instant,
-) -> Option<u64> {
-    let v = map.get_mut(&key)?;
-    prune(v, now);
-    (v.len() >= limit).then(|| (WINDOW - now.duration_since(v[0])).as_secs() + 1)
+fn delay(failures: u32) -> Duration {
+    match failures.checked_sub(FREE_FAILURES + 1) {
+        None => Duration::ZERO,
+        Some(k) => Duration::from_secs(1u64 << k.min(20)).min(MAX_DELAY),
+    }
+}
+
+fn wait_s(d: Duration) -> u64 {
+    d.as_secs() + u64::from(d.subsec_nanos() > 0)
 }
 
 impl Limiter {
-    /// `Err(seconds)` when this username or address must wait.
-    pub fn check(&self, username: &str, addr: Option<IpAddr>) -> Result<(), u64> {
+    /// Counts an attempt of `username` from `addr`, or `Err(seconds)` to
+    /// wait first. Nothing may be hashed for a request refused here.
+    pub fn begin(&self, username: &str, addr: Option<IpAddr>) -> Result<Attempt, u64> {
         let now = Instant::now();
-        let u = blocked(&mut self.users.lock().unwrap(), username.to_lowercase(), PER_USER, now);
-        let a = addr.and_then(|a| blocked(&mut self.addresses.lock().unwrap(), a, PER_ADDRESS, now));
-        match u.max(a) {
-            Some(s) => Err(s),
-            None => Ok(()),
+        let mut st = self.state.lock().unwrap();
+        let key = (username.to_lowercase(), addr);
+        if let Some(p) = st.pairs.get(&key) {
+            if p.until > now {
+                return Err(wait_s(p.until - now));
+            }
         }
-    }
-
-    pub fn failed(&self, username: &str, addr: Option<IpAddr>) {
-        let now = Instant::now();
-        let mut users = self.users.lock().unwrap();
-        // Bounded memory under a spray of random usernames.
-        if users.len() > 10_000 {
-            users.retain(|_, v| {
-                prune(v, now);
-                !v.is_empty()
-            });
-        }
-        users.entry(username.to_lowercase()).or_default().push(now);
-        drop(users);
         if let Some(a) = addr {
-            self.addresses.lock().unwrap().entry(a).or_default().push(now);
+            let v = st.addresses.entry(a).or_default();
+            v.retain(|t| now.duration_since(*t) < ADDRESS_WINDOW);
+            if v.len() >= PER_ADDRESS {
+                return Err(wait_s(ADDRESS_WINDOW - now.duration_since(v[0])).max(1));
+            }
+            v.push(now);
+        }
+        if st.pairs.len() + st.addresses.len() > MAX_ENTRIES {
+            st.pairs.retain(|_, p| now.duration_since(p.last) < FORGET_AFTER || p.until > now);
+            st.addresses.retain(|_, v| v.iter().any(|t| now.duration_since(*t) < ADDRESS_WINDOW));
+        }
+        Ok(Attempt { key, at: now })
+    }
+
+    /// The password was wrong: the pair waits longer next time.
+    pub fn failed(&self, a: Attempt) {
+        let now = Instant::now();
+        let mut st = self.state.lock().unwrap();
+        let p = st.pairs.entry(a.key).or_insert(Pair { failures: 0, last: now, until: now });
+        if now.duration_since(p.last) >= FORGET_AFTER {
+            p.failures = 0;
+        }
+        p.failures += 1;
+        p.last = now;
+        p.until = now + delay(p.failures);
+    }
+
+    /// The password was right: the pair starts afresh and the attempt does
+    /// not count against the address.
+    pub fn succeeded(&self, a: Attempt) {
+        self.give_back(&a);
+        self.state.lock().unwrap().pairs.remove(&a.key);
+    }
+
+    /// Nothing was tried after all (the server was too busy to hash).
+    pub fn abandoned(&self, a: Attempt) {
+        self.give_back(&a);
+    }
+
+    fn give_back(&self, a: &Attempt) {
+        if let Some(addr) = a.key.1 {
+            if let Some(v) = self.state.lock().unwrap().addresses.get_mut(&addr) {
+                if let Some(i) = v.iter().position(|t| *t == a.at) {
+                    v.remove(i);
+                }
+            }
         }
     }
 
-    pub fn succeeded(&self, username: &str) {
-        self.users.lock().unwrap().remove(&username.to_lowercase());
+    /// An admin's unlock: every address may try this account again at once.
+    /// Returns how many addresses were waiting.
+    pub fn unlock(&self, username: &str) -> usize {
+        let name = username.to_lowercase();
+        let mut st = self.state.lock().unwrap();
+        let before = st.pairs.len();
+        st.pairs.retain(|(u, _), _| *u != name);
+        before - st.pairs.len()
     }
 }
 
@@ -73,28 +140,43 @@ mod tests {
     use super::*;
 
     #[test]
-    fn five_failures_block_the_username_not_others() {
+    fn failures_delay_the_pair_more_each_time_and_not_other_addresses() {
         let l = Limiter::default();
-        let ip: IpAddr = "127.0.0.1".parse().unwrap();
-        for _ in 0..PER_USER {
-            assert!(l.check("ana", Some(ip)).is_ok());
-            l.failed("ana", Some(ip));
+        let attacker: IpAddr = "10.0.0.9".parse().unwrap();
+        let user: IpAddr = "10.0.0.2".parse().unwrap();
+        for _ in 0..FREE_FAILURES {
+            let a = l.begin("ana", Some(attacker)).expect("free failures");
+            l.failed(a);
         }
-        let wait = l.check("Ana", Some(ip)).unwrap_err();
-        assert!(wait > 800 && wait <= 901, "{wait}");
-        assert!(l.check("bruno", Some(ip)).is_ok());
-        l.succeeded("ana");
-        assert!(l.check("ana", Some(ip)).is_ok());
+        let a = l.begin("Ana", Some(attacker)).expect("after the free failures, one more try");
+        l.failed(a);
+        assert_eq!(l.begin("ana", Some(attacker)).unwrap_err(), 1, "then 1 s");
+        // The real user, from their own address, is not held up at all.
+        let ok = l.begin("ana", Some(user)).expect("another address");
+        l.succeeded(ok);
+        assert_eq!(delay(FREE_FAILURES), Duration::ZERO);
+        assert_eq!(delay(FREE_FAILURES + 2), Duration::from_secs(2));
+        assert_eq!(delay(FREE_FAILURES + 6), Duration::from_secs(32));
+        assert_eq!(delay(100), MAX_DELAY);
+        // An admin's unlock clears the attacker's pair too.
+        assert_eq!(l.unlock("ANA"), 1);
+        assert!(l.begin("ana", Some(attacker)).is_ok());
     }
 
     #[test]
-    fn many_usernames_from_one_address_block_the_address() {
+    fn attempts_are_counted_per_address_before_any_hashing() {
         let l = Limiter::default();
         let ip: IpAddr = "10.0.0.7".parse().unwrap();
-        for i in 0..PER_ADDRESS {
-            l.failed(&format!("user{i}"), Some(ip));
-        }
-        assert!(l.check("someone", Some(ip)).is_err());
-        assert!(l.check("someone", Some("10.0.0.8".parse().unwrap())).is_ok());
+        // Twenty attempts in flight (none finished): the next is refused.
+        let held: Vec<_> = (0..PER_ADDRESS).map(|i| l.begin(&format!("user{i}"), Some(ip)).unwrap()).collect();
+        assert!(l.begin("someone", Some(ip)).is_err());
+        assert!(l.begin("someone", Some("10.0.0.8".parse().unwrap())).is_ok());
+        // One finished well and one was abandoned: two places again.
+        let mut held = held.into_iter();
+        l.succeeded(held.next().unwrap());
+        l.abandoned(held.next().unwrap());
+        assert!(l.begin("a", Some(ip)).is_ok());
+        assert!(l.begin("b", Some(ip)).is_ok());
+        assert!(l.begin("c", Some(ip)).is_err());
     }
 }

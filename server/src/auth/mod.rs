@@ -92,6 +92,9 @@ pub struct Auth {
 #[derive(Default)]
 struct Inner {
     limiter: limiter::Limiter,
+    /// The setup secret's own count: failed logins cannot block the
+    /// operator's real secret, nor the other way round.
+    setup_limiter: limiter::Limiter,
     /// Digest of the one-time first-run secret, while no account exists.
     setup: Mutex<Option<String>>,
     lifetimes: Lifetimes,
@@ -119,6 +122,10 @@ impl Auth {
 
     pub fn limiter(&self) -> &limiter::Limiter {
         &self.inner.limiter
+    }
+
+    pub fn setup_limiter(&self) -> &limiter::Limiter {
+        &self.inner.setup_limiter
     }
 
     /// A new first-run secret (to print on the console); replaces any
@@ -217,15 +224,37 @@ pub fn check_username(name: &str) -> Result<(), String> {
     }
 }
 
+/// Password hashes running at once: each takes 19 MiB and tens of
+/// milliseconds of a core on purpose, so a flood of logins must queue, not
+/// spread over the blocking pool (250 parallel logins once took 4.7 GB).
+pub const HASHING_AT_ONCE: usize = 2;
+/// Requests that may wait for a hashing slot; past them the answer is
+/// "busy" at once.
+pub const HASHING_QUEUE: usize = 8;
+static HASH_SLOTS: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(HASHING_AT_ONCE);
+static HASH_QUEUE: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(HASHING_AT_ONCE + HASHING_QUEUE);
+
+/// The server is hashing as many passwords as it will: try again shortly.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Busy;
+
+async fn hashing<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<T, Busy> {
+    let _queued = HASH_QUEUE.try_acquire().map_err(|_| Busy)?;
+    let _slot = HASH_SLOTS.acquire().await.map_err(|_| Busy)?;
+    tokio::task::spawn_blocking(f).await.map_err(|_| Busy)
+}
+
 /// Checks a new password against the policy and hashes it, off the async
 /// threads (argon2 takes tens of milliseconds on purpose).
 pub async fn new_password_hash(password: &str) -> Result<String, String> {
     password::check_policy(password)?;
     let pw = password.to_string();
-    tokio::task::spawn_blocking(move || password::hash(&pw)).await.map_err(|e| e.to_string())?
+    hashing(move || password::hash(&pw))
+        .await
+        .map_err(|Busy| "the server is busy checking passwords; try again in a moment".to_string())?
 }
 
-/// Verifies a password off the async threads.
-pub async fn verify_password(password: String, phc: String) -> bool {
-    tokio::task::spawn_blocking(move || password::verify(&password, &phc)).await.unwrap_or(false)
+/// Verifies a password off the async threads, in a hashing slot.
+pub async fn verify_password(password: String, phc: String) -> Result<bool, Busy> {
+    hashing(move || password::verify(&password, &phc)).await
 }

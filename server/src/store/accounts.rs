@@ -141,8 +141,12 @@ impl Store {
         if admins == 0 {
             return Err(StoreError::Conflict("this would leave no enabled admin account".into()));
         }
+        // A new password or a disabled account ends every credential made
+        // with the old one: logins and API tokens alike (a token surviving a
+        // reset would outlive the very leak the reset answers).
         if password_hash.is_some() || disabled == Some(true) {
             sqlx::query("DELETE FROM login_sessions WHERE user_id = $1").bind(id).execute(&mut *tx).await?;
+            sqlx::query("DELETE FROM api_tokens WHERE user_id = $1").bind(id).execute(&mut *tx).await?;
         }
         tx.commit().await?;
         self.user(id).await
