@@ -41,6 +41,9 @@ impl Default for BoardSetup {
 
 type Reply<T> = oneshot::Sender<Result<T, String>>;
 
+/// Devices one hub holds at most (a station uses three).
+pub const MAX_DEVICES: usize = 16;
+
 pub enum HubCmd {
     Connect {
         port: String,
@@ -310,6 +313,14 @@ impl Hub {
             HubCmd::Connect { port, reply } => {
                 if self.devices.contains_key(&port) {
                     let _ = reply.send(Err(format!("{port} is already connected")));
+                    return;
+                }
+                // Each device is a task retrying its port for ever: a station
+                // has three; a flood of requests must not make thousands.
+                if self.devices.len() >= MAX_DEVICES {
+                    let _ = reply.send(Err(format!(
+                        "{MAX_DEVICES} devices are connected already; disconnect one first"
+                    )));
                     return;
                 }
                 let link = link::spawn(port.clone(), self.clock, self.link_tx.clone());

@@ -154,6 +154,7 @@ async fn console_audit(
     let os_user = std::env::var("USER").unwrap_or_else(|_| "unknown".into());
     let entry = gonio::store::accounts::AuditEntry {
         username: "(console)",
+        via: "console",
         action,
         patient_id,
         session_id,
@@ -249,6 +250,10 @@ struct ServeArgs {
     /// on loopback, `localhost` are the names.
     #[arg(long = "public-host", value_name = "HOST")]
     public_hosts: Vec<String>,
+    /// Address of the TLS proxy (repeatable): only its X-Forwarded-For is
+    /// believed (default: a proxy on this machine, loopback).
+    #[arg(long = "trusted-proxy", value_name = "IP")]
+    trusted_proxies: Vec<std::net::IpAddr>,
     /// Cap the database at this many MiB: beyond it recordings are kept in
     /// memory and reported as "disk full" until space is freed (deleting
     /// sessions frees it), instead of filling the computer's disk.
@@ -556,7 +561,11 @@ fn serve(args: ServeArgs) -> Result<(), String> {
             });
         }
         let (shutdown_tx, shutdown) = tokio::sync::watch::channel(false);
-        let auth = gonio::auth::Auth::new(gonio::auth::Lifetimes::default(), args.behind_tls_proxy);
+        let auth = if args.behind_tls_proxy {
+            gonio::auth::Auth::with_trusted_proxies(gonio::auth::Lifetimes::default(), args.trusted_proxies.clone())
+        } else {
+            gonio::auth::Auth::new(gonio::auth::Lifetimes::default(), false)
+        };
         let _ = store.purge_login_sessions(gonio::auth::unix_now()).await;
         let setup =
             if store.user_count().await.map_err(|e| e.to_string())? == 0 { Some(auth.arm_setup()) } else { None };

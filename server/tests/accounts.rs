@@ -400,7 +400,7 @@ async fn two_people_editing_one_session_at_once() {
     for i in 0..12 {
         let (r, c, uri) = (r.clone(), if i % 2 == 0 { ana.clone() } else { bruno.clone() }, uri.clone());
         tasks.push(tokio::spawn(async move {
-            as_(&r, &c, "PUT", &uri, Some(json!({ "therapist": format!("t{i}"), "version": v0 + 2 }))).await.0
+            as_(&r, &c, "PUT", &uri, Some(json!({ "notes": format!("t{i}"), "version": v0 + 2 }))).await.0
         }));
     }
     let mut ok = 0;

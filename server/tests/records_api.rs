@@ -329,6 +329,7 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
         "POST /api/setup",
         "POST /api/tokens",
         "POST /api/users",
+        "POST /api/users/{id}/unlock",
         "PUT /api/devices/role",
         "PUT /api/me/password",
         "PUT /api/patients/{id}",

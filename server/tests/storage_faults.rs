@@ -100,6 +100,8 @@ async fn a_full_disk_keeps_the_recording_in_memory_until_space_is_freed() {
     // A 3 MiB cap stands for the disk: SQLite's own "database or disk is full".
     let store = Store::open_with_quota(&db, Some(3 << 20)).await.unwrap();
     let s = server_on(store.clone()).await;
+    // The clinic's admin, logged in before the disk fills (a login is a write).
+    let admin = common::login_as(&s.router, &s.store, "admin", "admin").await;
     connect_rig(&s, &rig).await;
     let mut ws = live(&s).await;
     let session = start_recording(&s, json!({})).await;
@@ -137,9 +139,10 @@ async fn a_full_disk_keeps_the_recording_in_memory_until_space_is_freed() {
     assert_eq!(st.as_u16(), 507, "{v}");
     assert!(v["error"].as_str().unwrap().contains("disk full"), "{v}");
 
-    // The therapist frees space by deleting old sessions; the recording catches up.
+    // The admin frees space by deleting old sessions (a recorded session is
+    // a clinical record: a therapist may not); the recording catches up.
     for id in &ballast {
-        let (st, v) = call(&s, "DELETE", &format!("/api/sessions/{id}"), None).await;
+        let (st, v) = common::call_as(&s, &admin, "DELETE", &format!("/api/sessions/{id}"), None).await;
         assert_eq!(st.as_u16(), 200, "deleting works on a full disk: {v}");
     }
     tokio::time::sleep(Duration::from_secs(3)).await;

@@ -27,9 +27,11 @@ impl FromRequestParts<AppState> for ClientAddr {
     type Rejection = std::convert::Infallible;
     async fn from_request_parts(parts: &mut Parts, s: &AppState) -> Result<Self, Self::Rejection> {
         let peer = parts.extensions.get::<ConnectInfo<SocketAddr>>().map(|c| c.0.ip());
+        // Only a trusted proxy's word: any client that reaches the backend
+        // directly could put any address there.
         let forwarded = s
             .auth
-            .behind_proxy()
+            .trusts_forwarding_from(peer)
             .then(|| parts.headers.get("x-forwarded-for"))
             .flatten()
             .and_then(|v| v.to_str().ok())

@@ -10,7 +10,7 @@ use serde_json::{json, Value};
 
 use super::error::{ApiError, ApiResult, Query};
 use super::AppState;
-use crate::auth::{Principal, Role};
+use crate::auth::{Principal, Role, Via};
 use crate::store::accounts::{AuditEntry, AuditQuery};
 
 /// Writes one entry for `who`.
@@ -25,6 +25,10 @@ pub async fn record(
     let e = AuditEntry {
         user_id: Some(who.user.id),
         username: &who.user.username,
+        via: match who.via {
+            Via::Session => "session",
+            Via::Token => "token",
+        },
         action,
         patient_id,
         session_id,

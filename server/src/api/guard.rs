@@ -13,6 +13,7 @@ use axum::response::{IntoResponse, Response};
 use super::error::ApiError;
 use super::AppState;
 use crate::auth::{Principal, COOKIE};
+use crate::store::accounts::audit_text;
 
 /// Routes anyone may call.
 pub const OPEN: [&str; 4] = ["/api/health", "/api/openapi.json", "/api/login", "/api/setup"];
@@ -34,12 +35,21 @@ pub async fn guard(State(s): State<AppState>, mut req: Request, next: Next) -> R
     }
     match authenticate(&s, req.headers()).await {
         Ok(p) => {
-            if p.via == crate::auth::Via::Token && unsafe_method {
-                return ApiError::forbidden("API tokens are read-only (exports, lists); log in to make changes")
-                    .into_response();
+            let what = format!("{} {}", req.method(), audit_text(req.uri().path()));
+            let res = if p.via == crate::auth::Via::Token && unsafe_method {
+                ApiError::forbidden("API tokens are read-only (exports, lists); log in to make changes").into_response()
+            } else {
+                req.extensions_mut().insert(p.clone());
+                next.run(req).await
+            };
+            // A refused attempt is on the audit trail like a granted one
+            // (a therapist trying an admin's action, a token trying to write).
+            if res.status() == axum::http::StatusCode::FORBIDDEN {
+                if let Err(e) = super::audit::record(&s, &p, "refused", None, None, what).await {
+                    eprintln!("audit log: a refused request could not be recorded: {e:?}");
+                }
             }
-            req.extensions_mut().insert(p);
-            next.run(req).await
+            res
         }
         Err(e) => e.into_response(),
     }

@@ -270,11 +270,35 @@ impl PortReq {
         }
         Ok(())
     }
+
+    /// Only serial devices are opened: the path (or what its links lead to,
+    /// as `/dev/serial/by-id/…` and the simulator's links do) must be a
+    /// character device under `/dev/tty*` or `/dev/pts/`. Anything else,
+    /// missing or not, gets the same answer, so the server running as root
+    /// tells nobody which files exist.
+    fn check_serial(&self) -> ApiResult<()> {
+        use std::os::unix::fs::FileTypeExt;
+        self.check()?;
+        let real = std::fs::canonicalize(&self.port).ok();
+        let serial = real.as_ref().is_some_and(|p| {
+            let s = p.to_string_lossy();
+            (s.starts_with("/dev/tty") || s.starts_with("/dev/pts/"))
+                && std::fs::metadata(p).is_ok_and(|m| m.file_type().is_char_device())
+        });
+        if serial {
+            Ok(())
+        } else {
+            Err(ApiError::unprocessable(format!(
+                "`{}` is not a serial port on this computer (plug the board in, or pick one from GET /api/ports)",
+                crate::store::accounts::audit_text(&self.port)
+            )))
+        }
+    }
 }
 
-#[utoipa::path(post, path = "/devices", tag = "devices", request_body = PortReq, responses((status = 201, description = "Connecting", body = serde_json::Value), (status = 409, description = "Already connected", body = error::ErrorBody), (status = 422, description = "Invalid request", body = error::ErrorBody)))]
+#[utoipa::path(post, path = "/devices", tag = "devices", request_body = PortReq, responses((status = 201, description = "Connecting", body = serde_json::Value), (status = 409, description = "Already connected, or as many devices connected as a server takes", body = error::ErrorBody), (status = 422, description = "Not a serial port on this computer", body = error::ErrorBody)))]
 async fn connect(State(s): State<AppState>, Body(r): Body<PortReq>) -> ApiResult<(StatusCode, Json<Value>)> {
-    r.check()?;
+    r.check_serial()?;
     let port = r.port.clone();
     s.hub.call(|reply| HubCmd::Connect { port, reply }).await.map_err(ApiError::conflict)?;
     Ok((StatusCode::CREATED, Json(json!({ "port": r.port, "state": "connecting" }))))
@@ -405,9 +429,9 @@ async fn start(
     Body(mut r): Body<NewSession>,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
     records::check_new_session(&s, &mut r).await?;
-    if r.therapist.is_empty() {
-        r.therapist = who.user.username.clone();
-    }
+    // The therapist of a recording is the account that records it, not a
+    // name anyone may type in.
+    r.therapist = who.user.username.clone();
     let patient = r.patient_id;
     let v = s.hub.call(|reply| HubCmd::StartRecording { session: r, reply }).await.map_err(ApiError::conflict)?;
     audit::record(&s, &who, "session.record", patient, v["session_id"].as_i64(), "start").await?;

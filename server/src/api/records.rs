@@ -347,7 +347,7 @@ pub struct SessionPatch {
     version: Option<i64>,
 }
 
-#[utoipa::path(put, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), request_body = SessionPatch, responses((status = 200, description = "The updated session", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Changed by someone else since `version`", body = super::error::ErrorBody), (status = 422, description = "Invalid fields", body = super::error::ErrorBody)))]
+#[utoipa::path(put, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), request_body = SessionPatch, responses((status = 200, description = "The updated session", body = serde_json::Value), (status = 403, description = "`therapist` changed by a non-admin", body = super::error::ErrorBody), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Changed by someone else since `version`", body = super::error::ErrorBody), (status = 422, description = "Invalid fields", body = super::error::ErrorBody)))]
 pub async fn update_session(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,
@@ -355,6 +355,11 @@ pub async fn update_session(
     Body(p): Body<SessionPatch>,
 ) -> ApiResult<Json<Value>> {
     let long = |v: &Option<String>, max: usize| v.as_ref().is_some_and(|v| v.chars().count() > max);
+    if p.therapist.is_some() {
+        super::audit::require_admin(&who).map_err(|_| {
+            ApiError::forbidden("a session's therapist is the account that recorded it; only an admin can correct it")
+        })?;
+    }
     if long(&p.notes, 10_000) || long(&p.therapist, 200) {
         return Err(ApiError::unprocessable("`notes` is at most 10000 bytes, `therapist` 200"));
     }
@@ -371,12 +376,14 @@ pub async fn update_session(
     Ok(Json(session_json(&x)))
 }
 
-#[utoipa::path(delete, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Deleted with its data", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Recording now", body = super::error::ErrorBody)))]
+#[utoipa::path(delete, path = "/sessions/{id}", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Deleted with its data", body = serde_json::Value), (status = 403, description = "Not an admin (a recorded session is a clinical record)", body = super::error::ErrorBody), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Recording now", body = super::error::ErrorBody)))]
 pub async fn delete_session(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,
     Path(id): Path<i64>,
 ) -> ApiResult<Json<Value>> {
+    // A recorded session is a clinical record: only an admin removes one.
+    super::audit::require_admin(&who)?;
     if s.hub.snapshot.borrow().recording.as_ref().is_some_and(|r| r.session_id == id) {
         return Err(ApiError::conflict(format!("session {id} is recording; stop it first")));
     }

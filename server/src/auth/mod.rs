@@ -101,6 +101,9 @@ struct Inner {
     /// Behind a TLS proxy: the cookie is `Secure`, `X-Forwarded-Host`
     /// names the public host.
     behind_proxy: bool,
+    /// The proxies whose `X-Forwarded-For` is believed (empty: loopback,
+    /// where a TLS proxy on the same machine connects from).
+    trusted_proxies: Vec<std::net::IpAddr>,
 }
 
 pub fn unix_now() -> i64 {
@@ -118,6 +121,25 @@ impl Auth {
 
     pub fn behind_proxy(&self) -> bool {
         self.inner.behind_proxy
+    }
+
+    /// Behind the proxy, with these proxy addresses trusted to name clients.
+    pub fn with_trusted_proxies(lifetimes: Lifetimes, proxies: Vec<std::net::IpAddr>) -> Auth {
+        Auth { inner: Arc::new(Inner { lifetimes, behind_proxy: true, trusted_proxies: proxies, ..Default::default() }) }
+    }
+
+    /// Whether a connection from `peer` may name its client in
+    /// `X-Forwarded-For`: behind the proxy, from a trusted proxy only.
+    pub fn trusts_forwarding_from(&self, peer: Option<std::net::IpAddr>) -> bool {
+        if !self.inner.behind_proxy {
+            return false;
+        }
+        match peer {
+            // In-process (no socket): what the caller says.
+            None => true,
+            Some(p) if self.inner.trusted_proxies.is_empty() => p.is_loopback(),
+            Some(p) => self.inner.trusted_proxies.contains(&p),
+        }
     }
 
     pub fn limiter(&self) -> &limiter::Limiter {

@@ -36,10 +36,24 @@ pub struct ApiToken {
 pub struct AuditEntry<'a> {
     pub user_id: Option<i64>,
     pub username: &'a str,
+    /// `session`, `token`, or empty for a caller not authenticated.
+    pub via: &'a str,
     pub action: &'a str,
     pub patient_id: Option<i64>,
     pub session_id: Option<i64>,
     pub detail: String,
+}
+
+/// What an audit entry keeps of a caller-supplied text at most (a
+/// 60 000-character username was stored as it was).
+pub const AUDIT_TEXT_MAX: usize = 200;
+
+/// `text` cut to [`AUDIT_TEXT_MAX`] characters, saying that it was.
+pub fn audit_text(text: &str) -> std::borrow::Cow<'_, str> {
+    match text.char_indices().nth(AUDIT_TEXT_MAX) {
+        None => text.into(),
+        Some((i, _)) => format!("{}… ({} characters)", &text[..i], text.chars().count()).into(),
+    }
 }
 
 /// One audit entry as stored.
@@ -49,6 +63,7 @@ pub struct AuditRow {
     pub at: String,
     pub user_id: Option<i64>,
     pub username: String,
+    pub via: String,
     pub action: String,
     pub patient_id: Option<i64>,
     pub session_id: Option<i64>,
@@ -275,15 +290,17 @@ impl Store {
 
     pub async fn audit(&self, e: &AuditEntry<'_>) -> StoreResult<()> {
         sqlx::query(
-            "INSERT INTO audit_log (at, user_id, username, action, patient_id, session_id, detail) VALUES ($1, $2, $3, $4, $5, $6, $7)",
+            "INSERT INTO audit_log (at, user_id, username, via, action, patient_id, session_id, detail) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8)",
         )
         .bind(now())
         .bind(e.user_id)
-        .bind(e.username)
+        .bind(audit_text(e.username).as_ref())
+        .bind(e.via)
         .bind(e.action)
         .bind(e.patient_id)
         .bind(e.session_id)
-        .bind(&e.detail)
+        .bind(audit_text(&e.detail).as_ref())
         .execute(&self.pool)
         .await?;
         Ok(())
@@ -295,7 +312,7 @@ impl Store {
             "WHERE (CAST($1 AS BIGINT) IS NULL OR patient_id = $1) AND (CAST($2 AS TEXT) IS NULL OR username = $2) \
                       AND (CAST($3 AS TEXT) IS NULL OR action = $3)";
         let rows = sqlx::query_as::<_, AuditRow>(&format!(
-            "SELECT id, at, user_id, username, action, patient_id, session_id, detail FROM audit_log {filter} \
+            "SELECT id, at, user_id, username, via, action, patient_id, session_id, detail FROM audit_log {filter} \
              ORDER BY id DESC LIMIT $4 OFFSET $5"
         ))
         .bind(q.patient_id)

@@ -72,11 +72,16 @@ pub async fn server_with(store: Store, auth: gonio::auth::Auth) -> Server {
 }
 
 pub async fn call(s: &Server, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
+    call_as(s, &s.cookie, method, uri, body).await
+}
+
+/// [`call`] with another login's cookie.
+pub async fn call_as(s: &Server, cookie: &str, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
     let req = Request::builder()
         .method(method)
         .uri(uri)
         .header("content-type", "application/json")
-        .header("cookie", &s.cookie);
+        .header("cookie", cookie);
     let req = req.body(HttpBody::from(body.map(|b| b.to_string()).unwrap_or_default())).unwrap();
     let resp = s.router.clone().oneshot(req).await.unwrap();
     let status = resp.status();
