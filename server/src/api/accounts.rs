@@ -90,7 +90,7 @@ pub async fn login(
     }
     let found = s.store.user_with_hash(&r.username).await?;
     let hash = found.as_ref().map_or_else(|| auth::password::decoy().to_string(), |(_, h)| h.clone());
-    let Ok(ok) = auth::verify_password(r.password, hash).await else {
+    let Ok(ok) = s.auth.verify_password(r.password, hash).await else {
         s.auth.limiter().abandoned(attempt);
         return Ok(busy());
     };
@@ -206,7 +206,7 @@ pub async fn change_password(
         Err(wait) => return Ok(too_many("too many wrong current passwords", wait)),
     };
     let (_, hash) = s.store.user_with_hash(&who.user.username).await?.ok_or(StoreError::NotFound)?;
-    let Ok(ok) = auth::verify_password(r.current, hash).await else {
+    let Ok(ok) = s.auth.verify_password(r.current, hash).await else {
         s.auth.limiter().abandoned(attempt);
         return Ok(busy());
     };

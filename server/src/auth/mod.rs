@@ -95,6 +95,7 @@ struct Inner {
     /// The setup secret's own count: failed logins cannot block the
     /// operator's real secret, nor the other way round.
     setup_limiter: limiter::Limiter,
+    hashing: Hashing,
     /// Digest of the one-time first-run secret, while no account exists.
     setup: Mutex<Option<String>>,
     lifetimes: Lifetimes,
@@ -148,6 +149,15 @@ impl Auth {
 
     pub fn setup_limiter(&self) -> &limiter::Limiter {
         &self.inner.setup_limiter
+    }
+
+    /// Verifies a password off the async threads, in one of this server's
+    /// hashing slots; `Busy` at once when they and their queue are full.
+    pub async fn verify_password(&self, password: String, phc: String) -> Result<bool, Busy> {
+        let h = &self.inner.hashing;
+        let _queued = h.queue.try_acquire().map_err(|_| Busy)?;
+        let _slot = h.slots.acquire().await.map_err(|_| Busy)?;
+        tokio::task::spawn_blocking(move || password::verify(&password, &phc)).await.map_err(|_| Busy)
     }
 
     /// A new first-run secret (to print on the console); replaces any
@@ -253,17 +263,24 @@ pub const HASHING_AT_ONCE: usize = 2;
 /// Requests that may wait for a hashing slot; past them the answer is
 /// "busy" at once.
 pub const HASHING_QUEUE: usize = 8;
-static HASH_SLOTS: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(HASHING_AT_ONCE);
-static HASH_QUEUE: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(HASHING_AT_ONCE + HASHING_QUEUE);
 
 /// The server is hashing as many passwords as it will: try again shortly.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Busy;
 
-async fn hashing<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> Result<T, Busy> {
-    let _queued = HASH_QUEUE.try_acquire().map_err(|_| Busy)?;
-    let _slot = HASH_SLOTS.acquire().await.map_err(|_| Busy)?;
-    tokio::task::spawn_blocking(f).await.map_err(|_| Busy)
+/// A server's password-hashing slots.
+struct Hashing {
+    slots: tokio::sync::Semaphore,
+    queue: tokio::sync::Semaphore,
+}
+
+impl Default for Hashing {
+    fn default() -> Self {
+        Hashing {
+            slots: tokio::sync::Semaphore::new(HASHING_AT_ONCE),
+            queue: tokio::sync::Semaphore::new(HASHING_AT_ONCE + HASHING_QUEUE),
+        }
+    }
 }
 
 /// Checks a new password against the policy and hashes it, off the async
@@ -271,12 +288,5 @@ async fn hashing<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> R
 pub async fn new_password_hash(password: &str) -> Result<String, String> {
     password::check_policy(password)?;
     let pw = password.to_string();
-    hashing(move || password::hash(&pw))
-        .await
-        .map_err(|Busy| "the server is busy checking passwords; try again in a moment".to_string())?
-}
-
-/// Verifies a password off the async threads, in a hashing slot.
-pub async fn verify_password(password: String, phc: String) -> Result<bool, Busy> {
-    hashing(move || password::verify(&password, &phc)).await
+    tokio::task::spawn_blocking(move || password::hash(&pw)).await.map_err(|e| e.to_string())?
 }
