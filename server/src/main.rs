@@ -580,8 +580,9 @@ fn serve(args: ServeArgs) -> Result<(), String> {
         } else {
             gonio::api::guard::hosts_for(bound, &args.public_hosts)
         };
-        let state =
-            gonio::api::AppState { hub: hub.clone(), store, port_dirs, shutdown, auth, hosts: std::sync::Arc::new(hosts) };
+        let mut state = gonio::api::AppState::new(hub.clone(), store, port_dirs, shutdown);
+        state.auth = auth;
+        state.hosts = std::sync::Arc::new(hosts);
         println!("gonio serve: http://{} (database {}, dashboard {})", args.bind, db.display(), web.display());
         if args.simulate {
             println!("  virtual devices connected (a simulated subject repeats the validation protocol)");
@@ -594,14 +595,15 @@ fn serve(args: ServeArgs) -> Result<(), String> {
             println!("    http://{}/#setup={secret}", args.bind);
             println!("  (one-time secret; or stop the server and run `gonio user add NAME --role admin`)");
         }
-        let app = gonio::api::app(state, Some(web)).into_make_service_with_connect_info::<std::net::SocketAddr>();
-        axum::serve(listener, app)
-            .with_graceful_shutdown(async move {
-                shutdown_signal().await;
-                let _ = shutdown_tx.send(true);
-            })
-            .await
-            .map_err(|e| e.to_string())?;
+        let files = gonio::api::serve::raise_file_limit();
+        let limits = gonio::api::serve::Limits::default();
+        println!("  at most {} connections at once (open-file limit {files})", limits.connections);
+        let app = gonio::api::app(state, Some(web));
+        gonio::api::serve::serve(listener, app, limits, async move {
+            shutdown_signal().await;
+            let _ = shutdown_tx.send(true);
+        })
+        .await;
         // The recording (if any) is flushed and closed before we exit.
         hub.shutdown().await;
         println!("gonio serve: stopped");

@@ -343,3 +343,96 @@ async fn behind_the_proxy_only_the_proxy_names_clients() {
         assert_eq!(st, StatusCode::UNAUTHORIZED, "client {i}");
     }
 }
+
+/// The API behind the real server loop (`gonio serve`'s), on a loopback port.
+async fn served(limits: gonio::api::serve::Limits) -> (SocketAddr, Api) {
+    let a = api().await;
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let router = a.router.clone();
+    tokio::spawn(gonio::api::serve::serve(listener, router, limits, std::future::pending()));
+    (addr, a)
+}
+
+/// What the server sends back on a raw connection within `within`: the
+/// bytes, and whether it closed the connection.
+async fn read_for(s: &mut tokio::net::TcpStream, within: std::time::Duration) -> (String, bool) {
+    use tokio::io::AsyncReadExt;
+    let mut out = Vec::new();
+    let mut buf = [0u8; 4096];
+    let deadline = tokio::time::Instant::now() + within;
+    loop {
+        match tokio::time::timeout_at(deadline, s.read(&mut buf)).await {
+            Ok(Ok(0)) | Ok(Err(_)) => return (String::from_utf8_lossy(&out).into_owned(), true),
+            Ok(Ok(n)) => out.extend_from_slice(&buf[..n]),
+            Err(_) => return (String::from_utf8_lossy(&out).into_owned(), false),
+        }
+    }
+}
+
+async fn health(addr: SocketAddr) -> Option<String> {
+    use tokio::io::AsyncWriteExt;
+    let mut s = tokio::net::TcpStream::connect(addr).await.ok()?;
+    s.write_all(b"GET /api/health HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n").await.ok()?;
+    let (text, _) = read_for(&mut s, std::time::Duration::from_secs(5)).await;
+    text.lines().next().map(str::to_string)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_body_announced_too_large_is_refused_before_it_is_awaited() {
+    use tokio::io::AsyncWriteExt;
+    let (addr, _a) = served(Default::default()).await;
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let head = "POST /api/login HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\nContent-Length: 99999999999\r\n\r\n{\"a\":1234}\r\n";
+    s.write_all(head.as_bytes()).await.unwrap();
+    let (text, _) = read_for(&mut s, std::time::Duration::from_secs(5)).await;
+    assert!(text.starts_with("HTTP/1.1 413"), "{text:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn slow_and_idle_clients_are_closed_and_health_answers_meanwhile() {
+    use tokio::io::AsyncWriteExt;
+    let limits = gonio::api::serve::Limits { connections: 20, header_read: std::time::Duration::from_secs(1) };
+    let (addr, _a) = served(limits).await;
+    // 50 clients: some send half a header and stop (slowloris), the rest
+    // say nothing at all.
+    let mut clients = Vec::new();
+    for k in 0..50 {
+        let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+        if k % 2 == 0 {
+            s.write_all(b"GET /api/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ").await.unwrap();
+        }
+        clients.push(s);
+    }
+    // Past the cap they were closed at once; the others within the
+    // header-read time (1 s here, 10 s in `gonio serve`).
+    let mut closed = 0;
+    for s in &mut clients {
+        if read_for(s, std::time::Duration::from_secs(4)).await.1 {
+            closed += 1;
+        }
+    }
+    assert_eq!(closed, 50, "every slow or idle client was closed");
+    assert_eq!(health(addr).await.as_deref(), Some("HTTP/1.1 200 OK"));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_account_opens_so_many_live_views_and_no_more() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = common::server(&tmp.path().join("g.db")).await;
+    let mut open = Vec::new();
+    for _ in 0..gonio::api::live::MAX_PER_USER {
+        open.push(common::live(&s).await);
+    }
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+    let mut req = format!("ws://{}/api/live", s.addr).into_client_request().unwrap();
+    req.headers_mut().insert("cookie", s.cookie.parse().unwrap());
+    match tokio_tungstenite::connect_async(req).await {
+        Err(tokio_tungstenite::tungstenite::Error::Http(r)) => assert_eq!(r.status(), StatusCode::TOO_MANY_REQUESTS),
+        other => panic!("a live view past the limit: {:?}", other.map(|_| ())),
+    }
+    // Closing one frees its place.
+    drop(open.pop());
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    open.push(common::live(&s).await);
+}

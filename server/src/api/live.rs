@@ -13,15 +13,63 @@ use tokio::sync::broadcast::error::RecvError;
 use super::AppState;
 use crate::auth::Principal;
 
-#[utoipa::path(get, path = "/live", tag = "system", responses((status = 101, description = "WebSocket of JSON text messages: joint, encoder, status, recording, reference, device_fault, lagged")))]
+/// Live views one account may have open at once (a therapist's tablet, a
+/// desk computer, a few tabs); more is a leak or an attack.
+pub const MAX_PER_USER: usize = 8;
+
+/// Open live views per account id.
+pub type Counts = std::sync::Arc<std::sync::Mutex<std::collections::HashMap<i64, usize>>>;
+
+/// One open live view, given back when it ends.
+struct Open {
+    counts: Counts,
+    user: i64,
+}
+
+impl Open {
+    fn take(counts: &Counts, user: i64) -> Option<Open> {
+        let mut c = counts.lock().unwrap();
+        let n = c.entry(user).or_default();
+        if *n >= MAX_PER_USER {
+            return None;
+        }
+        *n += 1;
+        Some(Open { counts: counts.clone(), user })
+    }
+}
+
+impl Drop for Open {
+    fn drop(&mut self) {
+        let mut c = self.counts.lock().unwrap();
+        if let Some(n) = c.get_mut(&self.user) {
+            *n -= 1;
+            if *n == 0 {
+                c.remove(&self.user);
+            }
+        }
+    }
+}
+
+#[utoipa::path(get, path = "/live", tag = "system", responses((status = 101, description = "WebSocket of JSON text messages: joint, encoder, status, recording, reference, device_fault, lagged"), (status = 429, description = "This account has as many live views open as it may", body = super::error::ErrorBody)))]
 pub async fn live(
     ws: WebSocketUpgrade,
     State(state): State<AppState>,
     Extension(who): Extension<Principal>,
     headers: HeaderMap,
 ) -> Response {
+    use axum::response::IntoResponse;
+    let Some(open) = Open::take(&state.live_views, who.user.id) else {
+        return super::error::ApiError::new(
+            axum::http::StatusCode::TOO_MANY_REQUESTS,
+            format!("this account has {MAX_PER_USER} live views open already; close one"),
+        )
+        .into_response();
+    };
     let credentials = super::accounts::credentials(&headers);
-    ws.on_upgrade(move |socket| serve(socket, state, who, credentials))
+    ws.on_upgrade(move |socket| async move {
+        serve(socket, state, who, credentials).await;
+        drop(open);
+    })
 }
 
 async fn serve(mut socket: WebSocket, state: AppState, who: Principal, credentials: HeaderMap) {

@@ -8,6 +8,7 @@ pub mod export;
 pub mod guard;
 pub mod live;
 pub mod records;
+pub mod serve;
 
 use std::path::PathBuf;
 
@@ -38,12 +39,22 @@ pub struct AppState {
     /// empty: any (in-process tests). A page on another name that resolves
     /// here (DNS rebinding) is refused.
     pub hosts: std::sync::Arc<Vec<String>>,
+    /// Open live views per account (see [`live::MAX_PER_USER`]).
+    pub live_views: live::Counts,
 }
 
 impl AppState {
     /// With default login lifetimes, not behind a proxy.
     pub fn new(hub: HubHandle, store: Store, port_dirs: Vec<PathBuf>, shutdown: watch::Receiver<bool>) -> AppState {
-        AppState { hub, store, port_dirs, shutdown, auth: crate::auth::Auth::default(), hosts: Default::default() }
+        AppState {
+            hub,
+            store,
+            port_dirs,
+            shutdown,
+            auth: crate::auth::Auth::default(),
+            hosts: Default::default(),
+            live_views: Default::default(),
+        }
     }
 }
 
@@ -162,6 +173,10 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
         })
         .layer(axum::middleware::from_fn_with_state(state.clone(), guard::guard))
         .layer(DefaultBodyLimit::max(MAX_BODY))
+        // A Content-Length over the limit is refused before a byte of the
+        // body is awaited (a client announcing 99 999 999 999 bytes and
+        // sending 12 was left waiting).
+        .layer(tower_http::limit::RequestBodyLimitLayer::new(MAX_BODY))
         .with_state(state.clone());
     let router = match web_dir {
         Some(dir) => router.fallback_service(ServeDir::new(dir)),
@@ -172,6 +187,13 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
     // Outermost: every answer, the dashboard's files, the guard's refusals
     // and the fallbacks included, carries the headers and passed the Host check.
     router
+        // An answer's head within 30 s, whatever the handler waits for (a
+        // body trickling in, a locked database): then 408. Streams (the
+        // WebSocket, exports) go on after their head.
+        .layer(tower_http::timeout::TimeoutLayer::with_status_code(
+            StatusCode::REQUEST_TIMEOUT,
+            std::time::Duration::from_secs(30),
+        ))
         .layer(axum::middleware::from_fn(no_store_for_api))
         .layer(SetResponseHeaderLayer::overriding(header::CONTENT_SECURITY_POLICY, HeaderValue::from_static(CSP)))
         .layer(SetResponseHeaderLayer::overriding(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff")))
