@@ -82,7 +82,11 @@ pub fn hosts_for(bind: std::net::SocketAddr, public: &[String]) -> Vec<String> {
         v.push(format!("[{ip}]:{port}"));
     }
     if bind.ip().is_loopback() {
-        v.extend([format!("localhost:{port}"), format!("127.0.0.1:{port}"), format!("[::1]:{port}")]);
+        // The loopback names, with the port or without (a script's client
+        // may leave it out): no attacker controls what they resolve to.
+        for name in ["localhost", "127.0.0.1", "[::1]"] {
+            v.extend([format!("{name}:{port}"), name.to_string()]);
+        }
     }
     v.extend(public.iter().map(|h| h.to_ascii_lowercase()));
     v.sort();
