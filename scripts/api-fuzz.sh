@@ -21,7 +21,8 @@
 # but the request cannot mean, each with its reason in the answer —
 #   a CSV export without `stream`; an algorithm parameter the algorithm does
 #   not have; a session (or recording) for a patient id that does not exist;
-#   validating a session that has no joint angles.
+#   validating a session that has no joint angles; a device path that is not
+#   a serial port on this computer.
 # To accept a new one after review: ST_EXTRA=--baseline-update scripts/api-fuzz.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -46,6 +47,9 @@ cookie=$(curl -s -i -X POST -H 'content-type: application/json' \
   sed -n 's/^set-cookie: gonio_session=\([0-9a-f]*\).*/\1/Ip')
 [ -n "$cookie" ] || { echo "[api-fuzz] could not log in"; cat "$work/serve.log"; exit 1; }
 printf '[auth.openapi.session]\napi_key = "%s"\n' "$cookie" > "$work/schemathesis.toml"
+# A body over the 64 kB limit is refused from its Content-Length with 413
+# (RFC 9110), before it is read: a right answer to schema-violating data.
+printf '\n[checks.negative_data_rejection]\nexpected-statuses = ["400", "401", "403", "404", "405", "406", "409", "413", "415", "422", "428", "429"]\n' >> "$work/schemathesis.toml"
 # Under CI one fixed seed, so a red run can be replayed; elsewhere a new one
 # each time (printed at the end) to explore further.
 seed=()

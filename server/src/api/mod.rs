@@ -173,10 +173,7 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
         })
         .layer(axum::middleware::from_fn_with_state(state.clone(), guard::guard))
         .layer(DefaultBodyLimit::max(MAX_BODY))
-        // A Content-Length over the limit is refused before a byte of the
-        // body is awaited (a client announcing 99 999 999 999 bytes and
-        // sending 12 was left waiting).
-        .layer(tower_http::limit::RequestBodyLimitLayer::new(MAX_BODY))
+        .layer(axum::middleware::from_fn(body_limit_up_front))
         .with_state(state.clone());
     let router = match web_dir {
         Some(dir) => router.fallback_service(ServeDir::new(dir)),
@@ -200,6 +197,26 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
         .layer(SetResponseHeaderLayer::overriding(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY")))
         .layer(SetResponseHeaderLayer::overriding(header::REFERRER_POLICY, HeaderValue::from_static("no-referrer")))
         .layer(axum::middleware::from_fn_with_state(state, guard::known_host))
+}
+
+/// A `Content-Length` over the limit is refused before a byte of the body
+/// is awaited (a client announcing 99 999 999 999 bytes and sending 12 was
+/// left waiting), with the API's JSON error.
+async fn body_limit_up_front(req: axum::extract::Request, next: axum::middleware::Next) -> axum::response::Response {
+    use axum::response::IntoResponse;
+    let announced = req
+        .headers()
+        .get(axum::http::header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.trim().parse::<u128>().ok());
+    if announced.is_some_and(|n| n > MAX_BODY as u128) {
+        return ApiError::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            format!("the request body is larger than {} kB", MAX_BODY / 1024),
+        )
+        .into_response();
+    }
+    next.run(req).await
 }
 
 /// Patient data and exports are never kept by a browser or a proxy.
