@@ -517,9 +517,16 @@ async function loadUsers() {
   const v = await getJson("/api/users");
   $("users").innerHTML = v.items.map((u) => `<tr><td>${escapeHtml(u.username)}</td><td>${escapeHtml(u.role)}</td>` +
     `<td>${u.disabled ? "disabled" : "active"}</td><td>${escapeHtml(u.created_at.slice(0, 10))}</td>` +
-    `<td><button data-user="${u.id}" data-disable="${!u.disabled}">${u.disabled ? "Enable" : "Disable"}</button></td></tr>`).join("");
+    `<td><button data-user="${u.id}" data-disable="${!u.disabled}">${u.disabled ? "Enable" : "Disable"}</button> ` +
+    `<button data-unlock="${u.id}" title="Let every computer that had to wait after wrong passwords try this account again now">Unlock</button></td></tr>`).join("");
 }
 $("users").onclick = async (e) => {
+  const unlock = e.target.dataset.unlock;
+  if (unlock) {
+    const v = await post(`/api/users/${unlock}/unlock`);
+    showMessage(v.addresses ? `Unlocked: ${v.addresses} computer(s) may try again now.` : "Nothing was waiting for this account.");
+    return;
+  }
   const id = e.target.dataset.user;
   if (!id) return;
   await call("PUT", `/api/users/${id}`, { disabled: e.target.dataset.disable === "true" });
