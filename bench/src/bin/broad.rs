@@ -1,10 +1,18 @@
 //! Accuracy on the BROAD trials: every filter, every trial, one run.
-//! `cargo run --release -p gonio-bench --bin broad [DIR]`
+//! `cargo run --release -p gonio-bench --bin broad [DIR]`: DIR holds the
+//! trials as CSV; without it, the two this repository carries
+//! (`tests/data/broad`). The full set: see `gonio::accuracy::BROAD_SOURCE`.
 
 use gonio_bench::*;
 
 fn main() {
-    let dir = std::env::args().nth(1).map(Into::into).unwrap_or_else(broad_dir);
+    let dir = std::env::args().nth(1).map(Into::into).unwrap_or_else(|| {
+        eprintln!(
+            "no folder given: the two BROAD trials in tests/data/broad only (the full set: {})",
+            gonio::accuracy::BROAD_SOURCE
+        );
+        broad_dir()
+    });
     let trials = load_trials(&dir).unwrap_or_else(|e| panic!("{e}"));
     let names: Vec<String> = all_estimators(100.0).iter().map(|e| e.name()).collect();
     let mut sums = vec![(0.0, 0.0); names.len()];

@@ -51,7 +51,13 @@ fn main() {
         .next()
         .and_then(|s| Algorithm::from_name(&s))
         .expect("usage: tune <madgwick|complementary|ekf|gonio> [DIR]");
-    let dir = args.next().map(Into::into).unwrap_or_else(broad_dir);
+    let dir = args.next().map(Into::into).unwrap_or_else(|| {
+        eprintln!(
+            "no folder given: the two BROAD trials in tests/data/broad only (the full set: {})",
+            gonio::accuracy::BROAD_SOURCE
+        );
+        broad_dir()
+    });
     let trials = load_trials(&dir).unwrap_or_else(|e| panic!("{e}"));
     let mut results = Vec::new();
     for p in grid(a) {
