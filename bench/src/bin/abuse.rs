@@ -143,9 +143,29 @@ fn row(what: &str, result: &str, lat: (f64, f64, usize), base: (f64, f64, usize)
     );
 }
 
+/// A child: opens `n` connections to the server, says how many, holds
+/// them until its standard input closes.
+fn hold(n: usize, port: u16) -> ! {
+    let mut held = Vec::new();
+    let t = Instant::now();
+    while held.len() < n && t.elapsed() < Duration::from_secs(60) {
+        match std::net::TcpStream::connect(("127.0.0.1", port)) {
+            Ok(s) => held.push(s),
+            Err(_) => std::thread::sleep(Duration::from_millis(10)),
+        }
+    }
+    println!("{}", held.len());
+    let _ = std::io::stdin().read_to_end(&mut Vec::new());
+    std::process::exit(0);
+}
+
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() {
     raise_own_file_limit();
+    let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some("--hold") {
+        hold(args[2].parse().expect("N"), args[3].parse().expect("PORT"));
+    }
     // 25 therapists for 200 live views at the per-account limit of 8.
     let mut server = start_server(25);
     let port = server.port;
@@ -181,19 +201,32 @@ async fn main() {
     );
     row("250 parallel wrong logins, one address", &outcome, lat, base, pid);
 
-    // 20 000 idle connections.
-    let mut idle = Vec::new();
+    // 20 000 idle connections, held by two child processes (one process
+    // may have 20 000 files here, and this one must still measure).
     let t = Instant::now();
-    while idle.len() < 20_000 && t.elapsed() < Duration::from_secs(60) {
-        match tokio::net::TcpStream::connect(("127.0.0.1", port)).await {
-            Ok(s) => idle.push(s),
-            Err(_) => tokio::time::sleep(Duration::from_millis(10)).await,
-        }
+    let mut holders: Vec<Child> = (0..2)
+        .map(|_| {
+            Command::new(std::env::current_exe().unwrap())
+                .args(["--hold", "10000", &port.to_string()])
+                .stdin(Stdio::piped())
+                .stdout(Stdio::piped())
+                .spawn()
+                .expect("a holder")
+        })
+        .collect();
+    let mut opened = 0;
+    for h in &mut holders {
+        let mut line = String::new();
+        let mut out = std::io::BufReader::new(h.stdout.take().unwrap());
+        std::io::BufRead::read_line(&mut out, &mut line).unwrap();
+        opened += line.trim().parse::<usize>().unwrap_or(0);
     }
-    let opened = idle.len();
     let lat = health_latency(port, 100, Duration::from_millis(20)).await;
     row("20 000 idle TCP connections", &format!("{opened} opened in {:.1} s", t.elapsed().as_secs_f64()), lat, base, pid);
-    drop(idle);
+    for mut h in holders {
+        drop(h.stdin.take());
+        let _ = h.wait();
+    }
     tokio::time::sleep(Duration::from_secs(2)).await;
 
     // 1 000 slow clients: half a header, then a byte a second.

@@ -151,13 +151,15 @@ impl Auth {
         &self.inner.setup_limiter
     }
 
-    /// Verifies a password off the async threads, in one of this server's
-    /// hashing slots; `Busy` at once when they and their queue are full.
+    /// Verifies a password on this server's hashing threads; `Busy` at once
+    /// when their queue is full.
     pub async fn verify_password(&self, password: String, phc: String) -> Result<bool, Busy> {
-        let h = &self.inner.hashing;
-        let _queued = h.queue.try_acquire().map_err(|_| Busy)?;
-        let _slot = h.slots.acquire().await.map_err(|_| Busy)?;
-        tokio::task::spawn_blocking(move || password::verify(&password, &phc)).await.map_err(|_| Busy)
+        let (tx, rx) = tokio::sync::oneshot::channel();
+        let job: Job = Box::new(move || {
+            let _ = tx.send(password::verify(&password, &phc));
+        });
+        self.inner.hashing.jobs.try_send(job).map_err(|_| Busy)?;
+        rx.await.map_err(|_| Busy)
     }
 
     /// A new first-run secret (to print on the console); replaces any
@@ -256,30 +258,53 @@ pub fn check_username(name: &str) -> Result<(), String> {
     }
 }
 
-/// Password hashes running at once: each takes 19 MiB and tens of
-/// milliseconds of a core on purpose, so a flood of logins must queue, not
-/// spread over the blocking pool (250 parallel logins once took 4.7 GB).
-pub const HASHING_AT_ONCE: usize = 2;
-/// Requests that may wait for a hashing slot; past them the answer is
+/// Requests that may wait for a hashing thread; past them the answer is
 /// "busy" at once.
 pub const HASHING_QUEUE: usize = 8;
+
+/// Threads that verify passwords: all cores but one, so a flood of logins
+/// leaves a core to everything else. Each hash takes 19 MiB and tens of
+/// milliseconds on purpose; on threads of their own the memory is the same
+/// few buffers reused (on the blocking pool, every thread's allocator kept
+/// its own: 250 parallel logins once took 4.7 GB, and 357 MB with the
+/// hashes limited but spread over the pool's threads).
+pub fn hashing_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1)).max(1)
+}
 
 /// The server is hashing as many passwords as it will: try again shortly.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Busy;
 
-/// A server's password-hashing slots.
+type Job = Box<dyn FnOnce() + Send>;
+
+/// A server's password-verifying threads and their bounded queue.
 struct Hashing {
-    slots: tokio::sync::Semaphore,
-    queue: tokio::sync::Semaphore,
+    jobs: std::sync::mpsc::SyncSender<Job>,
 }
 
 impl Default for Hashing {
     fn default() -> Self {
-        Hashing {
-            slots: tokio::sync::Semaphore::new(HASHING_AT_ONCE),
-            queue: tokio::sync::Semaphore::new(HASHING_AT_ONCE + HASHING_QUEUE),
+        let (jobs, rx) = std::sync::mpsc::sync_channel::<Job>(HASHING_QUEUE);
+        let rx = Arc::new(Mutex::new(rx));
+        for k in 0..hashing_threads() {
+            let rx = rx.clone();
+            let spawned = std::thread::Builder::new().name(format!("gonio-hash-{k}")).spawn(move || loop {
+                let job = match rx.lock() {
+                    Ok(r) => r.recv(),
+                    Err(_) => return,
+                };
+                match job {
+                    Ok(job) => job(),
+                    // The server (its Auth) is gone.
+                    Err(_) => return,
+                }
+            });
+            if spawned.is_err() {
+                break;
+            }
         }
+        Hashing { jobs }
     }
 }
 
