@@ -570,7 +570,7 @@ fn serve(args: ServeArgs) -> Result<(), String> {
         let setup =
             if store.user_count().await.map_err(|e| e.to_string())? == 0 { Some(auth.arm_setup()) } else { None };
         let web = args.web.clone().unwrap_or_else(default_web);
-        let listener = tokio::net::TcpListener::bind(args.bind).await.map_err(|e| format!("{}: {e}", args.bind))?;
+        let listener = gonio::api::serve::bind(args.bind).map_err(|e| format!("{}: {e}", args.bind))?;
         let bound = listener.local_addr().map_err(|e| e.to_string())?;
         // Behind the proxy the names are the public ones, which only the
         // operator knows: without them the Host is not checked.

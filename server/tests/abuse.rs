@@ -417,6 +417,22 @@ async fn slow_and_idle_clients_are_closed_and_health_answers_meanwhile() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn idle_connections_holding_every_slot_make_room_for_a_real_client() {
+    // The header-read time is long here: the idle ones are not timed out,
+    // they are the longest idle when a client needs the room.
+    let limits = gonio::api::serve::Limits { connections: 20, header_read: std::time::Duration::from_secs(60) };
+    let (addr, _a) = served(limits).await;
+    let mut idle = Vec::new();
+    for _ in 0..50 {
+        idle.push(tokio::net::TcpStream::connect(addr).await.unwrap());
+    }
+    tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+    for _ in 0..5 {
+        assert_eq!(health(addr).await.as_deref(), Some("HTTP/1.1 200 OK"), "while 20 idle connections hold the slots");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn one_account_opens_so_many_live_views_and_no_more() {
     let tmp = tempfile::tempdir().unwrap();
     let s = common::server(&tmp.path().join("g.db")).await;

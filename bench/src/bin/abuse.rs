@@ -132,15 +132,27 @@ fn start_server(accounts: usize) -> Server {
     panic!("the server did not start");
 }
 
-fn row(what: &str, result: &str, lat: (f64, f64, usize), base: (f64, f64, usize), pid: u32) {
+/// The kernel's count of connections dropped from full accept queues on
+/// this machine (a dropped SYN is retried after 1 s).
+fn listen_overflows() -> u64 {
+    let text = std::fs::read_to_string("/proc/net/netstat").unwrap_or_default();
+    let mut lines = text.lines().filter(|l| l.starts_with("TcpExt:"));
+    let (Some(names), Some(values)) = (lines.next(), lines.next()) else { return 0 };
+    names.split_whitespace().zip(values.split_whitespace()).find(|(n, _)| *n == "ListenOverflows").map_or(0, |(_, v)| v.parse().unwrap_or(0))
+}
+
+fn row(what: &str, result: &str, lat: (f64, f64, usize), base: (f64, f64, usize), pid: u32, overflows: &mut u64) {
     let (hwm, rss) = memory_mb(pid);
+    let now = listen_overflows();
     println!(
-        "| {what} | {result} | {:.1} / {:.1} ({} failed) | {:.1}× | {hwm:.0} | {rss:.0} |",
+        "| {what} | {result} | {:.1} / {:.1} ({} failed) | {:.1}× | {hwm:.0} | {rss:.0} | {} |",
         lat.0,
         lat.1,
         lat.2,
-        lat.1 / base.1
+        lat.1 / base.1,
+        now - *overflows
     );
+    *overflows = now;
 }
 
 /// A child: opens `n` connections to the server, says how many, holds
@@ -171,10 +183,11 @@ async fn main() {
     let port = server.port;
     let pid = server.child.id();
     tokio::time::sleep(Duration::from_secs(3)).await;
-    println!("| scenario | outcome | /api/health meanwhile, median / p99 (ms) | p99 against the baseline | server peak memory (MB) | server memory after (MB) |");
-    println!("|---|---|---|---|---|---|");
+    println!("| scenario | outcome | /api/health meanwhile, median / p99 (ms) | p99 against the baseline | server peak memory (MB) | server memory after (MB) | accept-queue overflows |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut overflows = listen_overflows();
     let base = health_latency(port, 200, Duration::from_millis(10)).await;
-    row("baseline (nothing else)", "–", base, base, pid);
+    row("baseline (nothing else)", "–", base, base, pid, &mut overflows);
 
     // 250 parallel wrong logins from one address.
     let t = Instant::now();
@@ -199,7 +212,7 @@ async fn main() {
         statuses.get(&503).unwrap_or(&0),
         t.elapsed().as_secs_f64()
     );
-    row("250 parallel wrong logins, one address", &outcome, lat, base, pid);
+    row("250 parallel wrong logins, one address", &outcome, lat, base, pid, &mut overflows);
 
     // 20 000 idle connections, held by two child processes (one process
     // may have 20 000 files here, and this one must still measure).
@@ -222,7 +235,7 @@ async fn main() {
         opened += line.trim().parse::<usize>().unwrap_or(0);
     }
     let lat = health_latency(port, 100, Duration::from_millis(20)).await;
-    row("20 000 idle TCP connections", &format!("{opened} opened in {:.1} s", t.elapsed().as_secs_f64()), lat, base, pid);
+    row("20 000 idle TCP connections", &format!("{opened} opened in {:.1} s", t.elapsed().as_secs_f64()), lat, base, pid, &mut overflows);
     for mut h in holders {
         drop(h.stdin.take());
         let _ = h.wait();
@@ -259,7 +272,7 @@ async fn main() {
     });
     let lat = health_latency(port, 100, Duration::from_millis(100)).await;
     let still = drip.await.unwrap();
-    row("1 000 slow-header clients (a byte a second)", &format!("{still} of 1 000 still served after 15 s"), lat, base, pid);
+    row("1 000 slow-header clients (a byte a second)", &format!("{still} of 1 000 still served after 15 s"), lat, base, pid, &mut overflows);
 
     // 200 live views (25 accounts × 8).
     let mut sockets = Vec::new();
@@ -296,7 +309,7 @@ async fn main() {
     for r in readers {
         msgs += r.await.unwrap();
     }
-    row("200 live views (25 accounts × 8)", &format!("{n} open, {msgs} messages received"), lat, base, pid);
+    row("200 live views (25 accounts × 8)", &format!("{n} open, {msgs} messages received"), lat, base, pid, &mut overflows);
 
     let _ = server.child.kill();
     let _ = server.child.wait();
