@@ -41,6 +41,14 @@ impl Default for BoardSetup {
 
 type Reply<T> = oneshot::Sender<Result<T, String>>;
 
+/// A write about a session that failed is said on the console (it used to
+/// be dropped without a word).
+fn logged<T, E: std::fmt::Display>(session: i64, what: &str, r: Result<T, E>) {
+    if let Err(e) = r {
+        eprintln!("session {session}: {what} could not be stored: {e}");
+    }
+}
+
 /// Devices one hub holds at most (a station uses three).
 pub const MAX_DEVICES: usize = 16;
 
@@ -508,7 +516,7 @@ impl Hub {
                     let _ = reply.send(Err(e.to_string()));
                     return;
                 }
-                let _ = self.store.set_session_status(id, "recording").await;
+                logged(id, "its status", self.store.set_session_status(id, "recording").await);
                 // The thesis' Start: the boards restart their filters, so the
                 // recording holds every sample the orientation came from.
                 for d in self.devices.values_mut().filter(|d| d.kind == Some(DeviceKind::Imu)) {
@@ -560,9 +568,10 @@ impl Hub {
         let flushed = rx.await.unwrap_or_else(|_| Err("recorder stopped".into()));
         let st = rec.recorder.status.borrow().clone();
         let final_status = if flushed.is_ok() { status } else { "incomplete" };
-        let _ = self.store.set_session_status(rec.session_id, final_status).await;
+        logged(rec.session_id, "its status", self.store.set_session_status(rec.session_id, final_status).await);
         if let Some(rom) = &rec.rom {
-            let _ = self.store.set_range_of_motion(rec.session_id, &json!(rom).to_string()).await;
+            let rom = self.store.set_range_of_motion(rec.session_id, &json!(rom).to_string()).await;
+            logged(rec.session_id, "its range of motion", rom);
         }
         self.publish(json!({ "type": "recording", "state": "stopped", "session_id": rec.session_id }));
         Some(
@@ -573,7 +582,7 @@ impl Hub {
     async fn mark_fault(&mut self, port: &str, what: &str) {
         if let Some(r) = &self.recording {
             let v = json!({ "t": self.clock.now(), "port": port, "fault": what });
-            let _ = self.store.add_session_fault(r.session_id, &v.to_string()).await;
+            logged(r.session_id, "a device fault", self.store.add_session_fault(r.session_id, &v.to_string()).await);
         }
         self.publish(json!({ "type": "device_fault", "port": port, "fault": what }));
     }
@@ -805,7 +814,16 @@ impl Hub {
                 .to_string();
                 let (store, id) = (self.store.clone(), r.session_id);
                 tokio::spawn(async move {
-                    let _ = store.set_method_state(id, &state).await;
+                    // Without it the session cannot be re-processed: say so
+                    // on the console and on the session itself.
+                    if let Err(e) = store.set_method_state(id, &state).await {
+                        let what = format!("the state re-processing starts from was not stored: {e}");
+                        eprintln!("session {id}: {what}");
+                        let fault = json!({ "t": 0.0, "port": "", "fault": what }).to_string();
+                        if let Err(e) = store.add_session_fault(id, &fault).await {
+                            eprintln!("session {id}: neither was the fault: {e}");
+                        }
+                    }
                 });
                 if role == Some(Role::UpperArm) {
                     self.pipeline.pairer.push_upper(bs);

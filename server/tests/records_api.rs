@@ -465,3 +465,25 @@ async fn session_summary_and_patient_progress() {
     let (st, _) = call(&r, "GET", "/api/patients/999/progress", None).await;
     assert_eq!(st, StatusCode::NOT_FOUND);
 }
+
+#[tokio::test]
+async fn health_says_503_when_the_database_does_not_answer() {
+    let (r, store, _t) = setup().await;
+    let (st, v) = call(&r, "GET", "/api/health", None).await;
+    assert_eq!((st, v["database"].as_str()), (StatusCode::OK, Some("ok")), "{v}");
+    store.pool().close().await;
+    let (st, v) = call(&r, "GET", "/api/health", None).await;
+    assert_eq!(st, StatusCode::SERVICE_UNAVAILABLE, "{v}");
+    assert_eq!(v["status"], "unavailable");
+    assert!(v["database"].as_str().is_some_and(|d| d != "ok"), "{v}");
+}
+
+#[tokio::test]
+async fn a_database_url_is_refused_not_taken_for_a_file_name() {
+    let cwd = std::env::current_dir().unwrap();
+    for url in ["postgres://gonio:gonio@127.0.0.1/clinic", "postgresql://h/db", "sqlite://x.db"] {
+        let e = Store::open(std::path::Path::new(url)).await.err().expect(url).to_string();
+        assert!(e.contains("database URL"), "{url}: {e}");
+    }
+    assert!(!cwd.join("postgres:").exists(), "no file was made for the URL");
+}

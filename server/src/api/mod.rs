@@ -277,13 +277,17 @@ fn document_common_responses(doc: &mut utoipa::openapi::OpenApi) {
     }
 }
 
-#[utoipa::path(get, path = "/health", tag = "system", responses((status = 200, description = "`{\"status\":\"ok\", \"version\", \"database\"}`", body = serde_json::Value)))]
-async fn health(State(s): State<AppState>) -> Json<Value> {
-    let db = match sqlx::query("SELECT 1").execute(s.store.pool()).await {
-        Ok(_) => "ok".to_string(),
-        Err(e) => e.to_string(),
+#[utoipa::path(get, path = "/health", tag = "system", responses((status = 200, description = "`{\"status\":\"ok\", \"version\", \"database\":\"ok\"}`", body = serde_json::Value), (status = 503, description = "The database does not answer: `{\"status\":\"unavailable\", \"database\": the reason}`", body = serde_json::Value)))]
+async fn health(State(s): State<AppState>) -> (StatusCode, Json<Value>) {
+    // A server whose database does not answer is not healthy: a monitor
+    // (or a proxy's health check) must see it in the status, not only in
+    // the body.
+    let (status, db) = match sqlx::query("SELECT 1").execute(s.store.pool()).await {
+        Ok(_) => (StatusCode::OK, "ok".to_string()),
+        Err(e) => (StatusCode::SERVICE_UNAVAILABLE, e.to_string()),
     };
-    Json(json!({ "status": "ok", "version": env!("CARGO_PKG_VERSION"), "database": db }))
+    let word = if status == StatusCode::OK { "ok" } else { "unavailable" };
+    (status, Json(json!({ "status": word, "version": env!("CARGO_PKG_VERSION"), "database": db })))
 }
 
 #[utoipa::path(get, path = "/ports", tag = "devices", responses((status = 200, description = "Candidate serial ports", body = serde_json::Value)))]

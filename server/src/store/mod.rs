@@ -119,6 +119,14 @@ impl Store {
     /// a full disk would (`DiskFull`), so a clinic PC's disk is never filled
     /// by recordings, and the behaviour of a full disk can be tested.
     pub async fn open_with_quota(path: &Path, max_bytes: Option<u64>) -> StoreResult<Store> {
+        // A database URL is not a file name: `postgres://…` once became a
+        // SQLite file at the relative path `postgres:/…`, silently.
+        let text = path.to_string_lossy();
+        if text.contains("://") || text.starts_with("postgres:") || text.starts_with("postgresql:") {
+            return Err(StoreError::Other(format!(
+                "`{text}` is a database URL; this build stores in SQLite files only (name a file path)"
+            )));
+        }
         if let Some(dir) = path.parent() {
             if !dir.as_os_str().is_empty() {
                 std::fs::create_dir_all(dir).map_err(|e| StoreError::Other(format!("{}: {e}", dir.display())))?;
