@@ -10,8 +10,6 @@ use std::net::SocketAddr;
 use axum::body::Body as HttpBody;
 use axum::extract::ConnectInfo;
 use axum::http::{Request, StatusCode};
-use gonio::acquisition::BoardSetup;
-use gonio::api::{app, AppState};
 use gonio::auth::{Auth, Lifetimes};
 use gonio::store::Store;
 use http_body_util::BodyExt;
@@ -28,15 +26,8 @@ struct Api {
 }
 
 async fn api_with(auth: Auth, hosts: Vec<String>) -> Api {
-    let tmp = tempfile::tempdir().unwrap();
-    let store = Store::open(&tmp.path().join("g.db")).await.unwrap();
-    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
-    let (tx, shutdown) = tokio::sync::watch::channel(false);
-    std::mem::forget(tx);
-    let mut state = AppState::new(hub, store.clone(), vec![], shutdown);
-    state.auth = auth;
-    state.hosts = std::sync::Arc::new(hosts);
-    Api { router: app(state, None), store, _tmp: tmp }
+    let (router, store, tmp) = common::router_with(auth, hosts).await;
+    Api { router, store, _tmp: tmp }
 }
 
 async fn api() -> Api {

@@ -6,8 +6,6 @@
 
 use axum::body::Body as HttpBody;
 use axum::http::{Request, StatusCode};
-use gonio::acquisition::BoardSetup;
-use gonio::api::{app, AppState};
 use gonio::auth::{Auth, Lifetimes};
 use gonio::store::Store;
 use http_body_util::BodyExt;
@@ -18,14 +16,7 @@ mod common;
 use common::{login, login_as, PASSWORD};
 
 async fn setup_with(auth: Auth) -> (axum::Router, Store, tempfile::TempDir) {
-    let tmp = tempfile::tempdir().unwrap();
-    let store = Store::open(&tmp.path().join("g.db")).await.unwrap();
-    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
-    let (tx, shutdown) = tokio::sync::watch::channel(false);
-    std::mem::forget(tx);
-    let mut state = AppState::new(hub, store.clone(), vec![], shutdown);
-    state.auth = auth;
-    (app(state, None), store, tmp)
+    common::router_with(auth, vec![]).await
 }
 
 async fn setup() -> (axum::Router, Store, tempfile::TempDir) {

@@ -37,6 +37,20 @@ pub async fn login(router: &axum::Router, name: &str, password: &str) -> Result<
     Ok(cookie.split(';').next().unwrap().to_string())
 }
 
+/// The router alone (for `oneshot`), on a fresh database, with these
+/// login settings and `Host` names (empty: any).
+pub async fn router_with(auth: gonio::auth::Auth, hosts: Vec<String>) -> (axum::Router, Store, tempfile::TempDir) {
+    let tmp = tempfile::tempdir().unwrap();
+    let store = Store::open(&tmp.path().join("g.db")).await.unwrap();
+    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
+    let (tx, shutdown) = tokio::sync::watch::channel(false);
+    std::mem::forget(tx);
+    let mut state = AppState::new(hub, store.clone(), vec![], shutdown);
+    state.auth = auth;
+    state.hosts = std::sync::Arc::new(hosts);
+    (app(state, None), store, tmp)
+}
+
 /// A server in-process: the router (for `oneshot`) and a real listening
 /// port (for WebSockets), with a logged-in therapist's cookie.
 pub struct Server {
