@@ -282,11 +282,21 @@ $("btn-start").onclick = async () => {
   showMessage(`Recording session ${v.session_id}.`);
   loadSessions();
 };
+// One Stop per recording: a second click while the first is on its way
+// (or just answered) would only be told "not recording".
+let stopping = false;
 $("btn-stop").onclick = async () => {
-  const v = await post("/api/acquisition/stop");
-  showMessage(`Session ${v.session_id} saved (${v.rows_written} rows).`);
-  await loadSessions();
-  openSession(v.session_id);
+  if (stopping) return;
+  stopping = true;
+  $("btn-stop").disabled = true;
+  try {
+    const v = await post("/api/acquisition/stop");
+    showMessage(`Session ${v.session_id} saved (${v.rows_written} rows).`);
+    await loadSessions();
+    openSession(v.session_id);
+  } finally {
+    stopping = false;
+  }
 };
 $("algorithm").onchange = (e) => post("/api/acquisition/algorithm", { algorithm: e.target.value });
 $("joint-method").onchange = (e) => post("/api/acquisition/method", { method: e.target.value });
@@ -366,7 +376,7 @@ async function loadSessions() {
   const rows = v.items.map((s) => {
     const sess = s.validation[0];
     return `<tr><td>${s.id}</td><td>${escapeHtml(names[s.patient_id] || "–")}</td>` +
-      `<td>${escapeHtml(s.started_at.slice(0, 16).replace("T", " "))}</td><td>${escapeHtml(s.status)}</td>` +
+      `<td>${escapeHtml(localTime(s.started_at))}</td><td>${escapeHtml(s.status)}</td>` +
       `<td>${escapeHtml(s.configuration)} ${s.inclination_deg}° · ${escapeHtml(s.method)}</td>` +
       `<td>${s.range_of_motion ? `${fmt(s.range_of_motion.rom_deg, 0)}°` : "–"}</td><td>${sess ? `${fmt(sess.rmse_deg, 2)}°` : "–"}</td>` +
       `<td><button data-open="${s.id}">View</button></td></tr>`;
@@ -376,12 +386,23 @@ async function loadSessions() {
 $("sessions").onclick = (e) => { if (e.target.dataset.open) openSession(Number(e.target.dataset.open)); };
 
 /// Joins two (t, v) series on one sorted time axis (uPlot's columns).
+// Stored times are UTC (RFC 3339); people read their own clock's.
+const TIME_ZONE = Intl.DateTimeFormat().resolvedOptions().timeZone || "local time";
+function localTime(iso, withTime = true) {
+  const d = new Date(iso);
+  if (Number.isNaN(d.getTime())) return iso;
+  return withTime ? d.toLocaleString([], { dateStyle: "medium", timeStyle: "short" }) : d.toLocaleDateString([], { dateStyle: "medium" });
+}
+
+// The two streams on one time axis, in seconds from the session's first
+// sample (the stored times are the server's clock since it started).
 function join(a, b) {
   const t = [], va = [], vb = [];
+  const t0 = Math.min(a.t.length ? a.t[0] : Infinity, b.t.length ? b.t[0] : Infinity);
   let i = 0, j = 0;
   while (i < a.t.length || j < b.t.length) {
-    if (j >= b.t.length || (i < a.t.length && a.t[i] <= b.t[j])) { t.push(a.t[i]); va.push(a.deg[i]); vb.push(null); i++; }
-    else { t.push(b.t[j]); va.push(null); vb.push(b.deg[j]); j++; }
+    if (j >= b.t.length || (i < a.t.length && a.t[i] <= b.t[j])) { t.push(a.t[i] - t0); va.push(a.deg[i]); vb.push(null); i++; }
+    else { t.push(b.t[j] - t0); va.push(null); vb.push(b.deg[j]); j++; }
   }
   return [t, va, vb];
 }
@@ -397,7 +418,7 @@ async function openSession(id) {
   openVersion = s.version;
   $("sv-notes").value = s.notes;
   const r = sum.range_of_motion;
-  $("sv-info").textContent = `${s.started_at.slice(0, 16).replace("T", " ")} · ${s.configuration} at ${s.inclination_deg}° · ` +
+  $("sv-info").textContent = `${localTime(s.started_at)} (${TIME_ZONE}) · ${s.configuration} at ${s.inclination_deg}° · ` +
     `${s.algorithm} / ${s.method} · ${s.status}` + (r ? ` · range of motion ${fmt(r.rom_deg, 0)}° (${fmt(r.min_deg, 0)}° to ${fmt(r.max_deg, 0)}°)` : "") +
     (s.notes ? ` · ${s.notes}` : "");
   $("sv-exports").innerHTML = ["joint", "upper", "forearm", "encoder"]
@@ -426,7 +447,7 @@ async function openSession(id) {
     ...plotSize(el),
     scales: { x: { time: false } },
     axes: [{ values: (u, ticks) => ticks.map((t) => `${t.toFixed(0)} s`) }, { values: (u, ticks) => ticks.map((v) => `${v}°`), size: 56 }],
-    series: [{}, { label: "angle", stroke: "#0b63c5", width: 1.5, spanGaps: true }, { label: "encoder", stroke: "#e11d48", width: 1.5, spanGaps: true }],
+    series: [{ label: "time", value: (u, v) => (v == null ? "–" : `${v.toFixed(2)} s`) }, { label: "angle", stroke: "#0b63c5", width: 1.5, spanGaps: true }, { label: "encoder", stroke: "#e11d48", width: 1.5, spanGaps: true }],
   }, join(sum.joint, sum.encoder), el);
   $("session-view").scrollIntoView({ behavior: "smooth", block: "start" });
 }
@@ -477,7 +498,7 @@ async function loadProgress() {
     // The width is set below through the CSSOM: the page's Content-Security-
     // Policy allows no inline style attributes.
     const bar = r ? `<span class="bar" data-width="${(100 * r.rom_deg) / best}"></span>` : "";
-    return `<tr><td>${x.session_id}</td><td>${escapeHtml(x.started_at.slice(0, 10))}</td>` +
+    return `<tr><td>${x.session_id}</td><td>${escapeHtml(localTime(x.started_at, false))}</td>` +
       `<td>${escapeHtml(x.configuration)} ${x.inclination_deg}°</td><td>${r ? fmt(r.min_deg, 0) + "°" : "–"}</td>` +
       `<td>${r ? fmt(r.max_deg, 0) + "°" : "–"}</td><td class="rom-cell">${r ? fmt(r.rom_deg, 0) + "°" : "–"} ${bar}</td></tr>`;
   }).join("") || `<tr><td colspan="6" class="sub">No sessions yet.</td></tr>`;
@@ -541,7 +562,7 @@ $("btn-add-user").onclick = async () => {
 async function loadAudit() {
   const pid = $("audit-patient").value.trim();
   const v = await getJson(`/api/audit?limit=100${pid ? `&patient_id=${encodeURIComponent(pid)}` : ""}`);
-  $("audit").innerHTML = v.items.map((a) => `<tr><td>${escapeHtml(a.at.slice(0, 19).replace("T", " "))}</td><td>${escapeHtml(a.username)}</td>` +
+  $("audit").innerHTML = v.items.map((a) => `<tr><td>${escapeHtml(localTime(a.at))}</td><td>${escapeHtml(a.username)}</td>` +
     `<td>${escapeHtml(a.action)}</td><td>${a.patient_id ?? "–"}</td><td>${a.session_id ?? "–"}</td><td>${escapeHtml(a.detail)}</td></tr>`).join("");
 }
 $("btn-audit").onclick = loadAudit;
