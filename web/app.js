@@ -107,6 +107,8 @@ function onJoint(m) {
   dirty = true;
   $("angle").textContent = fmt(m.angle_deg);
   $("angle").classList.toggle("provisional", !trusted);
+  // The method's own standard deviation, where it gives one.
+  $("uncertainty").textContent = m.uncertainty_deg == null ? "" : ` ± ${fmt(m.uncertainty_deg)}°`;
   if (trusted && m.flags & 1) {
     rom = rom ? [Math.min(rom[0], m.angle_deg), Math.max(rom[1], m.angle_deg)] : [m.angle_deg, m.angle_deg];
     $("rom").textContent = fmt(rom[1] - rom[0], 0);

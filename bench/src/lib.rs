@@ -179,7 +179,13 @@ pub async fn synthetic_hour(store: &gonio::store::Store) -> (i64, u64) {
             .map(|i| {
                 let t = f64::from(s * 104 + i) / 104.0;
                 let a = 60.0 + 55.0 * (t * 0.7).sin();
-                Record::Joint(JointRecord { t, angle_deg: a as f32, euler_deg: [a as f32, 1.5, -2.0], flags: 3 })
+                Record::Joint(JointRecord {
+                    t,
+                    angle_deg: a as f32,
+                    euler_deg: [a as f32, 1.5, -2.0],
+                    uncertainty_deg: Some(1.0),
+                    flags: 3,
+                })
             })
             .collect();
         seqs[2] += 1;

@@ -326,9 +326,8 @@ impl Hub {
                 // Each device is a task retrying its port for ever: a station
                 // has three; a flood of requests must not make thousands.
                 if self.devices.len() >= MAX_DEVICES {
-                    let _ = reply.send(Err(format!(
-                        "{MAX_DEVICES} devices are connected already; disconnect one first"
-                    )));
+                    let _ =
+                        reply.send(Err(format!("{MAX_DEVICES} devices are connected already; disconnect one first")));
                     return;
                 }
                 let link = link::spawn(port.clone(), self.clock, self.link_tx.clone());
@@ -848,12 +847,14 @@ impl Hub {
                     t: j.t,
                     angle_deg: j.angle_deg as f32,
                     euler_deg: j.euler_deg.map(|v| v as f32),
+                    uncertainty_deg: j.uncertainty_deg.map(|u| u as f32),
                     flags: j.flags,
                 };
                 let _ = r.recorder.tx.send(RecMsg::Row { stream: "joint", record: Record::Joint(rec) });
             }
             self.publish(json!({
                 "type": "joint", "t": j.t, "angle_deg": j.angle_deg, "euler_deg": j.euler_deg,
+                "uncertainty_deg": j.uncertainty_deg,
                 "flags": j.flags, "method": self.method,
                 // True exactly for the angles that go into the recording.
                 "recording": self.recording.as_ref().is_some_and(|r| r.joints_started),

@@ -21,7 +21,7 @@ pub fn header(stream: &str) -> &'static str {
             "t_s,seq,ticks,flags,gx_counts,gy_counts,gz_counts,ax_counts,ay_counts,az_counts,gx_rad_s,gy_rad_s,gz_rad_s,ax_m_s2,ay_m_s2,az_m_s2\n"
         }
         "encoder" => "t_s,device_time_us,position_counts,angle_deg\n",
-        _ => "t_s,angle_deg,euler_z_deg,euler_y_deg,euler_x_deg,flags\n",
+        _ => "t_s,angle_deg,euler_z_deg,euler_y_deg,euler_x_deg,flags,uncertainty_deg\n",
     }
 }
 
@@ -83,10 +83,18 @@ pub fn csv_rows(records: &[Record], setup: Option<&ProcessingSetup>, out: &mut S
                 let deg = gonio_firmware::encoder::position_degrees(e.position);
                 writeln!(out, "{:.6},{},{},{deg:.4}", e.t, e.time_us, e.position)
             }
+            // The uncertainty last, empty where the method gave none: the
+            // columns before it are where they always were.
             Record::Joint(j) => writeln!(
                 out,
-                "{:.6},{},{},{},{},{}",
-                j.t, j.angle_deg, j.euler_deg[0], j.euler_deg[1], j.euler_deg[2], j.flags
+                "{:.6},{},{},{},{},{},{}",
+                j.t,
+                j.angle_deg,
+                j.euler_deg[0],
+                j.euler_deg[1],
+                j.euler_deg[2],
+                j.flags,
+                j.uncertainty_deg.map_or(String::new(), |u| u.to_string())
             ),
         };
     }

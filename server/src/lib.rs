@@ -6,6 +6,7 @@
 //! * [`api`] — the HTTP API and the WebSocket; [`export`] — sessions as CSV/JSON;
 //! * [`auth`] — accounts, logins, API tokens (the guard on every route is `api::guard`);
 //! * [`accuracy`] — orientation error against a reference (BROAD metric);
+//! * [`joint_accuracy`] — joint angles against a reference (real hinge recordings, simulated sessions);
 //! * [`csv`] — the CSV layouts shared by the offline tools;
 //! * [`offline`] — `gonio fuse` and the other offline commands;
 //! * [`sim`] — the simulated subject and the virtual devices;
@@ -19,6 +20,7 @@ pub mod clock;
 pub mod csv;
 pub mod device;
 pub mod export;
+pub mod joint_accuracy;
 pub mod offline;
 pub mod pipeline;
 pub mod recorder;

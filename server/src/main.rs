@@ -36,7 +36,8 @@ enum Command {
     Serve(ServeArgs),
     /// Offline joint angle from two boards' CSVs (`gonio fuse` layout, one
     /// time base), relative to the first seconds' pose:
-    /// `t,angle_deg,euler1_deg,euler2_deg,euler3_deg,trusted`.
+    /// `t,angle_deg,euler1_deg,euler2_deg,euler3_deg,uncertainty_deg,trusted`
+    /// (uncertainty empty where the method cannot tell).
     Joint {
         #[arg(long)]
         upper: PathBuf,
@@ -675,13 +676,17 @@ fn run(cli: Cli) -> Result<(), String> {
             // Euler angles: the method's three components (for `flexion`,
             // ISB flexion, carrying, pronation); trusted 0 marks values
             // the method does not stand by yet.
-            let mut out = String::from("t,angle_deg,euler1_deg,euler2_deg,euler3_deg,trusted\n");
+            let mut out = String::from("t,angle_deg,euler1_deg,euler2_deg,euler3_deg,uncertainty_deg,trusted\n");
             let mut b = ryu::Buffer::new();
             for j in &run.samples {
                 for v in [j.t, j.angle_deg, j.euler_deg[0], j.euler_deg[1], j.euler_deg[2]] {
                     out.push_str(b.format(v));
                     out.push(',');
                 }
+                if let Some(u) = j.uncertainty_deg {
+                    out.push_str(b.format(u));
+                }
+                out.push(',');
                 out.push_str(if j.trusted() { "1\n" } else { "0\n" });
             }
             match io::stdout().lock().write_all(out.as_bytes()) {

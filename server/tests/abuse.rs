@@ -175,7 +175,8 @@ async fn a_host_the_server_is_not_is_refused_and_the_origin_scheme_counts() {
     let a = api_with(Auth::default(), hosts).await;
     let cookie = user(&a, "ana", "therapist").await;
     // DNS rebinding: a page on evil.example, its name resolving here.
-    let (st, _, v) = send(&a, HERE, "GET", "/api/sessions", &[("host", "evil.example:8080"), ("cookie", &cookie)], None).await;
+    let (st, _, v) =
+        send(&a, HERE, "GET", "/api/sessions", &[("host", "evil.example:8080"), ("cookie", &cookie)], None).await;
     assert_eq!(st, StatusCode::MISDIRECTED_REQUEST, "{v}");
     for ok in ["127.0.0.1:8080", "localhost:8080", "LOCALHOST:8080"] {
         let (st, _, v) = send(&a, HERE, "GET", "/api/sessions", &[("host", ok), ("cookie", &cookie)], None).await;
@@ -221,7 +222,8 @@ async fn api_tokens_end_with_the_password_and_the_account() {
     let ana = login(&a, HERE, "ana", PASSWORD).await.unwrap();
     let t = token(ana).await;
     for disabled in [true, false] {
-        let (st, _) = as_(&a, &admin, "PUT", &format!("/api/users/{ana_id}"), Some(json!({ "disabled": disabled }))).await;
+        let (st, _) =
+            as_(&a, &admin, "PUT", &format!("/api/users/{ana_id}"), Some(json!({ "disabled": disabled }))).await;
         assert_eq!(st, StatusCode::OK);
     }
     assert!(!works(t).await, "a disable revokes the tokens for good");

@@ -207,6 +207,7 @@ async fn sessions_results_exports_and_deleting_a_patient() {
                 t: 10.5,
                 angle_deg: 42.5,
                 euler_deg: [1.0, 2.0, 3.0],
+                uncertainty_deg: Some(1.25),
                 flags: 1,
             })],
         },
@@ -239,7 +240,7 @@ async fn sessions_results_exports_and_deleting_a_patient() {
     let (st, j) = call(&r, "GET", &format!("/api/sessions/{sid}/export?format=json"), None).await;
     assert_eq!(st, StatusCode::OK, "{j}");
     assert_eq!(j["session"]["id"], sid);
-    assert_eq!(j["streams"]["joint"].as_str().unwrap().lines().nth(1), Some("10.500000,42.5,1,2,3,1"));
+    assert_eq!(j["streams"]["joint"].as_str().unwrap().lines().nth(1), Some("10.500000,42.5,1,2,3,1,1.25"));
     assert_eq!(j["streams"]["upper"].as_str().unwrap().lines().count(), 151);
     for (uri, want) in [
         (format!("/api/sessions/{sid}/export?format=csv"), StatusCode::UNPROCESSABLE_ENTITY),
@@ -378,7 +379,13 @@ async fn validating_a_stored_session_stores_its_results() {
     let joint: Vec<Record> = (0..2200)
         .map(|i| {
             let t = f64::from(i) / 100.0;
-            Record::Joint(JointRecord { t, angle_deg: (angle(t) + 2.0) as f32, euler_deg: [0.0; 3], flags: 1 })
+            Record::Joint(JointRecord {
+                t,
+                angle_deg: (angle(t) + 2.0) as f32,
+                euler_deg: [0.0; 3],
+                uncertainty_deg: Some(1.0),
+                flags: 1,
+            })
         })
         .collect();
     let enc: Vec<Record> = (0..4400)
@@ -435,7 +442,13 @@ async fn session_summary_and_patient_progress() {
             .map(|i| {
                 let t = f64::from(i) / 100.0;
                 let (angle, flags) = if i < 100 { (170.0, 1 | 4) } else { (peak * (t * 0.5).sin().abs() - 2.0, 1) };
-                Record::Joint(JointRecord { t, angle_deg: angle as f32, euler_deg: [0.0; 3], flags })
+                Record::Joint(JointRecord {
+                    t,
+                    angle_deg: angle as f32,
+                    euler_deg: [0.0; 3],
+                    uncertainty_deg: None,
+                    flags,
+                })
             })
             .collect();
         store.write_chunks(&[Chunk { session_id: sid, stream: "joint".into(), seq: 1, records: joint }]).await.unwrap();

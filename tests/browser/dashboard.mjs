@@ -128,6 +128,9 @@ try {
   await page.waitForFunction(() => !document.querySelector("#angle").classList.contains("provisional") &&
     Number(document.querySelector("#angle").textContent) > 40, null, { timeout: 90000 });
   step("the angle is trusted and above 40°");
+  const spread = await page.textContent("#uncertainty");
+  check(/^ ± \d+\.\d°$/.test(spread) && Number(spread.replace(/[^\d.]/g, "")) <= 3,
+    `the trusted angle shows its uncertainty, at most 3° ("${spread}")`);
   await page.waitForTimeout(4000);
   const plotted = await page.evaluate(() => {
     const c = document.querySelector("#plot-angle canvas");

@@ -74,7 +74,8 @@ fn http(port: u16, method: &str, path: &str, body: &str, cookie: &str) -> Option
 }
 
 fn login(port: u16, user: &str, password: &str) -> Option<String> {
-    let (st, out) = http(port, "POST", "/api/login", &format!(r#"{{"username":"{user}","password":"{password}"}}"#), "")?;
+    let (st, out) =
+        http(port, "POST", "/api/login", &format!(r#"{{"username":"{user}","password":"{password}"}}"#), "")?;
     (st == 200).then(|| {
         let line = out.lines().find(|l| l.to_ascii_lowercase().starts_with("set-cookie: ")).unwrap();
         line[12..].split(';').next().unwrap().to_string()
@@ -138,7 +139,11 @@ fn listen_overflows() -> u64 {
     let text = std::fs::read_to_string("/proc/net/netstat").unwrap_or_default();
     let mut lines = text.lines().filter(|l| l.starts_with("TcpExt:"));
     let (Some(names), Some(values)) = (lines.next(), lines.next()) else { return 0 };
-    names.split_whitespace().zip(values.split_whitespace()).find(|(n, _)| *n == "ListenOverflows").map_or(0, |(_, v)| v.parse().unwrap_or(0))
+    names
+        .split_whitespace()
+        .zip(values.split_whitespace())
+        .find(|(n, _)| *n == "ListenOverflows")
+        .map_or(0, |(_, v)| v.parse().unwrap_or(0))
 }
 
 fn row(what: &str, result: &str, lat: (f64, f64, usize), base: (f64, f64, usize), pid: u32, overflows: &mut u64) {
@@ -195,8 +200,14 @@ async fn main() {
         .map(|i| {
             tokio::task::spawn_blocking(move || {
                 let name = if i % 2 == 0 { "t0".to_string() } else { format!("user{i}") };
-                http(port, "POST", "/api/login", &format!(r#"{{"username":"{name}","password":"wrong password!"}}"#), "")
-                    .map_or(0, |r| r.0)
+                http(
+                    port,
+                    "POST",
+                    "/api/login",
+                    &format!(r#"{{"username":"{name}","password":"wrong password!"}}"#),
+                    "",
+                )
+                .map_or(0, |r| r.0)
             })
         })
         .collect();
@@ -235,7 +246,14 @@ async fn main() {
         opened += line.trim().parse::<usize>().unwrap_or(0);
     }
     let lat = health_latency(port, 100, Duration::from_millis(20)).await;
-    row("20 000 idle TCP connections", &format!("{opened} opened in {:.1} s", t.elapsed().as_secs_f64()), lat, base, pid, &mut overflows);
+    row(
+        "20 000 idle TCP connections",
+        &format!("{opened} opened in {:.1} s", t.elapsed().as_secs_f64()),
+        lat,
+        base,
+        pid,
+        &mut overflows,
+    );
     for mut h in holders {
         drop(h.stdin.take());
         let _ = h.wait();
@@ -272,7 +290,14 @@ async fn main() {
     });
     let lat = health_latency(port, 100, Duration::from_millis(100)).await;
     let still = drip.await.unwrap();
-    row("1 000 slow-header clients (a byte a second)", &format!("{still} of 1 000 still served after 15 s"), lat, base, pid, &mut overflows);
+    row(
+        "1 000 slow-header clients (a byte a second)",
+        &format!("{still} of 1 000 still served after 15 s"),
+        lat,
+        base,
+        pid,
+        &mut overflows,
+    );
 
     // 200 live views (25 accounts × 8).
     let mut sockets = Vec::new();
@@ -309,7 +334,14 @@ async fn main() {
     for r in readers {
         msgs += r.await.unwrap();
     }
-    row("200 live views (25 accounts × 8)", &format!("{n} open, {msgs} messages received"), lat, base, pid, &mut overflows);
+    row(
+        "200 live views (25 accounts × 8)",
+        &format!("{n} open, {msgs} messages received"),
+        lat,
+        base,
+        pid,
+        &mut overflows,
+    );
 
     let _ = server.child.kill();
     let _ = server.child.wait();

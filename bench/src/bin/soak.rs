@@ -56,12 +56,8 @@ async fn main() {
     let args: Vec<String> = std::env::args().collect();
     let hours: f64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(2.0);
     let interval_min: f64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(10.0);
-    let ppm: Vec<f64> = args
-        .get(3)
-        .map_or("-20000,5000,20000", String::as_str)
-        .split(',')
-        .map(|v| v.parse().expect("ppm"))
-        .collect();
+    let ppm: Vec<f64> =
+        args.get(3).map_or("-20000,5000,20000", String::as_str).split(',').map(|v| v.parse().expect("ppm")).collect();
     let clocks = RigClocks { upper_ppm: Some(ppm[0]), forearm_ppm: Some(ppm[1]), encoder_ppm: Some(ppm[2]) };
     let tmp = tempfile::tempdir().unwrap();
     // As `gonio serve --simulate`: a 40 s rest opens each loop.
@@ -125,7 +121,11 @@ async fn main() {
         let known: Vec<f64> = lags.iter().flatten().copied().collect();
         let spread = known.iter().copied().fold(f64::MIN, f64::max) - known.iter().copied().fold(f64::MAX, f64::min);
         let (vlag, rmse, n) = match gonio::validation::validate_session(&store, id).await {
-            Ok(f) => (format!("{:+.1}", f.encoder_lag_s * 1e3), format!("{:.2}", f.session.rmse_deg), f.session.samples.to_string()),
+            Ok(f) => (
+                format!("{:+.1}", f.encoder_lag_s * 1e3),
+                format!("{:.2}", f.session.rmse_deg),
+                f.session.samples.to_string(),
+            ),
             Err(e) => ("–".into(), format!("refused: {e}"), "0".into()),
         };
         k += 1;

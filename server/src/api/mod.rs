@@ -224,8 +224,7 @@ async fn no_store_for_api(req: axum::extract::Request, next: axum::middleware::N
     let api = req.uri().path().starts_with("/api");
     let mut res = next.run(req).await;
     if api {
-        res.headers_mut()
-            .insert(axum::http::header::CACHE_CONTROL, axum::http::HeaderValue::from_static("no-store"));
+        res.headers_mut().insert(axum::http::header::CACHE_CONTROL, axum::http::HeaderValue::from_static("no-store"));
     }
     res
 }

@@ -126,7 +126,9 @@ impl Auth {
 
     /// Behind the proxy, with these proxy addresses trusted to name clients.
     pub fn with_trusted_proxies(lifetimes: Lifetimes, proxies: Vec<std::net::IpAddr>) -> Auth {
-        Auth { inner: Arc::new(Inner { lifetimes, behind_proxy: true, trusted_proxies: proxies, ..Default::default() }) }
+        Auth {
+            inner: Arc::new(Inner { lifetimes, behind_proxy: true, trusted_proxies: proxies, ..Default::default() }),
+        }
     }
 
     /// Whether a connection from `peer` may name its client in

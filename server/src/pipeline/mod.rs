@@ -65,6 +65,9 @@ pub struct JointSample {
     pub angle_deg: f64,
     /// Euler angles of the relative orientation (Z, Y, X), degrees.
     pub euler_deg: [f64; 3],
+    /// One standard deviation of `angle_deg`, degrees, where the method
+    /// can tell.
+    pub uncertainty_deg: Option<f64>,
     pub flags: u8,
 }
 

@@ -319,13 +319,19 @@ mod tests {
         for rate in [-0.02, -0.005, -50e-6, 0.0, 0.005, 0.02] {
             let mut worst: f64 = 0.0;
             // Three hours; the quickest arrival is 1 ms after the burst.
-            run(rate, 4, 3.0 * 3600.0, |_| 0.0, |true_t, est, _| {
-                if true_t > 100.0 + FIT_SPAN_S + 1.0 {
-                    // The line sits at the quickest latency (1 ms, the last
-                    // sample of a burst that went through at once).
-                    worst = worst.max((est - true_t - 0.001).abs());
-                }
-            });
+            run(
+                rate,
+                4,
+                3.0 * 3600.0,
+                |_| 0.0,
+                |true_t, est, _| {
+                    if true_t > 100.0 + FIT_SPAN_S + 1.0 {
+                        // The line sits at the quickest latency (1 ms, the last
+                        // sample of a burst that went through at once).
+                        worst = worst.max((est - true_t - 0.001).abs());
+                    }
+                },
+            );
             assert!(worst < 0.0025, "rate {rate}: worst {worst} s");
         }
     }

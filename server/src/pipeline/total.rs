@@ -166,6 +166,7 @@ impl JointMethod for Total {
             t: u.t,
             angle_deg: angle,
             euler_deg: [yaw.to_degrees(), pitch.to_degrees(), roll.to_degrees()],
+            uncertainty_deg: None,
             flags,
         }
     }

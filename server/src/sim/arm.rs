@@ -61,6 +61,55 @@ pub struct Scenario {
     /// Scales the gyroscopes' bias random walk (1 = the model's).
     #[serde(default = "one")]
     pub gyro_drift_scale: f64,
+    /// The plane the upper arm is raised in, degrees about the vertical
+    /// from the sagittal (90 = frontal); overrides `plane` when set.
+    #[serde(default)]
+    pub elevation_plane_deg: Option<f64>,
+    /// The carrying angle, degrees; the subject's own when not set.
+    #[serde(default)]
+    pub carrying_deg: Option<f64>,
+    /// Movement that follows no protocol: each repetition its own range
+    /// (a fifth of the subject's to all of it), speed (from the block's
+    /// down to a third of it and up to three times it) and pause.
+    #[serde(default)]
+    pub free_movement: bool,
+}
+
+/// The widened cohort (issue 17): every parameter drawn per session over a
+/// wide range, so that the joint-angle method meets what it was not tuned
+/// on — the axis in any direction in each board's frame (free mounting),
+/// carrying angle 0–25°, any elevation plane and inclination 0–120°,
+/// blocks at 10–300 °/s, rests of 1–15 s, protocol or free movement, soft
+/// tissue and gyroscope drift scaled ×0–3. The sample rate is drawn by
+/// [`wide_rate`].
+pub fn wide_scenario(seed: u64) -> Scenario {
+    let mut r = Rng::new(seed).fork(17);
+    let blocks = 1 + (r.range(0.0, 3.0) as usize).min(2);
+    Scenario {
+        placement: if r.range(0.0, 1.0) < 0.5 { Placement::P1 } else { Placement::P2 },
+        mounting: if r.range(0.0, 1.0) < 0.3 { Mounting::Protocol } else { Mounting::Free },
+        inclination_deg: r.range(0.0, 120.0),
+        plane: Plane::Sagittal,
+        reps: 4 + r.range(0.0, 7.0) as usize,
+        velocities_dps: (0..blocks).map(|_| (r.range(10f64.ln(), 300f64.ln())).exp()).collect(),
+        rest_start_s: r.range(3.0, 12.0),
+        rest_after_block_s: r.range(1.0, 15.0),
+        soft_tissue_scale: r.range(0.0, 3.0),
+        gyro_drift_scale: r.range(0.0, 3.0),
+        elevation_plane_deg: Some(r.range(-30.0, 120.0)),
+        carrying_deg: Some(r.range(0.0, 25.0)),
+        free_movement: r.range(0.0, 1.0) < 0.5,
+    }
+}
+
+/// The sample rate of a widened session: 52, 104 or 208 Hz.
+pub fn wide_rate(seed: u64) -> gonio_firmware::lsm6dso32::registers::DataRate {
+    use gonio_firmware::lsm6dso32::registers::DataRate;
+    match Rng::new(seed).fork(18).range(0.0, 3.0) as usize {
+        0 => DataRate::Hz52,
+        1 => DataRate::Hz104,
+        _ => DataRate::Hz208,
+    }
 }
 
 fn one() -> f64 {
@@ -80,6 +129,9 @@ impl Default for Scenario {
             rest_after_block_s: 5.0,
             soft_tissue_scale: 1.0,
             gyro_drift_scale: 1.0,
+            elevation_plane_deg: None,
+            carrying_deg: None,
+            free_movement: false,
         }
     }
 }
@@ -197,8 +249,13 @@ impl Arm {
         for (b, &v) in scenario.velocities_dps.iter().enumerate() {
             let start = t;
             for _ in 0..scenario.reps {
-                let rom = subject.rom_deg * (1.0 + 0.04 * r.normal());
-                let speed = v * subject.speed_factor * (1.0 + 0.03 * r.normal());
+                let (mut rom, mut speed) =
+                    (subject.rom_deg * (1.0 + 0.04 * r.normal()), v * subject.speed_factor * (1.0 + 0.03 * r.normal()));
+                if scenario.free_movement {
+                    rom = subject.rom_deg * r.range(0.2, 1.0);
+                    speed = (v * r.range(1.0f64 / 3.0, 3.0)).clamp(10.0, 300.0);
+                    t += r.range(0.0, 2.0);
+                }
                 // Mean |θ̇| of a flex–extend cycle is 2·ROM/T.
                 let dur = 2.0 * rom / speed;
                 reps.push(Repetition {
@@ -213,10 +270,12 @@ impl Arm {
             blocks.push(Block { velocity_dps: v, start_s: start, end_s: t });
             t += scenario.rest_after_block_s;
         }
-        let incline_axis = match scenario.plane {
-            // Raising forward: about the lateral axis (−y); sideways: about −x.
-            Plane::Sagittal => V::new(0.0, -1.0, 0.0),
-            Plane::Frontal => V::new(-1.0, 0.0, 0.0),
+        let incline_axis = match (scenario.elevation_plane_deg, scenario.plane) {
+            // Raising forward is about the lateral axis (−y), sideways about
+            // −x; a plane between them about the axis between.
+            (Some(p), _) => V::new(-p.to_radians().sin(), -p.to_radians().cos(), 0.0),
+            (None, Plane::Sagittal) => V::new(0.0, -1.0, 0.0),
+            (None, Plane::Frontal) => V::new(-1.0, 0.0, 0.0),
         };
         let smooth3 = |r: &mut Rng, lo, hi| [Smooth::new(r, lo, hi), Smooth::new(r, lo, hi), Smooth::new(r, lo, hi)];
         let wander = smooth3(&mut r, 0.05, 0.4);
@@ -335,7 +394,8 @@ impl Arm {
             + self.subject.pronation_coupling_deg * rel
             + 5.0 * activity * self.pronation.at(t);
         let q_u = self.upper_orientation(t, activity, rel);
-        let elbow = axis_angle(V::z(), theta) * axis_angle(V::x(), -self.subject.carrying_deg);
+        let carrying = self.scenario.carrying_deg.unwrap_or(self.subject.carrying_deg);
+        let elbow = axis_angle(V::z(), theta) * axis_angle(V::x(), -carrying);
         let q_f = q_u * elbow;
         let skin = axis_angle(V::y(), self.skin_pronation * psi);
         let upper_sensor = q_u * self.sta(0, t, activity) * self.mount[0];

@@ -10,7 +10,11 @@
 //! imu    = dt_us:u32 seq:u32 ticks:u32 flags:u8 gyro:[i16;3] accel:[i16;3]   (25 B)
 //! encoder= dt_us:u32 time_us:u32 position:u16                               (10 B)
 //! joint  = dt_us:u32 angle_deg:f32 euler_deg:[f32;3] flags:u8               (21 B)
+//! joint2 = joint uncertainty_deg:f32 (NaN: the method cannot tell)          (25 B)
 //! ```
+//!
+//! Joint rows are written as `joint2` (kind 4); `joint` (kind 3) chunks,
+//! from before the uncertainty was stored, still read, without one.
 
 pub const VERSION: u8 = 2;
 
@@ -19,7 +23,9 @@ pub const VERSION: u8 = 2;
 pub enum Kind {
     Imu = 1,
     Encoder = 2,
+    /// Joint rows without an uncertainty (read only).
     Joint = 3,
+    JointWithUncertainty = 4,
 }
 
 /// An IMU board's sample as stored: what the board sent, on the host's
@@ -38,6 +44,8 @@ pub struct JointRecord {
     pub t: f64,
     pub angle_deg: f32,
     pub euler_deg: [f32; 3],
+    /// One standard deviation of `angle_deg`, degrees, if the method gave one.
+    pub uncertainty_deg: Option<f32>,
     pub flags: u8,
 }
 
@@ -62,7 +70,7 @@ impl Record {
         match self {
             Record::Imu(_) => Kind::Imu,
             Record::Encoder(_) => Kind::Encoder,
-            Record::Joint(_) => Kind::Joint,
+            Record::Joint(_) => Kind::JointWithUncertainty,
         }
     }
 }
@@ -96,6 +104,7 @@ pub fn encode(records: &[Record]) -> Vec<u8> {
                     out.extend_from_slice(&v.to_le_bytes());
                 }
                 out.push(r.flags);
+                out.extend_from_slice(&r.uncertainty_deg.unwrap_or(f32::NAN).to_le_bytes());
             }
         }
     }
@@ -117,6 +126,7 @@ pub fn decode(data: &[u8], t_first: f64) -> Result<Vec<Record>, String> {
         1 => 25,
         2 => 10,
         3 => 21,
+        4 => 25,
         k => return Err(format!("unknown chunk kind {k}")),
     };
     if body.len() % size != 0 {
@@ -149,6 +159,7 @@ pub fn decode(data: &[u8], t_first: f64) -> Result<Vec<Record>, String> {
                     t,
                     angle_deg: f32_at(b, 4),
                     euler_deg: [f32_at(b, 8), f32_at(b, 12), f32_at(b, 16)],
+                    uncertainty_deg: if *kind == 4 { Some(f32_at(b, 21)).filter(|u| !u.is_nan()) } else { None },
                     flags: b[20],
                 }),
             }
@@ -176,16 +187,41 @@ mod tests {
         assert!(decode(&[9, 1], 0.0).is_err());
         // Times on the µs grid come back bit for bit.
         let t = crate::pipeline::quantize_time(1_234.567_891_234);
-        let r = Record::Joint(JointRecord { t, angle_deg: 1.0, euler_deg: [0.0; 3], flags: 0 });
+        let r =
+            Record::Joint(JointRecord { t, angle_deg: 1.0, euler_deg: [0.0; 3], uncertainty_deg: Some(1.5), flags: 0 });
         let r2 = Record::Joint(JointRecord {
             t: crate::pipeline::quantize_time(t + 0.009_615_3),
             angle_deg: 1.0,
             euler_deg: [0.0; 3],
+            uncertainty_deg: None,
             flags: 0,
         });
         let blob = encode(&[r, r2]);
         let back = decode(&blob, t).unwrap();
         assert_eq!(back[0].t().to_bits(), r.t().to_bits());
         assert_eq!(back[1].t().to_bits(), r2.t().to_bits());
+        assert_eq!(back, vec![r, r2], "the uncertainty, and its absence, come back");
+    }
+
+    #[test]
+    fn joint_chunks_from_before_the_uncertainty_still_read() {
+        // kind 3: dt, angle, euler ×3, flags (21 B).
+        let mut blob = vec![VERSION, 3];
+        blob.extend_from_slice(&0u32.to_le_bytes());
+        for v in [42.5f32, 42.5, 1.0, -2.0] {
+            blob.extend_from_slice(&v.to_le_bytes());
+        }
+        blob.push(1);
+        let back = decode(&blob, 10.0).unwrap();
+        assert_eq!(
+            back,
+            vec![Record::Joint(JointRecord {
+                t: 10.0,
+                angle_deg: 42.5,
+                euler_deg: [42.5, 1.0, -2.0],
+                uncertainty_deg: None,
+                flags: 1
+            })]
+        );
     }
 }

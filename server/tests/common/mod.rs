@@ -91,11 +91,8 @@ pub async fn call(s: &Server, method: &str, uri: &str, body: Option<Value>) -> (
 
 /// [`call`] with another login's cookie.
 pub async fn call_as(s: &Server, cookie: &str, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
-    let req = Request::builder()
-        .method(method)
-        .uri(uri)
-        .header("content-type", "application/json")
-        .header("cookie", cookie);
+    let req =
+        Request::builder().method(method).uri(uri).header("content-type", "application/json").header("cookie", cookie);
     let req = req.body(HttpBody::from(body.map(|b| b.to_string()).unwrap_or_default())).unwrap();
     let resp = s.router.clone().oneshot(req).await.unwrap();
     let status = resp.status();

@@ -14,22 +14,37 @@
 //!    relative to the reference pose, as the encoder is. Flexion is positive
 //!    in the direction the elbow moves from the reference (extension).
 //!
-//! Until the axis has converged (enough range of movement, two stable
-//! refits in a row) the values are flagged untrusted.
+//! 4. [`carry`]: the flexion angle carried by the gyroscopes about the
+//!    fitted axes and anchored to the orientation-based angle as far as the
+//!    axis is horizontal, with its uncertainty;
+//! 5. [`provisional`]: before the first fit, the rotation from the
+//!    reference projected on its own mean axis; it fixes the sign (the
+//!    direction of the first movement is positive), which the fit then
+//!    takes and never flips.
+//!
+//! Every value is in (−180°, 180°]. A value is trusted only when the axis
+//! has converged (two stable refits, enough range, the fit's sign agreeing
+//! with the angle shown so far) and the uncertainty, which includes the
+//! disagreement between gyroscopes and orientations, is at most
+//! [`MAX_TRUSTED_DEG`].
 
 pub mod axes;
+pub mod carry;
 pub mod heading;
+pub mod provisional;
 
 use nalgebra::Matrix3;
 
 use self::axes::{HingeFit, HingeSums};
+use self::carry::Carry;
 use self::heading::HeadingDrift;
+use self::provisional::Provisional;
 use super::{joint_flags, BoardSample, JointMethod, JointSample, Q, V};
 
 /// A forearm faster than this, rad/s, is a movement sample for the fit.
 pub const MOVING_RAD_S: f64 = 0.35;
-/// Refit after this many new movement samples (~1 s at 104 Hz).
-const REFIT_EVERY: u32 = 100;
+/// Refit after this much new movement, s (whatever the sample rate).
+const REFIT_S: f64 = 1.0;
 /// Old movement fades from the fit with this time constant, s of movement.
 const FORGET_S: f64 = 180.0;
 /// The prior's weight on the heading (see [`HingeSums::fit`]).
@@ -44,9 +59,13 @@ const JUMP_DEG: f64 = 10.0;
 /// Time constant of the hinge's heading tracking, s (with the axis
 /// horizontal; longer as it tilts towards the vertical).
 const TRACK_S: f64 = 10.0;
-/// Time constant of the pull of the gyroscope-integrated angle towards
-/// the orientation-based one, s, with the axis horizontal.
-const BLEND_S: f64 = 1.0;
+/// A value is trusted from when its uncertainty (one standard deviation)
+/// is at most this, degrees, until it exceeds [`LOSE_TRUST_DEG`]: the gap
+/// keeps the flag from flickering with each fast repetition.
+pub const MAX_TRUSTED_DEG: f64 = 3.0;
+pub const LOSE_TRUST_DEG: f64 = 4.0;
+/// Seconds of movement the fit's sign must have agreed with the angle.
+const AGREE_S: f64 = 1.0;
 
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 struct Reference {
@@ -79,26 +98,33 @@ pub struct Flexion {
     /// vertical, low-passed. A constant heading is the fit's δ; this follows
     /// its changes, which a fit of constant δ cannot.
     tracked: f64,
-    since_fit: u32,
+    #[serde(default)]
+    since_fit_s: f64,
     stable_fits: u32,
     /// The boards' residual gyroscope biases (sensor frames), the mean
     /// reading over the last long still period.
     bias: [V; 2],
     #[serde(default)]
     still_sum: Option<(f64, [V; 2], f64)>,
-    /// Flexion integrated from the gyroscopes about the axes, degrees,
-    /// pulled towards the orientation-based angle as fast as that one is
-    /// drift-free (see [`Flexion::blend`]).
-    blended: Option<f64>,
-    /// Seconds of movement seen, and when the estimate became trusted.
+    /// The angle carried by the gyroscopes (from the first convergence on).
+    #[serde(default)]
+    carry: Option<Carry>,
+    #[serde(default)]
+    provisional: Provisional,
+    /// Seconds of movement seen, and when the axis converged.
     moving_s: f64,
     pub converged_after_s: Option<f64>,
-    /// ∫θ dt over movement since the reference: its sign fixes the sign of
-    /// the axis (movement from extension is flexion).
-    sign_integral: f64,
-    sign_s: f64,
+    /// ∫θ_fit·θ_shown dt over movement while converging: its sign says
+    /// whether the fit's axis points the way the angle shown so far does.
+    #[serde(default)]
+    agreement: f64,
+    #[serde(default)]
+    agreement_s: f64,
     range: Option<(f64, f64)>,
     last_t: Option<f64>,
+    /// Whether the last value was trusted (see [`MAX_TRUSTED_DEG`]).
+    #[serde(default)]
+    was_trusted: bool,
 }
 
 fn mean_q(qs: impl Iterator<Item = Q>) -> Option<Q> {
@@ -122,8 +148,9 @@ fn least_aligned(axis: &V) -> usize {
     (0..3).min_by(|&i, &j| axis[i].abs().total_cmp(&axis[j].abs())).unwrap_or(0)
 }
 
-fn wrap_deg(a: f64) -> f64 {
-    (a + 180.0).rem_euclid(360.0) - 180.0
+/// An angle in (−180°, 180°].
+pub fn wrap_deg(a: f64) -> f64 {
+    180.0 - (180.0 - a).rem_euclid(360.0)
 }
 
 impl Flexion {
@@ -195,26 +222,9 @@ impl Flexion {
         }
     }
 
-    /// Flexion from two sources: the gyroscopes about the axes (θ̇ =
-    /// ω_f·j2 − ω_u·j1 for a hinge, any orientation, drifting only with
-    /// the residual bias) and the orientations (drift-free as far as the
-    /// axis is horizontal, where the filters' heading drift barely turns
-    /// about it). The first carries the angle, the second pulls it, with a
-    /// strength that falls to zero as the axis turns vertical.
-    fn blend(&mut self, fit: &HingeFit, u: &BoardSample, f: &BoardSample, from_orientation: f64, dt: f64) -> f64 {
-        // Until the axis has converged, integrating about it means little.
-        let (Some(prev), Some(_)) = (self.blended, self.converged_after_s) else {
-            self.blended = Some(from_orientation);
-            return from_orientation;
-        };
-        let rate = (f.gyro - self.bias[1]).dot(&fit.j2) - (u.gyro - self.bias[0]).dot(&fit.j1);
-        let predicted = prev + rate.to_degrees() * dt;
-        let a = u.q * fit.j1;
-        let horizontal = a.x * a.x + a.y * a.y;
-        let gain = (horizontal * dt / BLEND_S).min(1.0);
-        let next = wrap_deg(predicted + gain * wrap_deg(from_orientation - predicted));
-        self.blended = Some(next);
-        next
+    /// The hinge's rate from the gyroscopes about the fitted axes, °/s.
+    fn rate_dps(&self, fit: &HingeFit, u: &BoardSample, f: &BoardSample) -> f64 {
+        ((f.gyro - self.bias[1]).dot(&fit.j2) - (u.gyro - self.bias[0]).dot(&fit.j1)).to_degrees()
     }
 
     fn refit(&mut self) {
@@ -239,8 +249,8 @@ impl Flexion {
                     // range, the sign of its angles) says nothing now.
                     self.stable_fits = 0;
                     self.converged_after_s = None;
-                    self.sign_integral = 0.0;
-                    self.sign_s = 0.0;
+                    self.agreement = 0.0;
+                    self.agreement_s = 0.0;
                     self.range = None;
                 }
             }
@@ -257,22 +267,44 @@ impl Flexion {
             f.j1 = -f.j1;
             f.j2 = -f.j2;
         }
-        self.sign_integral = -self.sign_integral;
-        self.blended = self.blended.map(|b| -b);
+        self.agreement = -self.agreement;
         self.range = self.range.map(|(lo, hi)| (-hi, -lo));
     }
 
-    fn trusted(&self) -> bool {
+    /// Whether the axis fit can be relied on (its sign included).
+    fn converged(&self) -> bool {
         let Some(fit) = &self.fit else { return false };
         if self.converged_after_s.is_some() {
-            return self.reference.is_some_and(|r| r.confirmed);
+            return true;
         }
         self.reference.is_some_and(|r| r.confirmed)
             && fit.gap >= 0.01
             && self.stable_fits >= 2
-            && self.sign_s >= 1.0
-            && self.sign_integral > 0.0
+            && self.agreement_s >= AGREE_S
+            && self.agreement > 0.0
             && self.range.is_some_and(|(lo, hi)| hi - lo >= MIN_RANGE_DEG)
+    }
+
+    fn trusted(&self) -> bool {
+        let limit = if self.was_trusted { LOSE_TRUST_DEG } else { MAX_TRUSTED_DEG };
+        self.converged()
+            && self.reference.is_some_and(|r| r.confirmed)
+            && self.carry.is_some_and(|c| c.uncertainty_deg() <= limit)
+    }
+
+    /// The rotation from the reference pose to now, upper sensor frame,
+    /// with the heading correction but no fitted heading.
+    fn since_reference(&self, u: &BoardSample, f: &BoardSample, correction: f64) -> Q {
+        let r = self.reference.expect("set before");
+        let turn = |c: f64| Q::from_axis_angle(&V::z_axis(), c);
+        let now = u.q.inverse() * turn(correction) * f.q;
+        let then = r.qu.inverse() * turn(r.correction) * r.qf;
+        let d = now * then.inverse();
+        if d.scalar() < 0.0 {
+            Q::new_unchecked(-d.into_inner())
+        } else {
+            d
+        }
     }
 
     /// The axis estimate so far (for status displays and reports).
@@ -304,17 +336,29 @@ impl JointMethod for Flexion {
         }
         self.reference =
             Some(Reference { qu, qf, correction: self.drift.correction + self.tracked, confirmed: true, frozen: None });
-        self.sign_integral = 0.0;
-        self.sign_s = 0.0;
+        self.agreement = 0.0;
+        self.agreement_s = 0.0;
         self.range = None;
-        self.blended = None;
+        // The reference pose is 0° from now on; a converged fit keeps its
+        // sign (it was fixed before anything was trusted).
+        let sense = self.fit.filter(|_| self.converged_after_s.is_some()).map(|f| f.j1);
+        self.provisional.restart(sense);
+        if let Some(c) = &mut self.carry {
+            *c = Carry::new(0.0, carry::FLOOR_DEG);
+        }
         Ok(0.0)
     }
 
     fn update(&mut self, u: &BoardSample, f: &BoardSample) -> JointSample {
         let t = f.t;
-        let dt = self.last_t.map_or(0.0, |l| (t - l).clamp(0.0, 0.1));
+        let gap = self.last_t.map_or(0.0, |l| t - l);
+        let dt = gap.clamp(0.0, 0.1);
         self.last_t = Some(t);
+        if let Some(c) = self.carry.as_mut().filter(|_| gap > 0.1) {
+            // No gyroscope sample for a while: the joint may have moved
+            // at up to a fast repetition's speed meanwhile.
+            c.p += (100.0 * (gap - 0.1)).powi(2);
+        }
         let still = u.gyro.norm() < super::total::STILL_GYRO_RAD_S && f.gyro.norm() < super::total::STILL_GYRO_RAD_S;
         let moving = f.gyro.norm() > MOVING_RAD_S;
         let correction = self.drift.update(t, &u.q, &f.q, still);
@@ -330,53 +374,69 @@ impl JointMethod for Flexion {
             let qf = Q::from_axis_angle(&V::z_axis(), correction) * f.q;
             self.sums.add(&u.q, &qf, (-dt / FORGET_S).exp());
             self.moving_s += dt;
-            self.since_fit += 1;
-            if self.since_fit >= REFIT_EVERY {
-                self.since_fit = 0;
+            self.since_fit_s += dt;
+            if self.since_fit_s >= REFIT_S {
+                self.since_fit_s = 0.0;
                 self.refit();
             }
         }
+        let confirmed = self.reference.is_some_and(|r| r.confirmed);
         let mut flags = if still { joint_flags::STILL } else { 0 };
-        if self.reference.is_some_and(|r| r.confirmed) {
+        if confirmed {
             flags |= joint_flags::REFERENCED;
         }
-        let Some(mut angles) = self.angles(&u.q, &f.q, correction) else {
-            // No axis yet: the rotation from the reference pose, provisional.
-            let r = self.reference.expect("set above");
-            let now = u.q.inverse() * f.q;
-            let then = r.qu.inverse() * r.qf;
-            let angle = (then.inverse() * now).angle().to_degrees();
-            return JointSample { t, angle_deg: angle, euler_deg: [0.0; 3], flags: flags | joint_flags::UNTRUSTED };
-        };
-        if moving && self.reference.is_some_and(|r| r.confirmed) {
-            self.sign_integral += angles[0] * dt;
-            self.sign_s += dt;
-            // The sign is settled with convergence: a converged estimate
-            // that turned negative for a while is wrong somewhere else, and
-            // flipping it would only double the error.
-            if self.sign_integral < 0.0 && self.sign_s >= 1.0 && self.converged_after_s.is_none() {
-                self.flip();
-                angles = self.angles(&u.q, &f.q, correction).expect("fit exists");
+        let provisional = self.provisional.update(&self.since_reference(u, f, correction), moving);
+        // The gyroscopes carry the angle once an axis has been trusted.
+        if let Some(fit) = self.fit {
+            let rate = self.rate_dps(&fit, u, f);
+            if let Some(c) = &mut self.carry {
+                c.predict(rate, dt);
             }
         }
-        let fit = self.fit.expect("angles need a fit");
-        angles[0] = self.blend(&fit, u, f, angles[0], dt);
-        if moving && self.reference.is_some_and(|r| r.confirmed) {
-            let (lo, hi) = self.range.unwrap_or((angles[0], angles[0]));
-            self.range = Some((lo.min(angles[0]), hi.max(angles[0])));
+        let mut angles = self.angles(&u.q, &f.q, correction);
+        if let Some(a) = angles.filter(|_| moving && confirmed && self.converged_after_s.is_none()) {
+            // Does the fit's axis point the way the angle shown so far does?
+            let shown = self.carry.map_or(provisional.0, |c| c.theta);
+            self.agreement += a[0] * shown * dt;
+            self.agreement_s += dt;
+            if self.agreement < 0.0 && self.agreement_s >= AGREE_S {
+                self.flip();
+                angles = self.angles(&u.q, &f.q, correction);
+            }
         }
-        if self.trusted() {
-            self.converged_after_s.get_or_insert(self.moving_s);
-        } else {
+        if let Some(a) = angles.filter(|_| moving && confirmed) {
+            let (lo, hi) = self.range.unwrap_or((a[0], a[0]));
+            self.range = Some((lo.min(a[0]), hi.max(a[0])));
+        }
+        if self.converged_after_s.is_none() && self.converged() {
+            self.converged_after_s = Some(self.moving_s);
+            let measured = angles.map_or(provisional.0, |a| a[0]);
+            // Start from the value shown, as uncertain as it is far from
+            // the fit's: the pull closes the gap where the axis allows.
+            let from = self.carry.map_or(provisional.0, |c| c.theta);
+            self.carry = Some(Carry::new(from, wrap_deg(measured - from).abs().max(2.0)));
+        }
+        let (angle, uncertainty) = match (self.fit, self.carry.as_mut(), angles) {
+            (Some(fit), Some(c), Some(a)) => {
+                if self.converged_after_s.is_some() {
+                    let axis = u.q * fit.j1;
+                    c.correct(a[0], axis.x * axis.x + axis.y * axis.y, dt);
+                }
+                (c.theta, c.uncertainty_deg())
+            }
+            (_, Some(c), _) => (c.theta, c.uncertainty_deg()),
+            _ => provisional,
+        };
+        self.was_trusted = self.trusted();
+        if !self.was_trusted {
             flags |= joint_flags::UNTRUSTED;
         }
         if self.drift.rate.is_some() || self.fit.is_some_and(|f| f.heading_information > 0.005) {
             flags |= joint_flags::DEDRIFTED;
         }
-        // Flexion runs from hyperextension (a little below 0) to ~150°:
-        // shown on that range, not wrapped at ±180°.
-        angles[0] = (angles[0] + 90.0).rem_euclid(360.0) - 90.0;
-        JointSample { t, angle_deg: angles[0], euler_deg: angles, flags }
+        let mut euler = angles.unwrap_or([0.0; 3]);
+        euler[0] = angle;
+        JointSample { t, angle_deg: angle, euler_deg: euler, uncertainty_deg: Some(uncertainty), flags }
     }
 
     fn reference_deg(&self) -> Option<f64> {
@@ -395,11 +455,15 @@ impl JointMethod for Flexion {
             r.frozen = frozen;
         }
         self.sums = HingeSums::default();
-        self.since_fit = 0;
+        // The carried angle missed what happened in the gap: the value
+        // shown is the provisional one until the axis converges again.
+        self.carry = None;
+        self.was_trusted = false;
+        self.since_fit_s = 0.0;
         self.stable_fits = 0;
         self.converged_after_s = None;
-        self.sign_integral = 0.0;
-        self.sign_s = 0.0;
+        self.agreement = 0.0;
+        self.agreement_s = 0.0;
         self.range = None;
         self.tracked = 0.0;
     }
@@ -408,6 +472,7 @@ impl JointMethod for Flexion {
         let fit = self.fit.as_ref();
         serde_json::json!({
             "trusted": self.trusted(),
+            "uncertainty_deg": self.carry.map(|c| c.uncertainty_deg()),
             "movement_s": self.moving_s,
             "converged_after_s": self.converged_after_s,
             "range_deg": self.range.map(|(lo, hi)| hi - lo),

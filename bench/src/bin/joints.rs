@@ -1,0 +1,145 @@
+//! Joint angles on data they were not tuned on (issue 17): the real hinge
+//! recordings (`tests/data/hinge`, or a folder of them) and the widened
+//! simulated cohort in two splits — `tune` (seeds 1…N, the one looked at
+//! while developing) and `holdout` (seeds 100 001…, never tuned on: run it
+//! to report, not to adjust).
+//!
+//! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
+//! (default: every part, N = 40 sessions per split).
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use gonio::joint_accuracy::{hinge_dir, hinge_trials, mean_worst, score_hinge, score_recording, Score};
+use gonio::sim::arm::{wide_rate, wide_scenario};
+use gonio::sim::record::{record, HostSetup};
+use gonio_firmware::fusion::Algorithm;
+
+fn row(s: &Score) -> String {
+    let o = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.2}"));
+    format!(
+        "| {} | {} | {:.2} | {} | {:.1} % | {} | {} | {} |",
+        s.name,
+        s.samples,
+        s.rmse_all_deg,
+        o(s.rmse_trusted_deg),
+        100.0 * s.untrusted_share,
+        s.outside,
+        s.within_2u.map_or("—".into(), |v| format!("{:.0} %", 100.0 * v)),
+        o(s.trusted_after_s),
+    )
+}
+
+const HEADER: &str = "| session | samples | RMSE all (°) | RMSE trusted (°) | untrusted | outside ±180° | error ≤ 2u | trusted after (s) |\n|---|---|---|---|---|---|---|---|";
+
+fn summary(label: &str, scores: &[Score]) {
+    let all = mean_worst(scores.iter().map(|s| s.rmse_all_deg)).expect("scores");
+    let tr = mean_worst(scores.iter().filter_map(|s| s.rmse_trusted_deg));
+    let un = mean_worst(scores.iter().map(|s| s.untrusted_share)).expect("scores");
+    let outside: usize = scores.iter().map(|s| s.outside).sum();
+    let mut conv: Vec<f64> = scores.iter().filter_map(|s| s.trusted_after_s).collect();
+    conv.sort_by(f64::total_cmp);
+    let q = |p: f64| conv.get(((conv.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN);
+    println!(
+        "\n**{label}** ({} sessions): RMSE all mean {:.2}° worst {:.2}°; trusted mean {} worst {}; untrusted mean {:.1} % worst {:.1} %; outside ±180°: {outside}; sessions with trusted RMSE > 2°: {}; all RMSE > 3°: {}; untrusted > 10 %: {}; never trusted: {}",
+        scores.len(),
+        all.0,
+        all.1,
+        tr.map_or("—".into(), |t| format!("{:.2}°", t.0)),
+        tr.map_or("—".into(), |t| format!("{:.2}°", t.1)),
+        100.0 * un.0,
+        100.0 * un.1,
+        scores.iter().filter(|s| s.rmse_trusted_deg.is_some_and(|r| r > 2.0)).count(),
+        scores.iter().filter(|s| s.rmse_all_deg > 3.0).count(),
+        scores.iter().filter(|s| s.untrusted_share > 0.10).count(),
+        scores.len() - conv.len(),
+    );
+    println!(
+        "trusted after (s of movement): median {:.1}, 90th percentile {:.1}, worst {:.1}; within 10 s: {} of {}",
+        q(0.5),
+        q(0.9),
+        conv.last().copied().unwrap_or(f64::NAN),
+        conv.iter().filter(|c| **c <= 10.0).count(),
+        scores.len()
+    );
+}
+
+fn split(label: &str, first_seed: u64, n: usize) {
+    let next = AtomicUsize::new(0);
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let mut scores: Vec<(usize, Result<Score, String>)> = std::thread::scope(|s| {
+        let hs: Vec<_> = (0..threads)
+            .map(|_| {
+                s.spawn(|| {
+                    let mut out = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= n {
+                            return out;
+                        }
+                        let seed = first_seed + i as u64;
+                        let sc = wide_scenario(seed);
+                        let rate = wide_rate(seed);
+                        // The gyroscope calibration: 4 s of the still start.
+                        let host = HostSetup {
+                            odr: rate as u8,
+                            gyro_cal_samples: (rate.hz() * 4.0) as u16,
+                            ..HostSetup::default()
+                        };
+                        let name = format!(
+                            "{label}-{seed} ({:.0}° in plane {:.0}°, carrying {:.0}°, {}, {} Hz)",
+                            sc.inclination_deg,
+                            sc.elevation_plane_deg.unwrap_or(0.0),
+                            sc.carrying_deg.unwrap_or(0.0),
+                            if sc.free_movement { "free" } else { "protocol" },
+                            gonio_firmware::lsm6dso32::registers::DataRate::from_bits(host.odr).map_or(0.0, |r| r.hz())
+                        );
+                        let r = record(seed, sc, host).and_then(|rec| score_recording(&name, &rec, Algorithm::Gonio));
+                        eprintln!("{label}: {} of {n} done", i + 1);
+                        out.push((i, r));
+                    }
+                })
+            })
+            .collect();
+        hs.into_iter().flat_map(|h| h.join().expect("worker")).collect()
+    });
+    scores.sort_by_key(|s| s.0);
+    println!("\n### {label}\n\n{HEADER}");
+    let mut ok = Vec::new();
+    for (_, s) in scores {
+        match s {
+            Ok(s) => {
+                println!("{}", row(&s));
+                ok.push(s);
+            }
+            Err(e) => println!("| error | {e} |"),
+        }
+    }
+    summary(label, &ok);
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let part = args.first().map(String::as_str).unwrap_or("all");
+    let n: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(40);
+    if part == "all" || part == "hinge" {
+        let dir = args.get(2).map(Into::into).unwrap_or_else(hinge_dir);
+        println!("### real hinge recordings ({})\n\n{HEADER}", dir.display());
+        let mut ok = Vec::new();
+        for d in hinge_trials(&dir).unwrap_or_else(|e| panic!("{e}")) {
+            match score_hinge(&d, Algorithm::Gonio) {
+                Ok(s) => {
+                    println!("{} (reference samples left out: {})", row(&s), s.excluded);
+                    ok.push(s);
+                }
+                Err(e) => println!("| error | {e} |"),
+            }
+        }
+        summary("hinge", &ok);
+    }
+    if part == "all" || part == "tune" {
+        split("tune", 1, n);
+    }
+    if part == "all" || part == "holdout" {
+        split("holdout", 100_001, n);
+    }
+}

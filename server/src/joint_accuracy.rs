@@ -1,0 +1,201 @@
+//! Joint angles against a reference, scored the way issue 17 asks: the
+//! real hinge recordings in `tests/data/hinge` (optical reference) and
+//! simulated sessions (the simulator's truth), each through the very
+//! pipeline the server runs (`validation::joint_angles`).
+//!
+//! Per session: RMSE over every sample and over the trusted ones, the share
+//! of movement left untrusted, values outside (−180°, 180°], how often the
+//! error is within twice the reported uncertainty, and how long the method
+//! took to trust its value. A session that scores no sample is an error.
+
+use std::path::{Path, PathBuf};
+
+use gonio_firmware::fusion::Algorithm;
+
+use crate::pipeline::flexion::wrap_deg;
+use crate::pipeline::JointSample;
+use crate::validation::{joint_angles, read_angle_csv, read_imu_csv};
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Score {
+    pub name: String,
+    /// Samples scored (in movement, with a valid reference).
+    pub samples: usize,
+    pub rmse_all_deg: f64,
+    /// `None` when no scored sample was trusted.
+    pub rmse_trusted_deg: Option<f64>,
+    pub untrusted_share: f64,
+    /// Output values outside (−180°, 180°] (over every sample).
+    pub outside: usize,
+    /// Share of scored samples whose error is within 2 × the uncertainty.
+    pub within_2u: Option<f64>,
+    /// Seconds from the first movement to the first trusted value.
+    pub trusted_after_s: Option<f64>,
+    /// Reference samples left out as impossible (see [`reference_glitches`]).
+    pub excluded: usize,
+}
+
+/// Scores `samples` against `truth` (degrees, same sense and zero as the
+/// method's), at the samples `scored` picks; `first_movement_s` starts the
+/// convergence clock.
+fn score(
+    name: &str,
+    samples: &[JointSample],
+    truth: impl Fn(f64) -> Option<f64>,
+    first_movement_s: f64,
+    excluded: usize,
+) -> Result<Score, String> {
+    let mut n = 0usize;
+    let (mut all, mut trusted, mut n_trusted, mut within, mut n_u) = (0.0, 0.0, 0usize, 0usize, 0usize);
+    for j in samples {
+        let Some(r) = truth(j.t) else { continue };
+        let e = wrap_deg(j.angle_deg - r);
+        n += 1;
+        all += e * e;
+        if j.trusted() {
+            trusted += e * e;
+            n_trusted += 1;
+        }
+        if let Some(u) = j.uncertainty_deg {
+            n_u += 1;
+            within += usize::from(e.abs() <= 2.0 * u);
+        }
+    }
+    if n == 0 {
+        return Err(format!("{name}: no sample to score"));
+    }
+    Ok(Score {
+        name: name.to_string(),
+        samples: n,
+        rmse_all_deg: (all / n as f64).sqrt(),
+        rmse_trusted_deg: (n_trusted > 0).then(|| (trusted / n_trusted as f64).sqrt()),
+        untrusted_share: 1.0 - n_trusted as f64 / n as f64,
+        outside: samples.iter().filter(|j| !(j.angle_deg > -180.0 && j.angle_deg <= 180.0)).count(),
+        within_2u: (n_u > 0).then(|| within as f64 / n_u as f64),
+        trusted_after_s: samples
+            .iter()
+            .find(|j| j.trusted() && j.t >= first_movement_s)
+            .map(|j| j.t - first_movement_s),
+        excluded,
+    })
+}
+
+/// The hinge recordings this repository carries.
+pub fn hinge_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/hinge")
+}
+
+/// Every `hinge_*` folder in `dir`, sorted.
+pub fn hinge_trials(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    let mut out: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("reference.csv").is_file())
+        .collect();
+    out.sort();
+    if out.is_empty() {
+        return Err(format!("{}: no recording (a folder with reference.csv)", dir.display()));
+    }
+    Ok(out)
+}
+
+/// A reference step this large between consecutive samples, degrees per
+/// second, no hinge moved by hand makes (the gyroscopes read ≤ 350 °/s):
+/// the optical tracking lost the markers. Such samples and their
+/// neighbours are not scored.
+pub const MAX_REFERENCE_RATE_DPS: f64 = 1000.0;
+
+/// Indices of reference samples that jump impossibly (see
+/// [`MAX_REFERENCE_RATE_DPS`]): both ends of every such step.
+pub fn reference_glitches(reference: &[(f64, f64)]) -> Vec<bool> {
+    let mut bad = vec![false; reference.len()];
+    for i in 1..reference.len() {
+        let (a, b) = (reference[i - 1], reference[i]);
+        let dt = (b.0 - a.0).max(1e-6);
+        if wrap_deg(b.1 - a.1).abs() / dt > MAX_REFERENCE_RATE_DPS {
+            bad[i - 1] = true;
+            bad[i] = true;
+        }
+    }
+    bad
+}
+
+/// One hinge recording: the first `REST_S` are still and give the
+/// reference pose; the optical reference, relative to its mean there, with
+/// the sign that fits (its sign is arbitrary, see the data's README).
+pub fn score_hinge(dir: &Path, algorithm: Algorithm) -> Result<Score, String> {
+    const REST_S: f64 = 0.8;
+    let name = dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let upper = read_imu_csv(&dir.join("upper.csv"))?;
+    let forearm = read_imu_csv(&dir.join("forearm.csv"))?;
+    let reference = read_angle_csv(&dir.join("reference.csv"))?;
+    let run = joint_angles(&upper, &forearm, algorithm, "flexion", REST_S).map_err(|e| format!("{name}: {e}"))?;
+    let glitch = reference_glitches(&reference);
+    let at_rest: Vec<f64> = reference.iter().filter(|r| r.0 < REST_S).map(|r| r.1).collect();
+    if at_rest.is_empty() {
+        return Err(format!("{name}: no reference sample in the first {REST_S} s"));
+    }
+    let zero = at_rest.iter().sum::<f64>() / at_rest.len() as f64;
+    let lookup = |sign: f64| {
+        let (reference, glitch) = (&reference, &glitch);
+        move |t: f64| {
+            let i = reference.partition_point(|r| r.0 < t - 1e-4);
+            (i < reference.len() && (reference[i].0 - t).abs() < 1e-4 && !glitch[i] && t >= REST_S)
+                .then(|| sign * wrap_deg(reference[i].1 - zero))
+        }
+    };
+    let moved = first_movement(&upper, &forearm, REST_S);
+    let excluded = glitch.iter().filter(|g| **g).count();
+    let plus = score(&name, &run.samples, lookup(1.0), moved, excluded)?;
+    let minus = score(&name, &run.samples, lookup(-1.0), moved, excluded)?;
+    Ok(if plus.rmse_all_deg <= minus.rmse_all_deg { plus } else { minus })
+}
+
+/// When the forearm first turns faster than the movement threshold.
+fn first_movement(_upper: &[[f64; 7]], forearm: &[[f64; 7]], after_s: f64) -> f64 {
+    forearm
+        .iter()
+        .find(|r| {
+            r[0] >= after_s && (r[1] * r[1] + r[2] * r[2] + r[3] * r[3]).sqrt() > crate::pipeline::flexion::MOVING_RAD_S
+        })
+        .map_or(after_s, |r| r[0])
+}
+
+/// A simulated session scored against its truth over the movement part
+/// (the protocol's blocks), relative to the pose at the reference as the
+/// encoder is.
+pub fn score_recording(name: &str, rec: &crate::sim::record::Recording, algorithm: Algorithm) -> Result<Score, String> {
+    let rows = |r: &[crate::sim::record::ImuRow]| -> Vec<[f64; 7]> {
+        r.iter()
+            .map(|s| {
+                let (g, a) = (s.gyro.map(f64::from), s.accel.map(f64::from));
+                [s.t, g[0], g[1], g[2], a[0], a[1], a[2]]
+            })
+            .collect()
+    };
+    let (upper, forearm) = (rows(&rec.upper), rows(&rec.forearm));
+    // The still start, less a second for the arm to settle.
+    let rest = (rec.meta.scenario.rest_start_s - 1.0).max(1.0);
+    let run = joint_angles(&upper, &forearm, algorithm, "flexion", rest).map_err(|e| format!("{name}: {e}"))?;
+    let truth = &rec.truth;
+    let at = |t: f64| {
+        let i = truth.partition_point(|r| r.t < t);
+        if i == 0 || i >= truth.len() {
+            return None;
+        }
+        let (a, b) = (&truth[i - 1], &truth[i]);
+        if a.block < 0 || b.block < 0 {
+            return None;
+        }
+        let s = (t - a.t) / (b.t - a.t).max(1e-9);
+        Some(a.flexion_rel_deg + s * (b.flexion_rel_deg - a.flexion_rel_deg))
+    };
+    let moved = truth.iter().find(|r| r.block >= 0).map_or(rest, |r| r.t);
+    score(name, &run.samples, at, moved, 0)
+}
+
+/// Summary of several scores: (mean, worst) of a figure.
+pub fn mean_worst(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let v: Vec<f64> = values.collect();
+    (!v.is_empty()).then(|| (v.iter().sum::<f64>() / v.len() as f64, v.iter().fold(f64::MIN, |a, b| a.max(*b))))
+}

@@ -1,0 +1,128 @@
+//! The flexion angle carried by the gyroscopes and anchored to the
+//! orientations: a one-state Kalman filter in degrees.
+//!
+//! * Prediction: the hinge's rate θ̇ = ω_f·j2 − ω_u·j1 (bias learned at
+//!   rest) is exact for a hinge whatever the boards' headings, and drifts
+//!   only with the residual bias, the gyroscopes' scale errors and the axes'
+//!   errors: its variance grows by a random walk and in proportion to the
+//!   rate.
+//! * Measurement: the angle from the two orientations (ISB decomposition on
+//!   the fitted axes) is free of drift as far as the axis is horizontal;
+//!   with the axis vertical the filters' heading drift turns straight into
+//!   flexion, so its variance grows as the axis' horizontal part shrinks,
+//!   and the gyroscopes carry the angle alone.
+//!
+//! The reported uncertainty is the filter's standard deviation plus the
+//! disagreement the filter actually sees between its two sources (the
+//! innovations' mean square, low-passed): soft tissue, a slipped strap or a
+//! wrong heading show up there even where the model's variances do not
+//! foresee them. It is what trust is decided on.
+
+use super::wrap_deg;
+
+/// Random walk of the carried angle, °²/s (residual bias ~0.3 °/s).
+const WALK_DEG2_PER_S: f64 = 0.09;
+/// Relative error of the gyroscopes' rate about the axis (scale factors,
+/// axis error): 2 % of the rate.
+const RATE_ERROR: f64 = 0.02;
+/// Variance of the orientation-based angle with the axis horizontal, °²,
+/// and how long its errors last, s: the fusion filters' errors in movement
+/// are correlated over about that long, so one sample says as much as
+/// `dt / ORIENTATION_CORRELATION_S` independent ones — which also makes the
+/// pull the same at 50 and at 200 Hz.
+const ORIENTATION_DEG2: f64 = 4.0;
+const ORIENTATION_CORRELATION_S: f64 = 0.3;
+/// Time constant of the innovations' mean square, s.
+const DISAGREEMENT_S: f64 = 2.0;
+/// What no filter can do better than, degrees (soft tissue, fusion).
+pub const FLOOR_DEG: f64 = 0.5;
+
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Carry {
+    /// The angle, degrees, in (−180°, 180°].
+    pub theta: f64,
+    /// Its variance, °².
+    pub p: f64,
+    /// Low-passed mean square of the innovations, °².
+    pub disagreement: f64,
+}
+
+impl Carry {
+    /// Starts at `theta` with standard deviation `sigma_deg`.
+    pub fn new(theta: f64, sigma_deg: f64) -> Self {
+        Carry { theta: wrap_deg(theta), p: sigma_deg * sigma_deg, disagreement: 0.0 }
+    }
+
+    /// Moves the angle by the gyroscopes' rate (°/s) over `dt` seconds.
+    pub fn predict(&mut self, rate_dps: f64, dt: f64) {
+        self.theta = wrap_deg(self.theta + rate_dps * dt);
+        let rate_var = (RATE_ERROR * rate_dps).powi(2) * dt;
+        self.p += WALK_DEG2_PER_S * dt + rate_var;
+    }
+
+    /// Pulls the angle towards the orientation-based one, `horizontal`
+    /// being the squared horizontal part of the flexion axis (0–1).
+    pub fn correct(&mut self, measured: f64, horizontal: f64, dt: f64) {
+        let innovation = wrap_deg(measured - self.theta);
+        let a = (dt / DISAGREEMENT_S).min(1.0);
+        self.disagreement += a * (innovation * innovation - self.disagreement);
+        if horizontal < 1e-3 || dt <= 0.0 {
+            return;
+        }
+        // A measurement the disagreement says is off weighs less.
+        let r = (ORIENTATION_DEG2 + self.disagreement) * (ORIENTATION_CORRELATION_S / dt) / horizontal;
+        let k = self.p / (self.p + r);
+        self.theta = wrap_deg(self.theta + k * innovation);
+        self.p *= 1.0 - k;
+    }
+
+    /// The angle's uncertainty, degrees (one standard deviation).
+    pub fn uncertainty_deg(&self) -> f64 {
+        (self.p + self.disagreement + FLOOR_DEG * FLOOR_DEG).sqrt()
+    }
+
+    /// The sign of the angle changed (the axis was turned round).
+    pub fn mirror(&mut self) {
+        self.theta = wrap_deg(-self.theta);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_gyroscopes_carry_a_vertical_axis_and_its_uncertainty_grows() {
+        let mut c = Carry::new(0.0, 0.5);
+        for _ in 0..6000 {
+            c.predict(0.0, 0.01);
+            c.correct(30.0, 0.0, 0.01); // an orientation drifted away
+        }
+        assert_eq!(c.theta, 0.0, "a vertical axis' orientation angle has no weight");
+        // 60 s of random walk, and the disagreement seen.
+        assert!(c.uncertainty_deg() > 25.0, "{}", c.uncertainty_deg());
+    }
+
+    #[test]
+    fn a_horizontal_axis_anchors_the_angle() {
+        let mut c = Carry::new(0.0, 0.5);
+        for _ in 0..3000 {
+            c.predict(0.3, 0.01); // a residual bias of 0.3 °/s
+            c.correct(0.0, 1.0, 0.01);
+        }
+        // A constant bias leaves a lag of ~1.3° behind the anchor (the
+        // model's walk is random): bounded, and within the uncertainty.
+        assert!(c.theta.abs() < 2.0, "{}", c.theta);
+        assert!(c.uncertainty_deg() < 2.0, "{}", c.uncertainty_deg());
+        assert!(c.theta.abs() <= 2.0 * c.uncertainty_deg(), "the error is within its uncertainty");
+    }
+
+    #[test]
+    fn the_angle_wraps_at_180_degrees() {
+        let mut c = Carry::new(179.0, 0.5);
+        c.predict(200.0, 0.01);
+        assert!((c.theta - -179.0).abs() < 1e-9, "{}", c.theta);
+        c.correct(179.5, 1.0, 0.01);
+        assert!(c.theta > 179.0 || c.theta < -178.0, "pulled across ±180°, not the long way: {}", c.theta);
+    }
+}
