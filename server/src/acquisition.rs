@@ -31,11 +31,13 @@ pub struct BoardSetup {
     /// FIFO threshold in samples: each one adds an ODR period of latency
     /// (39, the thesis' value, waits 375 ms at 104 Hz; 2 waits 19 ms).
     pub watermark: u16,
+    /// Gyroscope full scale (register bits).
+    pub gyro_range: u8,
 }
 
 impl Default for BoardSetup {
     fn default() -> Self {
-        BoardSetup { odr: 4, watermark: 2 }
+        BoardSetup { odr: 4, watermark: 2, gyro_range: gonio_firmware::lsm6dso32::MOVEMENT_GYRO_RANGE as u8 }
     }
 }
 
@@ -668,7 +670,7 @@ impl Hub {
                                 seq,
                                 odr: setup.odr,
                                 accel_range: 0,
-                                gyro_range: 0,
+                                gyro_range: setup.gyro_range,
                                 watermark: setup.watermark,
                             })
                             .await;

@@ -161,10 +161,13 @@ fn first_movement(_upper: &[[f64; 7]], forearm: &[[f64; 7]], after_s: f64) -> f6
         .map_or(after_s, |r| r[0])
 }
 
-/// A simulated session scored against its truth over the movement part
-/// (the protocol's blocks), relative to the pose at the reference as the
-/// encoder is.
-pub fn score_recording(name: &str, rec: &crate::sim::record::Recording, algorithm: Algorithm) -> Result<Score, String> {
+/// A simulated session through the pipeline, its reference pose the still
+/// start less a second for the arm to settle.
+pub fn recording_run(
+    rec: &crate::sim::record::Recording,
+    algorithm: Algorithm,
+    method: &str,
+) -> Result<crate::validation::JointRun, String> {
     let rows = |r: &[crate::sim::record::ImuRow]| -> Vec<[f64; 7]> {
         r.iter()
             .map(|s| {
@@ -173,25 +176,37 @@ pub fn score_recording(name: &str, rec: &crate::sim::record::Recording, algorith
             })
             .collect()
     };
-    let (upper, forearm) = (rows(&rec.upper), rows(&rec.forearm));
-    // The still start, less a second for the arm to settle.
     let rest = (rec.meta.scenario.rest_start_s - 1.0).max(1.0);
-    let run = joint_angles(&upper, &forearm, algorithm, "flexion", rest).map_err(|e| format!("{name}: {e}"))?;
+    joint_angles(&rows(&rec.upper), &rows(&rec.forearm), algorithm, method, rest)
+}
+
+/// The true flexion relative to the pose at Start (as the encoder reads
+/// it) at `t`, inside the protocol's blocks only.
+pub fn recording_truth(rec: &crate::sim::record::Recording, t: f64) -> Option<f64> {
     let truth = &rec.truth;
-    let at = |t: f64| {
-        let i = truth.partition_point(|r| r.t < t);
-        if i == 0 || i >= truth.len() {
-            return None;
-        }
-        let (a, b) = (&truth[i - 1], &truth[i]);
-        if a.block < 0 || b.block < 0 {
-            return None;
-        }
-        let s = (t - a.t) / (b.t - a.t).max(1e-9);
-        Some(a.flexion_rel_deg + s * (b.flexion_rel_deg - a.flexion_rel_deg))
-    };
-    let moved = truth.iter().find(|r| r.block >= 0).map_or(rest, |r| r.t);
-    score(name, &run.samples, at, moved, 0)
+    let i = truth.partition_point(|r| r.t < t);
+    if i == 0 || i >= truth.len() {
+        return None;
+    }
+    let (a, b) = (&truth[i - 1], &truth[i]);
+    if a.block < 0 || b.block < 0 {
+        return None;
+    }
+    let s = (t - a.t) / (b.t - a.t).max(1e-9);
+    Some(a.flexion_rel_deg + s * (b.flexion_rel_deg - a.flexion_rel_deg))
+}
+
+/// A simulated session scored against its truth over the movement part
+/// (the protocol's blocks).
+pub fn score_recording(
+    name: &str,
+    rec: &crate::sim::record::Recording,
+    algorithm: Algorithm,
+    method: &str,
+) -> Result<Score, String> {
+    let run = recording_run(rec, algorithm, method).map_err(|e| format!("{name}: {e}"))?;
+    let moved = rec.truth.iter().find(|r| r.block >= 0).map_or(0.0, |r| r.t);
+    score(name, &run.samples, |t| recording_truth(rec, t), moved, 0)
 }
 
 /// Summary of several scores: (mean, worst) of a figure.

@@ -673,6 +673,12 @@ fn run(cli: Cli) -> Result<(), String> {
             let u = gonio::validation::read_imu_csv(&upper)?;
             let f = gonio::validation::read_imu_csv(&forearm)?;
             let run = gonio::validation::joint_angles(&u, &f, algorithm, &method, rest_seconds)?;
+            if run.reference_from_s > 0.0 {
+                eprintln!(
+                    "the arm moved in the first {rest_seconds} s: the reference pose is the first still moment, {:.2} s in",
+                    run.reference_from_s
+                );
+            }
             // Euler angles: the method's three components (for `flexion`,
             // ISB flexion, carrying, pronation); trusted 0 marks values
             // the method does not stand by yet.

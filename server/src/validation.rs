@@ -59,6 +59,10 @@ pub fn fuse(rows: &[[f64; 7]], algorithm: Algorithm) -> Result<Vec<BoardSample>,
 pub struct JointRun {
     pub samples: Vec<JointSample>,
     pub status: serde_json::Value,
+    /// When the reference pose was taken, s from the first sample: 0 when
+    /// the first seconds were still, later when they were not (see
+    /// [`joint_angles`]).
+    pub reference_from_s: f64,
 }
 
 impl JointRun {
@@ -69,7 +73,10 @@ impl JointRun {
 }
 
 /// `gonio joint`: the joint angle of two boards' data on a common time
-/// base, relative to the pose of the first `rest_s` seconds.
+/// base, relative to the pose of the first `rest_s` seconds — or, when the
+/// arm moved then (a recording that starts in motion), of the first still
+/// [`LATER_REFERENCE_S`] later on, as the therapist would have calibrated
+/// at the first pause. Only when no such moment exists is it refused.
 pub fn joint_angles(
     upper: &[[f64; 7]],
     forearm: &[[f64; 7]],
@@ -89,10 +96,42 @@ pub fn joint_angles(
     let mut pairs = Vec::new();
     pairer.drain(&mut pairs);
     let t0 = pairs.first().ok_or("no overlapping samples from the two boards")?.1.t;
-    let reference: Vec<_> = pairs.iter().copied().filter(|p| p.1.t < t0 + rest_s).collect();
-    m.set_reference(&reference).map_err(|e| format!("reference pose (first {rest_s} s): {e}"))?;
+    let first: Vec<_> = pairs.iter().copied().filter(|p| p.1.t < t0 + rest_s).collect();
+    let reference_from_s = match m.set_reference(&first) {
+        Ok(_) => 0.0,
+        Err(e) => {
+            let later = first_still(&pairs, LATER_REFERENCE_S).ok_or_else(|| {
+                format!("reference pose (first {rest_s} s): {e}; and no still {LATER_REFERENCE_S} s later on")
+            })?;
+            m.set_reference(later).map_err(|e| format!("reference pose: {e}"))?;
+            later[0].1.t - t0
+        }
+    };
     let samples = pairs.iter().map(|(u, f)| m.update(u, f)).collect();
-    Ok(JointRun { samples, status: m.status() })
+    Ok(JointRun { samples, status: m.status(), reference_from_s })
+}
+
+/// How long a still moment must last to serve as a later reference, s.
+pub const LATER_REFERENCE_S: f64 = 1.0;
+
+/// The first stretch of `seconds` in which both boards are still enough
+/// for a reference pose (see `pipeline::check_still`).
+fn first_still(pairs: &[(BoardSample, BoardSample)], seconds: f64) -> Option<&[(BoardSample, BoardSample)]> {
+    let mut start = 0;
+    while start < pairs.len() {
+        let t_start = pairs[start].1.t;
+        let end = start + pairs[start..].partition_point(|p| p.1.t < t_start + seconds);
+        if end >= pairs.len() {
+            return None;
+        }
+        let window = &pairs[start..end];
+        if window.len() >= 2 && crate::pipeline::check_still(window).is_ok() {
+            return Some(window);
+        }
+        // Step a quarter of the window.
+        start += pairs[start..].partition_point(|p| p.1.t < t_start + seconds / 4.0).max(1);
+    }
+    None
 }
 
 /// Linear interpolation of `series` (sorted by t) at `t`.

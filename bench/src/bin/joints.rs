@@ -5,7 +5,11 @@
 //! to report, not to adjust).
 //!
 //! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
-//! (default: every part, N = 40 sessions per split).
+//! (default: every part, N = 40 sessions per split; `total-tune`,
+//! `total-holdout`: the thesis' `total` angle on the same sessions);
+//! `… --bin joints -- trace SEED [METHOD]` prints one session of the widened cohort
+//! every half second (truth, angle, uncertainty, trust) and the method's
+//! status at the end.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -63,7 +67,38 @@ fn summary(label: &str, scores: &[Score]) {
     );
 }
 
-fn split(label: &str, first_seed: u64, n: usize) {
+fn host_for(seed: u64) -> HostSetup {
+    let rate = wide_rate(seed);
+    // The gyroscope calibration: 4 s of the still start.
+    HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() }
+}
+
+fn trace(seed: u64, method: &str) {
+    let sc = wide_scenario(seed);
+    println!("{sc:?}");
+    let rec = record(seed, sc, host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
+    let run = gonio::joint_accuracy::recording_run(&rec, Algorithm::Gonio, method).unwrap_or_else(|e| panic!("{e}"));
+    let mut next = 0.0;
+    for j in &run.samples {
+        if j.t >= next {
+            next += 0.5;
+            let truth = gonio::joint_accuracy::recording_truth(&rec, j.t);
+            println!(
+                "{:7.2} truth {:>7} angle {:7.2} ± {:5.2} {} euler [{:6.1} {:6.1}]",
+                j.t,
+                truth.map_or("–".into(), |v| format!("{v:.2}")),
+                j.angle_deg,
+                j.uncertainty_deg.unwrap_or(f64::NAN),
+                if j.trusted() { "trusted" } else { "-------" },
+                j.euler_deg[1],
+                j.euler_deg[2]
+            );
+        }
+    }
+    println!("{}", run.status);
+}
+
+fn split(label: &str, first_seed: u64, n: usize, method: &str) {
     let next = AtomicUsize::new(0);
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
     let mut scores: Vec<(usize, Result<Score, String>)> = std::thread::scope(|s| {
@@ -78,13 +113,7 @@ fn split(label: &str, first_seed: u64, n: usize) {
                         }
                         let seed = first_seed + i as u64;
                         let sc = wide_scenario(seed);
-                        let rate = wide_rate(seed);
-                        // The gyroscope calibration: 4 s of the still start.
-                        let host = HostSetup {
-                            odr: rate as u8,
-                            gyro_cal_samples: (rate.hz() * 4.0) as u16,
-                            ..HostSetup::default()
-                        };
+                        let host = host_for(seed);
                         let name = format!(
                             "{label}-{seed} ({:.0}° in plane {:.0}°, carrying {:.0}°, {}, {} Hz)",
                             sc.inclination_deg,
@@ -93,7 +122,8 @@ fn split(label: &str, first_seed: u64, n: usize) {
                             if sc.free_movement { "free" } else { "protocol" },
                             gonio_firmware::lsm6dso32::registers::DataRate::from_bits(host.odr).map_or(0.0, |r| r.hz())
                         );
-                        let r = record(seed, sc, host).and_then(|rec| score_recording(&name, &rec, Algorithm::Gonio));
+                        let r = record(seed, sc, host)
+                            .and_then(|rec| score_recording(&name, &rec, Algorithm::Gonio, method));
                         eprintln!("{label}: {} of {n} done", i + 1);
                         out.push((i, r));
                     }
@@ -120,6 +150,10 @@ fn split(label: &str, first_seed: u64, n: usize) {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let part = args.first().map(String::as_str).unwrap_or("all");
+    if part == "trace" {
+        let method = args.get(2).map_or("flexion", String::as_str);
+        return trace(args.get(1).and_then(|a| a.parse().ok()).expect("trace SEED [METHOD]"), method);
+    }
     let n: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(40);
     if part == "all" || part == "hinge" {
         let dir = args.get(2).map(Into::into).unwrap_or_else(hinge_dir);
@@ -136,10 +170,15 @@ fn main() {
         }
         summary("hinge", &ok);
     }
+    // `total-tune`, `total-holdout`: the thesis' angle on the same splits.
+    let (method, part) = match part.strip_prefix("total-") {
+        Some(p) => ("total", p),
+        None => ("flexion", part),
+    };
     if part == "all" || part == "tune" {
-        split("tune", 1, n);
+        split("tune", 1, n, method);
     }
     if part == "all" || part == "holdout" {
-        split("holdout", 100_001, n);
+        split("holdout", 100_001, n, method);
     }
 }

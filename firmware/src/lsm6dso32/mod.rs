@@ -25,6 +25,13 @@ pub struct Config {
     pub watermark_samples: u16,
 }
 
+/// The gyroscope range a host sets up for joint angles: ±1000 °/s. The
+/// power-on ±250 °/s (the thesis' protocol stayed below it) clips an elbow
+/// moving at 300 °/s on average, whose peaks reach ~600 °/s, and a clipped
+/// rate is angle lost for good; at ±1000 °/s a count is 35 mdps, about the
+/// sensor's noise over one sample at 104 Hz.
+pub const MOVEMENT_GYRO_RANGE: GyroRange = GyroRange::Dps1000;
+
 impl Default for Config {
     fn default() -> Self {
         Config {

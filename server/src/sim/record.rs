@@ -33,11 +33,19 @@ pub struct HostSetup {
     pub gyro_cal_samples: u16,
     /// Still time before Start, for the gyroscope calibration.
     pub prep_s: f64,
+    /// Gyroscope full scale (register bits).
+    pub gyro_range: u8,
 }
 
 impl Default for HostSetup {
     fn default() -> Self {
-        HostSetup { odr: DataRate::Hz104 as u8, watermark: 2, gyro_cal_samples: 400, prep_s: 6.0 }
+        HostSetup {
+            odr: DataRate::Hz104 as u8,
+            watermark: 2,
+            gyro_cal_samples: 400,
+            prep_s: 6.0,
+            gyro_range: gonio_firmware::lsm6dso32::MOVEMENT_GYRO_RANGE as u8,
+        }
     }
 }
 
@@ -164,7 +172,7 @@ pub fn record(seed: u64, scenario: Scenario, host_setup: HostSetup) -> Result<Re
                 seq: 1,
                 odr: host_setup.odr,
                 accel_range: 0,
-                gyro_range: 0,
+                gyro_range: host_setup.gyro_range,
                 watermark: host_setup.watermark,
             }),
             &mut out,

@@ -4,8 +4,7 @@
 //! * Prediction: the hinge's rate θ̇ = ω_f·j2 − ω_u·j1 (bias learned at
 //!   rest) is exact for a hinge whatever the boards' headings, and drifts
 //!   only with the residual bias, the gyroscopes' scale errors and the axes'
-//!   errors: its variance grows by a random walk and in proportion to the
-//!   rate.
+//!   errors: its variance grows by a random walk and with the rate.
 //! * Measurement: the angle from the two orientations (ISB decomposition on
 //!   the fitted axes) is free of drift as far as the axis is horizontal;
 //!   with the axis vertical the filters' heading drift turns straight into
@@ -20,10 +19,14 @@
 
 use super::wrap_deg;
 
-/// Random walk of the carried angle, °²/s (residual bias ~0.3 °/s).
-const WALK_DEG2_PER_S: f64 = 0.09;
+/// Random walk of the carried angle, °²/s (0.14 °/√s: the bias left after
+/// the rest periods' estimate, and the gyroscopes' own drift).
+const WALK_DEG2_PER_S: f64 = 0.02;
 /// Relative error of the gyroscopes' rate about the axis (scale factors,
-/// axis error): 2 % of the rate.
+/// the axes' error, and on real boards the sampling's timing): 2 % of the
+/// rate, as a walk — which lets the orientations pull harder in fast
+/// movement (on the real hinge recordings a bound error in proportion to
+/// the angle instead left 3.9° where this leaves 1.6°).
 const RATE_ERROR: f64 = 0.02;
 /// Variance of the orientation-based angle with the axis horizontal, °²,
 /// and how long its errors last, s: the fusion filters' errors in movement
@@ -56,8 +59,7 @@ impl Carry {
     /// Moves the angle by the gyroscopes' rate (°/s) over `dt` seconds.
     pub fn predict(&mut self, rate_dps: f64, dt: f64) {
         self.theta = wrap_deg(self.theta + rate_dps * dt);
-        let rate_var = (RATE_ERROR * rate_dps).powi(2) * dt;
-        self.p += WALK_DEG2_PER_S * dt + rate_var;
+        self.p += (WALK_DEG2_PER_S + (RATE_ERROR * rate_dps).powi(2)) * dt;
     }
 
     /// Pulls the angle towards the orientation-based one, `horizontal`
@@ -65,7 +67,10 @@ impl Carry {
     pub fn correct(&mut self, measured: f64, horizontal: f64, dt: f64) {
         let innovation = wrap_deg(measured - self.theta);
         let a = (dt / DISAGREEMENT_S).min(1.0);
-        self.disagreement += a * (innovation * innovation - self.disagreement);
+        // Weighted by what the measurement is worth: with the axis near
+        // vertical the orientation angle is expected to wander (the
+        // filters' heading), and that says nothing against the carried one.
+        self.disagreement += a * (innovation * innovation * horizontal.clamp(0.0, 1.0) - self.disagreement);
         if horizontal < 1e-3 || dt <= 0.0 {
             return;
         }
@@ -94,23 +99,35 @@ mod tests {
     #[test]
     fn the_gyroscopes_carry_a_vertical_axis_and_its_uncertainty_grows() {
         let mut c = Carry::new(0.0, 0.5);
-        for _ in 0..6000 {
+        for _ in 0..60000 {
             c.predict(0.0, 0.01);
             c.correct(30.0, 0.0, 0.01); // an orientation drifted away
         }
         assert_eq!(c.theta, 0.0, "a vertical axis' orientation angle has no weight");
-        // 60 s of random walk, and the disagreement seen.
-        assert!(c.uncertainty_deg() > 25.0, "{}", c.uncertainty_deg());
+        // 10 min of random walk: ~3.5°; the orientation's wandering, where
+        // it is expected, adds nothing.
+        let u = c.uncertainty_deg();
+        assert!(u > 3.0 && u < 4.0, "{u}");
+    }
+
+    #[test]
+    fn disagreement_where_the_orientation_should_agree_raises_the_uncertainty() {
+        let mut c = Carry::new(0.0, 0.5);
+        for _ in 0..1000 {
+            c.predict(0.0, 0.01);
+            c.correct(8.0, 1.0, 0.01); // a horizontal axis, 8° apart
+        }
+        assert!(c.uncertainty_deg() > 3.0, "{}", c.uncertainty_deg());
     }
 
     #[test]
     fn a_horizontal_axis_anchors_the_angle() {
         let mut c = Carry::new(0.0, 0.5);
         for _ in 0..3000 {
-            c.predict(0.3, 0.01); // a residual bias of 0.3 °/s
+            c.predict(0.1, 0.01); // a residual bias of 0.1 °/s
             c.correct(0.0, 1.0, 0.01);
         }
-        // A constant bias leaves a lag of ~1.3° behind the anchor (the
+        // A constant bias leaves a lag behind the anchor (the
         // model's walk is random): bounded, and within the uncertainty.
         assert!(c.theta.abs() < 2.0, "{}", c.theta);
         assert!(c.uncertainty_deg() < 2.0, "{}", c.uncertainty_deg());

@@ -42,7 +42,7 @@ use self::provisional::Provisional;
 use super::{joint_flags, BoardSample, JointMethod, JointSample, Q, V};
 
 /// A forearm faster than this, rad/s, is a movement sample for the fit.
-pub const MOVING_RAD_S: f64 = 0.35;
+pub const MOVING_RAD_S: f64 = 0.15;
 /// Refit after this much new movement, s (whatever the sample rate).
 const REFIT_S: f64 = 1.0;
 /// Old movement fades from the fit with this time constant, s of movement.
@@ -52,7 +52,7 @@ const HEADING_PULL: f64 = 1e-6;
 /// Range of flexion the fit must have seen before it is trusted, degrees.
 pub const MIN_RANGE_DEG: f64 = 30.0;
 /// A refit that moves an axis by less than this is stable, degrees.
-const STABLE_DEG: f64 = 2.0;
+const STABLE_DEG: f64 = 3.0;
 /// After convergence, a refit moving an axis by more than this means the
 /// board moved on the skin: the estimate converges again.
 const JUMP_DEG: f64 = 10.0;

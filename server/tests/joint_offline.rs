@@ -1,0 +1,53 @@
+//! `gonio joint`'s offline path on a recording that starts in motion: the
+//! reference pose is the first still moment later on, not a refusal.
+
+use gonio::sim::arm::Scenario;
+use gonio::sim::record::{record, HostSetup};
+use gonio::validation::joint_angles;
+use gonio_firmware::fusion::Algorithm;
+
+#[test]
+fn a_recording_that_starts_in_motion_takes_its_reference_at_the_first_pause() {
+    let rec = record(5, Scenario { reps: 4, ..Scenario::default() }, HostSetup::default()).unwrap();
+    let first_block = rec.meta.blocks[0].start_s;
+    // Cut the still start away: the rows begin mid-repetition.
+    let from = first_block + 1.0;
+    let rows = |r: &[gonio::sim::record::ImuRow]| -> Vec<[f64; 7]> {
+        r.iter()
+            .filter(|s| s.t >= from)
+            .map(|s| {
+                let (g, a) = (s.gyro.map(f64::from), s.accel.map(f64::from));
+                [s.t, g[0], g[1], g[2], a[0], a[1], a[2]]
+            })
+            .collect()
+    };
+    let run = joint_angles(&rows(&rec.upper), &rows(&rec.forearm), Algorithm::Gonio, "flexion", 8.0).unwrap();
+    // The first pause is the rest after the first block.
+    let pause = rec.meta.blocks[0].end_s - from;
+    assert!(
+        run.reference_from_s >= pause - 0.5 && run.reference_from_s < pause + 5.0,
+        "reference at {:.2} s, the first pause at {pause:.2} s",
+        run.reference_from_s
+    );
+    // Scored from the second block on, against the truth relative to the
+    // pose at that pause (the arm rests extended, as at Start).
+    let zero = gonio::joint_accuracy::recording_truth(&rec, from + run.reference_from_s).unwrap_or(0.0);
+    let errs: Vec<f64> = run
+        .samples
+        .iter()
+        .filter(|j| j.t >= rec.meta.blocks[1].start_s && j.trusted())
+        .filter_map(|j| gonio::joint_accuracy::recording_truth(&rec, j.t).map(|tr| j.angle_deg - (tr - zero)))
+        .collect();
+    assert!(errs.len() > 1000, "{} trusted samples", errs.len());
+    let rmse = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
+    assert!(rmse < 3.0, "RMSE {rmse:.2}° from a reference taken at the first pause");
+}
+
+#[test]
+fn no_still_moment_at_all_is_refused_with_the_reason() {
+    // Both boards turning all the time.
+    let rows: Vec<[f64; 7]> =
+        (0..2000).map(|k| [k as f64 / 100.0, 0.5, 0.3 * (k as f64 / 50.0).sin(), 0.2, 0.0, 0.0, 9.81]).collect();
+    let e = joint_angles(&rows, &rows, Algorithm::Gonio, "flexion", 2.0).err().expect("refused");
+    assert!(e.contains("moved") && e.contains("no still"), "{e}");
+}
