@@ -31,6 +31,9 @@ pub struct Score {
     pub within_2u: Option<f64>,
     /// Seconds from the first movement to the first trusted value.
     pub trusted_after_s: Option<f64>,
+    /// Repetitions begun before the first trusted value (simulated
+    /// sessions, whose repetitions are known).
+    pub trusted_after_reps: Option<usize>,
     /// Reference samples left out as impossible (see [`reference_glitches`]).
     pub excluded: usize,
 }
@@ -76,6 +79,7 @@ fn score(
             .iter()
             .find(|j| j.trusted() && j.t >= first_movement_s)
             .map(|j| j.t - first_movement_s),
+        trusted_after_reps: None,
         excluded,
     })
 }
@@ -206,7 +210,10 @@ pub fn score_recording(
 ) -> Result<Score, String> {
     let run = recording_run(rec, algorithm, method).map_err(|e| format!("{name}: {e}"))?;
     let moved = rec.truth.iter().find(|r| r.block >= 0).map_or(0.0, |r| r.t);
-    score(name, &run.samples, |t| recording_truth(rec, t), moved, 0)
+    let mut s = score(name, &run.samples, |t| recording_truth(rec, t), moved, 0)?;
+    s.trusted_after_reps =
+        s.trusted_after_s.map(|after| rec.meta.repetitions.iter().filter(|r| r.start_s < moved + after).count());
+    Ok(s)
 }
 
 /// Summary of several scores: (mean, worst) of a figure.

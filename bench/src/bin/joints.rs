@@ -21,7 +21,7 @@ use gonio_firmware::fusion::Algorithm;
 fn row(s: &Score) -> String {
     let o = |v: Option<f64>| v.map_or("—".into(), |v| format!("{v:.2}"));
     format!(
-        "| {} | {} | {:.2} | {} | {:.1} % | {} | {} | {} |",
+        "| {} | {} | {:.2} | {} | {:.1} % | {} | {} | {} | {} |",
         s.name,
         s.samples,
         s.rmse_all_deg,
@@ -30,10 +30,11 @@ fn row(s: &Score) -> String {
         s.outside,
         s.within_2u.map_or("—".into(), |v| format!("{:.0} %", 100.0 * v)),
         o(s.trusted_after_s),
+        s.trusted_after_reps.map_or("—".into(), |r| r.to_string()),
     )
 }
 
-const HEADER: &str = "| session | samples | RMSE all (°) | RMSE trusted (°) | untrusted | outside ±180° | error ≤ 2u | trusted after (s) |\n|---|---|---|---|---|---|---|---|";
+const HEADER: &str = "| session | samples | RMSE all (°) | RMSE trusted (°) | untrusted | outside ±180° | error ≤ 2u | trusted after (s) | repetitions begun by then |\n|---|---|---|---|---|---|---|---|---|";
 
 fn summary(label: &str, scores: &[Score]) {
     let all = mean_worst(scores.iter().map(|s| s.rmse_all_deg)).expect("scores");
@@ -58,11 +59,14 @@ fn summary(label: &str, scores: &[Score]) {
         scores.len() - conv.len(),
     );
     println!(
-        "trusted after (s of movement): median {:.1}, 90th percentile {:.1}, worst {:.1}; within 10 s: {} of {}",
+        "trusted after (s from the first movement): median {:.1}, 90th percentile {:.1}, worst {:.1}; within 10 s or 3 repetitions: {} of {}",
         q(0.5),
         q(0.9),
         conv.last().copied().unwrap_or(f64::NAN),
-        conv.iter().filter(|c| **c <= 10.0).count(),
+        scores
+            .iter()
+            .filter(|s| s.trusted_after_s.is_some_and(|c| c <= 10.0) || s.trusted_after_reps.is_some_and(|r| r <= 3))
+            .count(),
         scores.len()
     );
 }

@@ -43,18 +43,20 @@ use super::{joint_flags, BoardSample, JointMethod, JointSample, Q, V};
 
 /// A forearm faster than this, rad/s, is a movement sample for the fit.
 pub const MOVING_RAD_S: f64 = 0.15;
-/// Refit after this much new movement, s (whatever the sample rate).
+/// Refit after this much new movement, s (whatever the sample rate);
+/// twice as often until the axis has converged, to converge sooner.
 const REFIT_S: f64 = 1.0;
 /// Old movement fades from the fit with this time constant, s of movement.
 const FORGET_S: f64 = 180.0;
 /// The prior's weight on the heading (see [`HingeSums::fit`]).
 const HEADING_PULL: f64 = 1e-6;
 /// Range of flexion the fit must have seen before it is trusted, degrees.
-pub const MIN_RANGE_DEG: f64 = 30.0;
+pub const MIN_RANGE_DEG: f64 = 20.0;
 /// A refit that moves an axis by less than this is stable, degrees.
 const STABLE_DEG: f64 = 3.0;
 /// After convergence, a refit moving an axis by more than this means the
-/// board moved on the skin: the estimate converges again.
+/// fit changed (or a board moved on the skin): the carried angle's
+/// uncertainty grows by the move.
 const JUMP_DEG: f64 = 10.0;
 /// Time constant of the hinge's heading tracking, s (with the axis
 /// horizontal; longer as it tilts towards the vertical).
@@ -64,8 +66,11 @@ const TRACK_S: f64 = 10.0;
 /// keeps the flag from flickering with each fast repetition.
 pub const MAX_TRUSTED_DEG: f64 = 3.0;
 pub const LOSE_TRUST_DEG: f64 = 4.0;
+/// The squared horizontal part of the axis above which a newly converged
+/// fit's orientation-based angle is taken as the start (cos² 60°).
+const START_HORIZONTAL: f64 = 0.25;
 /// Seconds of movement the fit's sign must have agreed with the angle.
-const AGREE_S: f64 = 1.0;
+const AGREE_S: f64 = 0.5;
 
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 struct Reference {
@@ -244,6 +249,15 @@ impl Flexion {
                 let limit = if self.converged_after_s.is_some() { JUMP_DEG } else { STABLE_DEG };
                 if moved < limit {
                     self.stable_fits += 1;
+                } else if let Some(c) = self.carry.as_mut().filter(|_| self.converged_after_s.is_some()) {
+                    // The axis moved after convergence (more data refining
+                    // an early fit, or a strap that slipped): the sign is
+                    // kept (above), and the carried angle is made as
+                    // uncertain as the move, so the orientations re-anchor
+                    // it where they can and the value is untrusted until
+                    // the two agree again.
+                    self.stable_fits = 0;
+                    c.p += moved * moved;
                 } else {
                     // A different axis: what was seen about the old one (its
                     // range, the sign of its angles) says nothing now.
@@ -375,7 +389,8 @@ impl JointMethod for Flexion {
             self.sums.add(&u.q, &qf, (-dt / FORGET_S).exp());
             self.moving_s += dt;
             self.since_fit_s += dt;
-            if self.since_fit_s >= REFIT_S {
+            let every = if self.converged_after_s.is_some() { REFIT_S } else { REFIT_S / 2.0 };
+            if self.since_fit_s >= every {
                 self.since_fit_s = 0.0;
                 self.refit();
             }
@@ -411,10 +426,19 @@ impl JointMethod for Flexion {
         if self.converged_after_s.is_none() && self.converged() {
             self.converged_after_s = Some(self.moving_s);
             let measured = angles.map_or(provisional.0, |a| a[0]);
-            // Start from the value shown, as uncertain as it is far from
-            // the fit's: the pull closes the gap where the axis allows.
+            // Where the axis is horizontal enough for the orientations to
+            // know the angle, start from the fit's value (the one step
+            // between consecutive values, at the moment the flag changes);
+            // elsewhere from the value shown, as uncertain as it is far from
+            // the fit's, for the pull to close what it can.
             let from = self.carry.map_or(provisional.0, |c| c.theta);
-            self.carry = Some(Carry::new(from, wrap_deg(measured - from).abs().max(2.0)));
+            let axis = self.fit.map(|fit| u.q * fit.j1).unwrap_or_else(V::z);
+            let horizontal = axis.x * axis.x + axis.y * axis.y;
+            self.carry = Some(if horizontal >= START_HORIZONTAL {
+                Carry::new(measured, 2.0)
+            } else {
+                Carry::new(from, wrap_deg(measured - from).abs().max(2.0))
+            });
         }
         let (angle, uncertainty) = match (self.fit, self.carry.as_mut(), angles) {
             (Some(fit), Some(c), Some(a)) => {
