@@ -293,7 +293,7 @@ impl Flexion {
         }
         self.reference.is_some_and(|r| r.confirmed)
             && fit.gap >= 0.01
-            && self.stable_fits >= 2
+            && self.stable_fits >= 3
             && self.agreement_s >= AGREE_S
             && self.agreement > 0.0
             && self.range.is_some_and(|(lo, hi)| hi - lo >= MIN_RANGE_DEG)
@@ -384,15 +384,17 @@ impl JointMethod for Flexion {
         if self.reference.is_none() {
             self.reference = Some(Reference { qu: u.q, qf: f.q, correction, confirmed: false, frozen: None });
         }
+        let mut refitted = false;
         if moving {
             let qf = Q::from_axis_angle(&V::z_axis(), correction) * f.q;
             self.sums.add(&u.q, &qf, (-dt / FORGET_S).exp());
             self.moving_s += dt;
             self.since_fit_s += dt;
-            let every = if self.converged_after_s.is_some() { REFIT_S } else { REFIT_S / 2.0 };
+            let every = if self.converged_after_s.is_some() { REFIT_S } else { REFIT_S / 4.0 };
             if self.since_fit_s >= every {
                 self.since_fit_s = 0.0;
                 self.refit();
+                refitted = true;
             }
         }
         let confirmed = self.reference.is_some_and(|r| r.confirmed);
@@ -409,9 +411,18 @@ impl JointMethod for Flexion {
             }
         }
         let mut angles = self.angles(&u.q, &f.q, correction);
+        // A refit's singular pair has an arbitrary sign, and a new fit can
+        // differ from the old by more than its axes' dot products show (a
+        // heading half a turn away flips the forearm's axis): the new fit
+        // must say what the angle shown says, wherever that is clear.
+        let shown = self.carry.map_or(provisional.0, |c| c.theta);
+        if let Some(a) = angles.filter(|a| refitted && shown.abs() >= provisional::SIGN_DEG && a[0] * shown < 0.0) {
+            let _ = a;
+            self.flip();
+            angles = self.angles(&u.q, &f.q, correction);
+        }
         if let Some(a) = angles.filter(|_| moving && confirmed && self.converged_after_s.is_none()) {
             // Does the fit's axis point the way the angle shown so far does?
-            let shown = self.carry.map_or(provisional.0, |c| c.theta);
             self.agreement += a[0] * shown * dt;
             self.agreement_s += dt;
             if self.agreement < 0.0 && self.agreement_s >= AGREE_S {
