@@ -1,8 +1,10 @@
 //! Joint angles on data they were not tuned on (issue 17): the real hinge
 //! recordings (`tests/data/hinge`, or a folder of them) and the widened
 //! simulated cohort in two splits — `tune` (seeds 1…N, the one looked at
-//! while developing) and `holdout` (seeds 100 001…, never tuned on: run it
-//! to report, not to adjust).
+//! while developing), `holdout` (seeds 100 001…, never tuned on: run it
+//! to report, not to adjust) and `holdout-b` (seeds 200 001…: the first
+//! holdout, run once, showed a failure that was then fixed; `holdout-b` is
+//! the split nothing has been looked at on).
 //!
 //! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
 //! (default: every part, N = 40 sessions per split; `total-tune`,
@@ -184,5 +186,9 @@ fn main() {
     }
     if part == "all" || part == "holdout" {
         split("holdout", 100_001, n, method);
+    }
+    // A second holdout, kept after the first had been looked at once.
+    if part == "all" || part == "holdout-b" {
+        split("holdout-b", 200_001, n, method);
     }
 }
