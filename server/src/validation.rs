@@ -376,7 +376,12 @@ pub fn analyse(
     method: &str,
     time_base: TimeBase,
 ) -> Result<SessionFigures, String> {
-    let all_points: Vec<(f64, f64)> = imu.iter().map(|p| (p.0, p.1)).collect();
+    // The lag is measured on the values the method stands by: an untrusted
+    // stretch (a board's restart being relearned) is off by degrees, and
+    // the cross-correlation would read that as a lag.
+    let trusted: Vec<(f64, f64)> = imu.iter().filter(|p| p.2).map(|p| (p.0, p.1)).collect();
+    let all_points: Vec<(f64, f64)> =
+        if trusted.len() >= 100 { trusted } else { imu.iter().map(|p| (p.0, p.1)).collect() };
     let search = match time_base {
         TimeBase::Shared { max_lag_s } => (max_lag_s * 4.0).max(0.5),
         TimeBase::Separate { search_s } => search_s,

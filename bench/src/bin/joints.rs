@@ -184,6 +184,10 @@ fn main() {
     if part == "all" || part == "tune" {
         split("tune", 1, n, method);
     }
+    // More of the tune split (seeds 41…), to look at while developing.
+    if part == "tune-more" {
+        split("tune", 41, n, method);
+    }
     if part == "all" || part == "holdout" {
         split("holdout", 100_001, n, method);
     }

@@ -69,6 +69,9 @@ pub const LOSE_TRUST_DEG: f64 = 4.0;
 /// The squared horizontal part of the axis above which a newly converged
 /// fit's orientation-based angle is taken as the start (cos² 60°).
 const START_HORIZONTAL: f64 = 0.25;
+/// What a board's restart may have hidden, degrees (the arm moving during
+/// the gap).
+const RESTART_DEG: f64 = 30.0;
 /// Seconds of movement the fit's sign must have agreed with the angle.
 const AGREE_S: f64 = 0.5;
 
@@ -114,6 +117,12 @@ pub struct Flexion {
     /// The angle carried by the gyroscopes (from the first convergence on).
     #[serde(default)]
     carry: Option<Carry>,
+    /// The axes (j1, j2) of the last converged fit: what the carried angle
+    /// turns about and what a new fit's sense is judged against. They are
+    /// the boards' own, so a filter's restart does not change them, while
+    /// the fits that follow it, from a few samples, may be anything.
+    #[serde(default)]
+    carry_axes: Option<(V, V)>,
     #[serde(default)]
     provisional: Provisional,
     /// Seconds of movement seen, and when the axis converged.
@@ -237,10 +246,20 @@ impl Flexion {
         let Some(mut new) = self.sums.fit(prior, HEADING_PULL) else { return };
         match self.fit {
             Some(old) => {
-                // A singular pair's sign is arbitrary: keep the old one.
-                if new.j1.dot(&old.j1) < 0.0 {
+                // A singular pair's sign is arbitrary: keep the old one —
+                // judged on both axes, for a heading half a turn away can
+                // turn the forearm's axis round with the upper one still
+                // agreeing: that is another solution, not a sign.
+                let (s1, s2) = self.carry_axes.unwrap_or((old.j1, old.j2));
+                if new.j1.dot(&s1) + new.j2.dot(&s2) < 0.0 {
                     new.j1 = -new.j1;
                     new.j2 = -new.j2;
+                }
+                if new.j1.dot(&s1) * new.j2.dot(&s2) < 0.0 && self.converged_after_s.is_some() {
+                    // The gyroscopes carry the angle on the old axes; taking
+                    // a fit whose axes disagree in sense would mirror it.
+                    self.stable_fits = 0;
+                    return;
                 }
                 let angle = |a: &V, b: &V| a.dot(b).clamp(-1.0, 1.0).acos().to_degrees();
                 let moved = angle(&new.j1, &old.j1).max(angle(&new.j2, &old.j2));
@@ -272,6 +291,9 @@ impl Flexion {
                 self.upper_seed = Some(least_aligned(&new.j1));
                 self.forearm_seed = Some(least_aligned(&new.j2));
             }
+        }
+        if self.converged_after_s.is_some() {
+            self.carry_axes = Some((new.j1, new.j2));
         }
         self.fit = Some(new);
     }
@@ -405,7 +427,8 @@ impl JointMethod for Flexion {
         let provisional = self.provisional.update(&self.since_reference(u, f, correction), moving);
         // The gyroscopes carry the angle once an axis has been trusted.
         if let Some(fit) = self.fit {
-            let rate = self.rate_dps(&fit, u, f);
+            let axes = self.carry_axes.map_or(fit, |(j1, j2)| HingeFit { j1, j2, ..fit });
+            let rate = self.rate_dps(&axes, u, f);
             if let Some(c) = &mut self.carry {
                 c.predict(rate, dt);
             }
@@ -436,6 +459,7 @@ impl JointMethod for Flexion {
         }
         if self.converged_after_s.is_none() && self.converged() {
             self.converged_after_s = Some(self.moving_s);
+            self.carry_axes = self.fit.map(|f| (f.j1, f.j2));
             let measured = angles.map_or(provisional.0, |a| a[0]);
             // Where the axis is horizontal enough for the orientations to
             // know the angle, start from the fit's value (the one step
@@ -490,9 +514,15 @@ impl JointMethod for Flexion {
             r.frozen = frozen;
         }
         self.sums = HingeSums::default();
-        // The carried angle missed what happened in the gap: the value
-        // shown is the provisional one until the axis converges again.
-        self.carry = None;
+        // The carried angle keeps its sense (the axes in the boards' own
+        // frames do not change with a filter's restart, and the next fit is
+        // turned to agree with them), but it missed what happened in the gap:
+        // as uncertain as a large movement, untrusted until the new fit has
+        // converged and re-anchored it. (The provisional angle, measured
+        // from a reference whose heading the restart lost, is worse.)
+        if let Some(c) = &mut self.carry {
+            c.p += RESTART_DEG * RESTART_DEG;
+        }
         self.was_trusted = false;
         self.since_fit_s = 0.0;
         self.stable_fits = 0;

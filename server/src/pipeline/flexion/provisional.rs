@@ -15,8 +15,10 @@
 
 use super::super::{Q, V};
 
-/// A rotation from the reference this large fixes the sign, degrees.
-pub const SIGN_DEG: f64 = 10.0;
+/// A rotation from the reference this large fixes the sign, degrees: large
+/// enough that soft tissue and a board's wobble on the skin do not reach it
+/// first (at 10° they did, on loose free-mounted boards).
+pub const SIGN_DEG: f64 = 25.0;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Provisional {
