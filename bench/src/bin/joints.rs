@@ -3,8 +3,9 @@
 //! simulated cohort in two splits — `tune` (seeds 1…N, the one looked at
 //! while developing), `holdout` (seeds 100 001…, never tuned on: run it
 //! to report, not to adjust) and `holdout-b` (seeds 200 001…: the first
-//! holdout, run once, showed a failure that was then fixed; `holdout-b` is
-//! the split nothing has been looked at on).
+//! holdout, run once, showed a failure that was then fixed; `holdout-b`
+//! likewise; `holdout-c`, seeds 300 001…, the one run only on the final
+//! build).
 //!
 //! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
 //! (default: every part, N = 40 sessions per split; `total-tune`,
@@ -191,8 +192,12 @@ fn main() {
     if part == "all" || part == "holdout" {
         split("holdout", 100_001, n, method);
     }
-    // A second holdout, kept after the first had been looked at once.
+    // Further holdouts, each kept until the one before it had been looked
+    // at (see docs/accuracy.md for which were seen when).
     if part == "all" || part == "holdout-b" {
         split("holdout-b", 200_001, n, method);
+    }
+    if part == "all" || part == "holdout-c" {
+        split("holdout-c", 300_001, n, method);
     }
 }
