@@ -23,7 +23,7 @@
 //!    takes and never flips.
 //!
 //! Every value is in (−180°, 180°]. A value is trusted only when the axis
-//! has converged (two stable refits, enough range, the fit's sign agreeing
+//! has converged (three stable refits, enough range, the fit's sign agreeing
 //! with the angle shown so far) and the uncertainty, which includes the
 //! disagreement between gyroscopes and orientations, is at most
 //! [`MAX_TRUSTED_DEG`].
