@@ -148,7 +148,7 @@ pub fn score_hinge(dir: &Path, algorithm: Algorithm) -> Result<Score, String> {
                 .then(|| sign * wrap_deg(reference[i].1 - zero))
         }
     };
-    let moved = first_movement(&upper, &forearm, REST_S);
+    let moved = first_movement(&forearm, REST_S);
     let excluded = glitch.iter().filter(|g| **g).count();
     let plus = score(&name, &run.samples, lookup(1.0), moved, excluded)?;
     let minus = score(&name, &run.samples, lookup(-1.0), moved, excluded)?;
@@ -156,7 +156,7 @@ pub fn score_hinge(dir: &Path, algorithm: Algorithm) -> Result<Score, String> {
 }
 
 /// When the forearm first turns faster than the movement threshold.
-fn first_movement(_upper: &[[f64; 7]], forearm: &[[f64; 7]], after_s: f64) -> f64 {
+fn first_movement(forearm: &[[f64; 7]], after_s: f64) -> f64 {
     forearm
         .iter()
         .find(|r| {

@@ -102,6 +102,24 @@ pub trait JointMethod: Send {
     }
 }
 
+/// The mean of orientations (their quaternions averaged on one hemisphere):
+/// a still period's pose.
+pub fn mean_q(qs: impl Iterator<Item = Q>) -> Option<Q> {
+    let mut sum = nalgebra::Vector4::zeros();
+    let mut first: Option<nalgebra::Vector4<f64>> = None;
+    for q in qs {
+        let v = q.into_inner().coords;
+        let f = *first.get_or_insert(v);
+        sum += if v.dot(&f) < 0.0 { -v } else { v };
+    }
+    first.map(|_| Q::new_normalize(nalgebra::Quaternion::from(sum)))
+}
+
+/// Rotation of `q` about the earth's vertical (its twist about z), rad.
+pub fn twist_z(q: &Q) -> f64 {
+    2.0 * q.k.atan2(q.w)
+}
+
 /// Host times on a microsecond grid: the recorder stores them exactly so,
 /// and a re-processed session sees the very times the live pipeline saw.
 pub fn quantize_time(t: f64) -> f64 {

@@ -24,7 +24,7 @@
 //! carrying angle, mounting misalignment): that is why the thesis found it
 //! off by 30–50° with the arm raised.
 
-use super::{joint_flags, BoardSample, JointMethod, JointSample, Q, V};
+use super::{joint_flags, mean_q, twist_z, BoardSample, JointMethod, JointSample, Q, V};
 
 /// A window is still when both gyroscopes stay below this, rad/s.
 pub const STILL_GYRO_RAD_S: f64 = 0.05;
@@ -69,11 +69,6 @@ impl Line {
         let a = (self.sy - b * self.st) / self.n;
         Some(a + b * t)
     }
-}
-
-/// Rotation of `q` about the earth's vertical (its twist about z), rad.
-fn twist_z(q: &Q) -> f64 {
-    2.0 * q.k.atan2(q.w)
 }
 
 fn wrap(a: f64) -> f64 {
@@ -142,17 +137,7 @@ impl JointMethod for Total {
         self.drift = Line::default();
         self.last_heading = None;
         self.turns = 0.0;
-        let mean = |qs: &mut dyn Iterator<Item = Q>| {
-            let mut sum = nalgebra::Vector4::zeros();
-            let mut first = None;
-            for q in qs {
-                let v = q.into_inner().coords;
-                let f: nalgebra::Vector4<f64> = *first.get_or_insert(v);
-                sum += if v.dot(&f) < 0.0 { -v } else { v };
-            }
-            Q::new_normalize(nalgebra::Quaternion::from(sum))
-        };
-        self.pose = Some((mean(&mut pairs.iter().map(|p| p.0.q)), mean(&mut pairs.iter().map(|p| p.1.q))));
+        self.pose = mean_q(pairs.iter().map(|p| p.0.q)).zip(mean_q(pairs.iter().map(|p| p.1.q)));
         let mut heading_sum = 0.0;
         let mut angle_sum = 0.0;
         for (u, f) in pairs {

@@ -85,11 +85,6 @@ impl Carry {
     pub fn uncertainty_deg(&self) -> f64 {
         (self.p + self.disagreement + FLOOR_DEG * FLOOR_DEG).sqrt()
     }
-
-    /// The sign of the angle changed (the axis was turned round).
-    pub fn mirror(&mut self) {
-        self.theta = wrap_deg(-self.theta);
-    }
 }
 
 #[cfg(test)]

@@ -5,15 +5,10 @@
 //! taken off continuously until the next still period measures it again.
 //! Filters that estimate their bias at rest drift little and measure ~0.
 
-use crate::pipeline::Q;
+use crate::pipeline::{twist_z, Q};
 
 /// A still period shorter than this gives no rate (too noisy).
 pub const MIN_STILL_S: f64 = 1.5;
-
-/// Rotation of `q` about the earth's vertical (its twist about z), rad.
-fn twist_z(q: &Q) -> f64 {
-    2.0 * q.k.atan2(q.w)
-}
 
 fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI

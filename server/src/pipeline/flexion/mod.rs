@@ -39,12 +39,12 @@ use self::axes::{HingeFit, HingeSums};
 use self::carry::Carry;
 use self::heading::HeadingDrift;
 use self::provisional::Provisional;
-use super::{joint_flags, BoardSample, JointMethod, JointSample, Q, V};
+use super::{joint_flags, mean_q, BoardSample, JointMethod, JointSample, Q, V};
 
 /// A forearm faster than this, rad/s, is a movement sample for the fit.
 pub const MOVING_RAD_S: f64 = 0.15;
 /// Refit after this much new movement, s (whatever the sample rate);
-/// twice as often until the axis has converged, to converge sooner.
+/// four times as often until the axis has converged, to converge sooner.
 const REFIT_S: f64 = 1.0;
 /// Old movement fades from the fit with this time constant, s of movement.
 const FORGET_S: f64 = 180.0;
@@ -141,17 +141,6 @@ pub struct Flexion {
     was_trusted: bool,
 }
 
-fn mean_q(qs: impl Iterator<Item = Q>) -> Option<Q> {
-    let mut sum = nalgebra::Vector4::zeros();
-    let mut first: Option<nalgebra::Vector4<f64>> = None;
-    for q in qs {
-        let v = q.into_inner().coords;
-        let f = *first.get_or_insert(v);
-        sum += if v.dot(&f) < 0.0 { -v } else { v };
-    }
-    first.map(|_| Q::new_normalize(nalgebra::Quaternion::from(sum)))
-}
-
 /// A unit vector perpendicular to `axis`, built from sensor axis `seed`.
 fn perpendicular(axis: &V, seed: usize) -> V {
     let e = V::ith(seed, 1.0);
@@ -236,9 +225,9 @@ impl Flexion {
         }
     }
 
-    /// The hinge's rate from the gyroscopes about the fitted axes, °/s.
-    fn rate_dps(&self, fit: &HingeFit, u: &BoardSample, f: &BoardSample) -> f64 {
-        ((f.gyro - self.bias[1]).dot(&fit.j2) - (u.gyro - self.bias[0]).dot(&fit.j1)).to_degrees()
+    /// The hinge's rate from the gyroscopes about axes (j1, j2), °/s.
+    fn rate_dps(&self, (j1, j2): (V, V), u: &BoardSample, f: &BoardSample) -> f64 {
+        ((f.gyro - self.bias[1]).dot(&j2) - (u.gyro - self.bias[0]).dot(&j1)).to_degrees()
     }
 
     fn refit(&mut self) {
@@ -426,9 +415,8 @@ impl JointMethod for Flexion {
         }
         let provisional = self.provisional.update(&self.since_reference(u, f, correction), moving);
         // The gyroscopes carry the angle once an axis has been trusted.
-        if let Some(fit) = self.fit {
-            let axes = self.carry_axes.map_or(fit, |(j1, j2)| HingeFit { j1, j2, ..fit });
-            let rate = self.rate_dps(&axes, u, f);
+        if let Some(axes) = self.carry_axes.or(self.fit.map(|f| (f.j1, f.j2))) {
+            let rate = self.rate_dps(axes, u, f);
             if let Some(c) = &mut self.carry {
                 c.predict(rate, dt);
             }
@@ -439,8 +427,7 @@ impl JointMethod for Flexion {
         // heading half a turn away flips the forearm's axis): the new fit
         // must say what the angle shown says, wherever that is clear.
         let shown = self.carry.map_or(provisional.0, |c| c.theta);
-        if let Some(a) = angles.filter(|a| refitted && shown.abs() >= provisional::SIGN_DEG && a[0] * shown < 0.0) {
-            let _ = a;
+        if refitted && shown.abs() >= provisional::SIGN_DEG && angles.is_some_and(|a| a[0] * shown < 0.0) {
             self.flip();
             angles = self.angles(&u.q, &f.q, correction);
         }
