@@ -240,3 +240,27 @@ fn gonio_estimates_gyroscope_bias_at_rest_and_in_motion() {
     let err = norm(sub(f.bias(), bias));
     assert!(err < 0.3 * norm(bias), "bias {:?} vs {:?}", f.bias(), bias);
 }
+
+#[test]
+fn gonio_does_not_take_a_slow_turn_at_rest_for_bias() {
+    // A calibrated board (bias ~0), still for 10 s, then turning at 1 °/s —
+    // a shoulder easing back, smooth enough to pass the rest detector —
+    // about the vertical (which the accelerometer cannot see) and then
+    // about a horizontal axis. Taken for bias, the first turns the heading
+    // by as much for as long as the bias is kept.
+    for axis in [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]] {
+        let mut f = Gonio::new(Algorithm::Gonio.default_params());
+        let mut q = Quat::IDENTITY;
+        let rate = 1f32.to_radians();
+        for k in 0..4000 {
+            let w = if k < 1000 { [0.0; 3] } else { axis.map(|a| a * rate) };
+            q = q.mul(Quat::from_rotation_vector(w.map(|x| x * DT))).normalized();
+            f.update(w, q.rotate_inv([0.0, 0.0, G]), DT);
+        }
+        let b = norm(f.bias()).to_degrees();
+        assert!(b < 0.1, "{axis:?}: bias {b:.3} °/s");
+        // And the 30° turn is in the orientation, heading included.
+        let err = f.quaternion().conj().mul(q).angle().to_degrees();
+        assert!(err < 1.0, "{axis:?}: {err:.2}° off");
+    }
+}

@@ -133,6 +133,16 @@ fn pure_flexion_from_arbitrary_mountings_and_headings() {
 }
 
 #[test]
+fn trusted_within_a_second_of_movement_with_pronation() {
+    // The upper arm still, the skin turning 1° per 10° of flexion.
+    let (out, _) = Hinge { shoulder_deg: 0.0, pronation_per_deg: 0.1, ..default_hinge() }.run(40.0);
+    let first = out.iter().find(|s| s.2 & joint_flags::UNTRUSTED == 0).expect("trusted at some point");
+    assert!(first.0 < 11.2, "first trusted at {:.2} s (movement from 10 s)", first.0);
+    let (rms, worst, _) = errors(&out, 0.0);
+    assert!(rms < 1.0 && worst < 2.5, "rms {rms:.3}° worst {worst:.3}° from the first trusted value");
+}
+
+#[test]
 fn a_still_upper_arm_needs_no_heading() {
     // With the upper arm still the relative heading is unobservable, and
     // it does not matter: every heading gives the same flexion.
@@ -169,12 +179,16 @@ fn flexion_with_pronation_and_a_carrying_angle() {
 fn vertical_axis_with_heading_drift_and_gyro_bias() {
     // Arm abducted 90°: the flexion axis is vertical, heading is
     // unobservable from the hinge, and the forearm filter drifts 0.05 °/s.
-    // The gyroscope path (bias learned at rest) carries the angle.
+    // The gyroscope path (bias learned at rest) carries the angle. (The
+    // drift is learned over several still periods, not from the first: one
+    // period can be a slow real turn — so 0.65° here where taking the first
+    // at its word gave 0.5°, and 12° on a simulated session where it was a
+    // turn.)
     let h =
         Hinge { axis: V::z(), heading_drift_dps: 0.05, gyro_bias_dps: V::new(0.02, -0.03, 0.01), ..default_hinge() };
     let (out, _) = h.run(120.0);
     let (rms, worst, _) = errors(&out, 40.0);
-    assert!(rms < 0.6 && worst < 1.5, "rms {rms:.3}° worst {worst:.3}°");
+    assert!(rms < 0.75 && worst < 1.5, "rms {rms:.3}° worst {worst:.3}°");
 }
 
 #[test]

@@ -51,3 +51,47 @@ fn no_still_moment_at_all_is_refused_with_the_reason() {
     let e = joint_angles(&rows, &rows, Algorithm::Gonio, "flexion", 2.0).err().expect("refused");
     assert!(e.contains("moved") && e.contains("no still"), "{e}");
 }
+
+/// Two sessions of the widened cohort (tune split) whose trusted angle was
+/// 29° and 12° off: the arm held up at 118° while the shoulder eased back
+/// at 1–2 °/s with each repetition, which the orientation filter's rest
+/// detector took for gyroscope bias (the upper board's heading turned 80°
+/// in 90 s); and an elbow settling slowly at rest about a near-vertical
+/// axis, which the heading-drift estimate took for drift (0.29 °/s).
+#[test]
+fn slow_real_turns_are_not_taken_for_bias_or_drift() {
+    use gonio::sim::arm::{wide_rate, wide_scenario};
+    for (seed, soft_tissue) in [(60, None), (76, Some(0.0))] {
+        let rate = wide_rate(seed);
+        let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
+        let mut sc = wide_scenario(seed);
+        if let Some(s) = soft_tissue {
+            sc.soft_tissue_scale = s;
+        }
+        let rec = record(seed, sc, host).unwrap();
+        let s = gonio::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap();
+        let trusted = s.rmse_trusted_deg.expect("some trusted values");
+        assert!(
+            trusted < 3.5 && s.rmse_all_deg < 3.5,
+            "seed {seed}: RMSE trusted {trusted:.2}°, all {:.2}°",
+            s.rmse_all_deg
+        );
+    }
+}
+
+/// A short session of the widened cohort (3.6 s of movement at 52 Hz): the
+/// axis fit converges in about 3 s of it, so before the projection could be
+/// trusted 82 % of the session was flagged untrusted although its angle was
+/// within 3°.
+#[test]
+fn a_short_session_is_trusted_from_the_projection_before_the_fit() {
+    use gonio::sim::arm::{wide_rate, wide_scenario};
+    let seed = 65;
+    let rate = wide_rate(seed);
+    let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
+    let rec = record(seed, wide_scenario(seed), host).unwrap();
+    let s = gonio::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap();
+    assert!(s.untrusted_share < 0.3, "{:.0} % untrusted", 100.0 * s.untrusted_share);
+    let trusted = s.rmse_trusted_deg.expect("some trusted values");
+    assert!(trusted < 4.0, "RMSE trusted {trusted:.2}°");
+}

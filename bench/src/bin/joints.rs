@@ -4,8 +4,9 @@
 //! while developing), `holdout` (seeds 100 001…, never tuned on: run it
 //! to report, not to adjust) and `holdout-b` (seeds 200 001…: the first
 //! holdout, run once, showed a failure that was then fixed; `holdout-b`
-//! likewise; `holdout-c`, seeds 300 001…, the one run only on the final
-//! build).
+//! likewise; `holdout-c`, seeds 300 001…, run once on session 6's final
+//! build, then looked at; `holdout-d`, seeds 400 001…, run once on
+//! session 7's final build).
 //!
 //! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
 //! (default: every part, N = 40 sessions per split; `total-tune`,
@@ -13,8 +14,15 @@
 //! `… --bin joints -- trace SEED [METHOD]` prints one session of the widened cohort
 //! every half second (truth, angle, uncertainty, trust) and the method's
 //! status at the end.
+//!
+//! Options, before the part: `--algorithm NAME` (the orientation filter,
+//! default `gonio`: run the same sessions on `ekf` to tell a filter's error
+//! from the method's) and `--soft-tissue X` (every session's soft-tissue
+//! scale set to X, e.g. 0: what the method does where the skin does not
+//! move — errors the skin's noise hid were found that way).
 
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
 
 use gonio::joint_accuracy::{hinge_dir, hinge_trials, mean_worst, score_hinge, score_recording, Score};
 use gonio::sim::arm::{wide_rate, wide_scenario};
@@ -74,6 +82,26 @@ fn summary(label: &str, scores: &[Score]) {
     );
 }
 
+/// The options (see the module's comment), set once in `main`.
+struct Options {
+    algorithm: Algorithm,
+    soft_tissue: Option<f64>,
+}
+
+static OPTIONS: OnceLock<Options> = OnceLock::new();
+
+fn options() -> &'static Options {
+    OPTIONS.get_or_init(|| Options { algorithm: Algorithm::Gonio, soft_tissue: None })
+}
+
+fn scenario(seed: u64) -> gonio::sim::arm::Scenario {
+    let mut sc = wide_scenario(seed);
+    if let Some(s) = options().soft_tissue {
+        sc.soft_tissue_scale = s;
+    }
+    sc
+}
+
 fn host_for(seed: u64) -> HostSetup {
     let rate = wide_rate(seed);
     // The gyroscope calibration: 4 s of the still start.
@@ -81,10 +109,10 @@ fn host_for(seed: u64) -> HostSetup {
 }
 
 fn trace(seed: u64, method: &str) {
-    let sc = wide_scenario(seed);
+    let sc = scenario(seed);
     println!("{sc:?}");
     let rec = record(seed, sc, host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
-    let run = gonio::joint_accuracy::recording_run(&rec, Algorithm::Gonio, method).unwrap_or_else(|e| panic!("{e}"));
+    let run = gonio::joint_accuracy::recording_run(&rec, options().algorithm, method).unwrap_or_else(|e| panic!("{e}"));
     let mut next = 0.0;
     for j in &run.samples {
         if j.t >= next {
@@ -119,7 +147,7 @@ fn split(label: &str, first_seed: u64, n: usize, method: &str) {
                             return out;
                         }
                         let seed = first_seed + i as u64;
-                        let sc = wide_scenario(seed);
+                        let sc = scenario(seed);
                         let host = host_for(seed);
                         let name = format!(
                             "{label}-{seed} ({:.0}° in plane {:.0}°, carrying {:.0}°, {}, {} Hz)",
@@ -130,7 +158,7 @@ fn split(label: &str, first_seed: u64, n: usize, method: &str) {
                             gonio_firmware::lsm6dso32::registers::DataRate::from_bits(host.odr).map_or(0.0, |r| r.hz())
                         );
                         let r = record(seed, sc, host)
-                            .and_then(|rec| score_recording(&name, &rec, Algorithm::Gonio, method));
+                            .and_then(|rec| score_recording(&name, &rec, options().algorithm, method));
                         eprintln!("{label}: {} of {n} done", i + 1);
                         out.push((i, r));
                     }
@@ -155,7 +183,24 @@ fn split(label: &str, first_seed: u64, n: usize, method: &str) {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let mut opts = Options { algorithm: Algorithm::Gonio, soft_tissue: None };
+    while let Some(flag) = args.first().filter(|a| a.starts_with("--")).cloned() {
+        let value = args.get(1).cloned().unwrap_or_else(|| panic!("{flag} needs a value"));
+        match flag.as_str() {
+            "--algorithm" => {
+                opts.algorithm = Algorithm::from_name(&value).unwrap_or_else(|| panic!("unknown algorithm {value}"))
+            }
+            "--soft-tissue" => {
+                opts.soft_tissue = Some(value.parse().unwrap_or_else(|_| panic!("--soft-tissue {value}")))
+            }
+            _ => panic!("unknown option {flag}"),
+        }
+        args.drain(..2);
+    }
+    if OPTIONS.set(opts).is_err() {
+        unreachable!("options are set once, here");
+    }
     let part = args.first().map(String::as_str).unwrap_or("all");
     if part == "trace" {
         let method = args.get(2).map_or("flexion", String::as_str);
@@ -167,7 +212,7 @@ fn main() {
         println!("### real hinge recordings ({})\n\n{HEADER}", dir.display());
         let mut ok = Vec::new();
         for d in hinge_trials(&dir).unwrap_or_else(|e| panic!("{e}")) {
-            match score_hinge(&d, Algorithm::Gonio) {
+            match score_hinge(&d, options().algorithm) {
                 Ok(s) => {
                     println!("{} (reference samples left out: {})", row(&s), s.excluded);
                     ok.push(s);
@@ -199,5 +244,8 @@ fn main() {
     }
     if part == "all" || part == "holdout-c" {
         split("holdout-c", 300_001, n, method);
+    }
+    if part == "all" || part == "holdout-d" {
+        split("holdout-d", 400_001, n, method);
     }
 }

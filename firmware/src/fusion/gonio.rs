@@ -28,8 +28,32 @@ pub const DEFAULT_PARAMS: [f32; 4] = [3.0, 80.0, 2.0, 0.5];
 const REST_MIN_S: f32 = 1.5;
 /// Low-pass of the rest detector's signals.
 const REST_TAU_S: f32 = 0.5;
-/// Time constant of the bias at rest.
-const REST_BIAS_TAU_S: f32 = 1.0;
+/// The bias at rest is a one-state Kalman filter per axis (as VQF's is),
+/// not a fixed time constant: what a rest shows is the bias *plus* any
+/// rotation too slow for the rest detector to see (a shoulder easing back
+/// at 1 °/s about the vertical passes every threshold), so the first rest
+/// of a session, when nothing is known, teaches fast, and later ones
+/// only nudge. Uncertainty of the bias at power-on, rad/s (0.7 °/s: the
+/// part's zero-rate level with no calibration; the first rest's gate
+/// is then the rest threshold's 2 °/s).
+const BIAS_SIGMA_INIT: f32 = 0.7 * core::f32::consts::PI / 180.0;
+/// How fast the true bias may wander, rad/s per √s (0.005 °/s per √s:
+/// temperature; the datasheet's random walk is smaller).
+const BIAS_WALK: f32 = 0.005 * core::f32::consts::PI / 180.0;
+/// What one second of rest says about the bias, rad/s (0.2 °/s): the slow
+/// rotations a rest can hide.
+const REST_SIGMA: f32 = 0.2 * core::f32::consts::PI / 180.0;
+/// A rest's accelerometer direction may turn by this much from where the
+/// rest began, rad (0.5°: a few times the direction's noise). A slow real
+/// rotation — a shoulder easing back as the elbow flexes, 1–2 °/s, smooth
+/// enough to pass the gyroscope's deviation threshold — tilts the board
+/// by more within the rest's first seconds; taken for bias, it would turn
+/// the heading by as much for as long as it lasts.
+const REST_TILT_RAD: f32 = 0.5 * core::f32::consts::PI / 180.0;
+/// Low-pass of the accelerometer for that test, s: short, for it lags a
+/// tilt by this much, long enough to average a noisy part's direction
+/// (0.4° per sample on the BROAD trials' IMU) down to a few hundredths.
+const TILT_TAU_S: f32 = 0.1;
 /// A bias beyond this is not believed (datasheet zero-rate level ±1 dps).
 const MAX_BIAS_RAD_S: f32 = 0.2;
 
@@ -80,6 +104,13 @@ pub struct Gonio {
     rest_gyr: Vec3,
     rest_acc: Vec3,
     rest_for: f32,
+    /// Variance of the bias estimate, (rad/s)².
+    bias_p: f32,
+    /// The accelerometer's direction where the current rest began.
+    rest_start: Vec3,
+    /// The accelerometer, low-passed just enough for its direction to be
+    /// steady to a few hundredths of a degree at rest.
+    tilt_acc: Vec3,
     initialised: bool,
 }
 
@@ -94,6 +125,9 @@ impl Gonio {
             rest_gyr: [0.0; 3],
             rest_acc: [0.0; 3],
             rest_for: 0.0,
+            bias_p: BIAS_SIGMA_INIT * BIAS_SIGMA_INIT,
+            rest_start: [0.0; 3],
+            tilt_acc: [0.0; 3],
             initialised: false,
         }
     }
@@ -110,7 +144,9 @@ impl Gonio {
 
     fn detect_rest(&mut self, gyro: Vec3, accel: Vec3, dt: f32) {
         let k = (dt / REST_TAU_S).min(1.0);
+        let kt = (dt / TILT_TAU_S).min(1.0);
         for i in 0..3 {
+            self.tilt_acc[i] += kt * (accel[i] - self.tilt_acc[i]);
             self.rest_gyr[i] += k * (gyro[i] - self.rest_gyr[i]);
             self.rest_acc[i] += k * (accel[i] - self.rest_acc[i]);
         }
@@ -119,15 +155,35 @@ impl Gonio {
         let th_g2 = th_g * th_g;
         let th_a2 = self.params[3] * self.params[3];
         let norm2 = |v: Vec3| dot(v, v);
-        let still = norm2(sub(gyro, self.rest_gyr)) < th_g2
+        // A rest reads the bias to within what the estimate already knows
+        // of it (three standard deviations, at least REST_SIGMA, at most the
+        // rest threshold): a reading further off is a slow turn, not a
+        // bias, once one rest has taught the bias.
+        let gate2 = (9.0 * self.bias_p).clamp(REST_SIGMA * REST_SIGMA, th_g2);
+        let mut still = norm2(sub(gyro, self.rest_gyr)) < th_g2
             && norm2(sub(accel, self.rest_acc)) < th_a2
-            && norm2(sub(self.rest_gyr, self.bias)) < th_g2;
+            && norm2(sub(self.rest_gyr, self.bias)) < gate2;
+        if still {
+            let n = norm(self.tilt_acc);
+            if n > 0.0 {
+                let a = [self.tilt_acc[0] / n, self.tilt_acc[1] / n, self.tilt_acc[2] / n];
+                if self.rest_for == 0.0 {
+                    self.rest_start = a;
+                }
+                // |a × a₀| = sin of the tilt since the rest began.
+                let c = crate::math::cross(a, self.rest_start);
+                still = dot(c, c) < REST_TILT_RAD * REST_TILT_RAD;
+            }
+        }
         self.rest_for = if still { self.rest_for + dt } else { 0.0 };
+        self.bias_p = (self.bias_p + BIAS_WALK * BIAS_WALK * dt).min(BIAS_SIGMA_INIT * BIAS_SIGMA_INIT);
         if self.at_rest() {
-            let kb = (dt / REST_BIAS_TAU_S).min(1.0);
+            // One sample's worth of rest: noise REST_SIGMA² per second.
+            let kb = self.bias_p * dt / (self.bias_p * dt + REST_SIGMA * REST_SIGMA);
             for i in 0..3 {
                 self.bias[i] += kb * (self.rest_gyr[i] - self.bias[i]);
             }
+            self.bias_p *= 1.0 - kb;
         }
     }
 }
@@ -141,6 +197,7 @@ impl OrientationFilter for Gonio {
             self.q_inc = from_gravity(a);
             self.acc_lp.reset_to(accel);
             self.rest_acc = accel;
+            self.tilt_acc = accel;
             self.rest_gyr = gyro;
             self.initialised = true;
             return 0;

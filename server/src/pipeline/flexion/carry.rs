@@ -24,9 +24,15 @@ use super::wrap_deg;
 const WALK_DEG2_PER_S: f64 = 0.02;
 /// Relative error of the gyroscopes' rate about the axis (scale factors,
 /// the axes' error, and on real boards the sampling's timing): 2 % of the
-/// rate, as a walk — which lets the orientations pull harder in fast
-/// movement (on the real hinge recordings a bound error in proportion to
-/// the angle instead left 3.9° where this leaves 1.6°).
+/// rate. Where the orientations can pull (the axis horizontal) it is
+/// modelled as a walk, which lets them pull harder in fast movement (on
+/// the real hinge recordings a bound error in proportion to the angle
+/// instead left 3.9° where this leaves 1.6°). Where they cannot (the axis
+/// vertical) it is what it physically is, an error in proportion to the
+/// angle turned since the carried angle was last known: 2.6° at 130° from
+/// it, back to nothing on return — a walk would have grown by 2.4 °²
+/// every second of a 77 °/s exercise and untrusted a session whose angle
+/// stayed within 1.5°.
 const RATE_ERROR: f64 = 0.02;
 /// Variance of the orientation-based angle with the axis horizontal, °²,
 /// and how long its errors last, s: the fusion filters' errors in movement
@@ -48,24 +54,38 @@ pub struct Carry {
     pub p: f64,
     /// Low-passed mean square of the innovations, °².
     pub disagreement: f64,
+    /// Where the angle was known when the carry started, degrees: the
+    /// gyroscopes' scale error grows with the angle turned from there.
+    #[serde(default)]
+    pub anchor: f64,
+    /// The squared horizontal part of the axis at the last correction
+    /// (how far the orientations can pull), 0–1.
+    #[serde(default = "one")]
+    pub horizontal: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Carry {
     /// Starts at `theta` with standard deviation `sigma_deg`.
     pub fn new(theta: f64, sigma_deg: f64) -> Self {
-        Carry { theta: wrap_deg(theta), p: sigma_deg * sigma_deg, disagreement: 0.0 }
+        let theta = wrap_deg(theta);
+        Carry { theta, p: sigma_deg * sigma_deg, disagreement: 0.0, anchor: theta, horizontal: 1.0 }
     }
 
     /// Moves the angle by the gyroscopes' rate (°/s) over `dt` seconds.
     pub fn predict(&mut self, rate_dps: f64, dt: f64) {
         self.theta = wrap_deg(self.theta + rate_dps * dt);
-        self.p += (WALK_DEG2_PER_S + (RATE_ERROR * rate_dps).powi(2)) * dt;
+        self.p += (WALK_DEG2_PER_S + (RATE_ERROR * rate_dps).powi(2) * self.horizontal) * dt;
     }
 
     /// Pulls the angle towards the orientation-based one, `horizontal`
     /// being the squared horizontal part of the flexion axis (0–1).
     pub fn correct(&mut self, measured: f64, horizontal: f64, dt: f64) {
         let innovation = wrap_deg(measured - self.theta);
+        self.horizontal = horizontal.clamp(0.0, 1.0);
         let a = (dt / DISAGREEMENT_S).min(1.0);
         // Weighted by what the measurement is worth: with the axis near
         // vertical the orientation angle is expected to wander (the
@@ -83,7 +103,8 @@ impl Carry {
 
     /// The angle's uncertainty, degrees (one standard deviation).
     pub fn uncertainty_deg(&self) -> f64 {
-        (self.p + self.disagreement + FLOOR_DEG * FLOOR_DEG).sqrt()
+        let scale = RATE_ERROR * (1.0 - self.horizontal) * wrap_deg(self.theta - self.anchor);
+        (self.p + scale * scale + self.disagreement + FLOOR_DEG * FLOOR_DEG).sqrt()
     }
 }
 

@@ -4,7 +4,24 @@
 //! vertical). The slope over each still period is the drift rate, and it is
 //! taken off continuously until the next still period measures it again.
 //! Filters that estimate their bias at rest drift little and measure ~0.
+//!
+//! A still period cannot tell drift from a real turn too slow to see (an
+//! elbow settling by a fraction of a degree a second about a near-vertical
+//! axis, a shoulder easing back): taken as drift, 0.3 °/s of it turned a
+//! simulated session's angle by 20° in 100 s. So each still period is one
+//! measurement of a rate that is near zero on calibrated boards
+//! ([`PRIOR_DPS`]), weighed as what it is ([`PERIOD_DPS`]): a real drift,
+//! seen in every still period, is learned over a few; a slow turn in one
+//! moves the rate by a fraction.
 
+/// How large the relative drift rate is before any still period, °/s (one
+/// standard deviation): the boards calibrate their gyroscopes at start.
+pub const PRIOR_DPS: f64 = 0.1;
+/// What a still period of [`MIN_STILL_S`] says about the drift rate, °/s:
+/// the slow real turns that pass for stillness. A longer one says more (a
+/// patient asked to hold still for the reference does hold still): the
+/// variance shrinks with the period's length.
+pub const PERIOD_DPS: f64 = 0.15;
 use crate::pipeline::{twist_z, Q};
 
 /// A still period shorter than this gives no rate (too noisy).
@@ -40,6 +57,9 @@ pub struct HeadingDrift {
     /// Drift rate of the forearm's heading relative to the upper arm's,
     /// rad/s, from the last still period long enough to tell.
     pub rate: Option<f64>,
+    /// The rate's variance, (rad/s)² (`None`: the prior's).
+    #[serde(default)]
+    rate_var: Option<f64>,
     /// The correction to turn the forearm by now, rad (−∫ rate dt).
     pub correction: f64,
     still: Option<StillPeriod>,
@@ -68,11 +88,20 @@ impl HeadingDrift {
         } else if let Some(p) = self.still.take() {
             if p.span >= MIN_STILL_S {
                 if let Some(s) = p.slope() {
-                    self.rate = Some(s);
+                    let (r0, v0) = (self.rate.unwrap_or(0.0), self.rate_var.unwrap_or(PRIOR_DPS.to_radians().powi(2)));
+                    let k = v0 / (v0 + PERIOD_DPS.to_radians().powi(2) * MIN_STILL_S / p.span);
+                    self.rate = Some(r0 + k * (s - r0));
+                    self.rate_var = Some((1.0 - k) * v0);
                 }
             }
         }
         self.correction
+    }
+
+    /// Takes what another estimate (over the reference period) learned.
+    pub fn adopt(&mut self, other: &HeadingDrift) {
+        self.rate = other.rate;
+        self.rate_var = other.rate_var;
     }
 }
 
@@ -81,24 +110,46 @@ mod tests {
     use super::*;
     use crate::pipeline::V;
 
-    #[test]
-    fn measures_the_drift_at_rest_and_removes_it_in_motion() {
+    /// `periods` cycles of `still_s` still and 7 s "moving", the forearm's
+    /// heading turning at `rate` throughout; the correction's error over
+    /// the last moving part, rad, and the estimate.
+    fn run(rate: f64, periods: usize, still_s: f64) -> (f64, HeadingDrift) {
         let mut h = HeadingDrift::default();
-        let rate = 0.2f64.to_radians(); // 0.2 °/s of relative drift
         let qu = Q::from_scaled_axis(V::new(0.3, 0.0, 0.0));
-        let mut t = 0.0;
         let forearm = |t: f64| Q::from_axis_angle(&V::z_axis(), rate * t) * Q::from_scaled_axis(V::new(0.0, 1.0, 0.0));
-        // 3 s still, then 10 s "moving".
-        while t < 13.0 {
-            let c = h.update(t, &qu, &forearm(t), t < 3.0);
-            if t > 4.0 {
-                // The correction undoes the drift since the still period.
-                let expected = -rate * (t - 3.0);
-                assert!((c - expected).abs() < 0.02f64.to_radians(), "t {t}: {c} vs {expected}");
+        let cycle = still_s + 7.0;
+        let (mut t, mut worst) = (0.0, 0.0f64);
+        let end = cycle * periods as f64;
+        let mut from: Option<(f64, f64)> = None;
+        while t < end {
+            let c = h.update(t, &qu, &forearm(t), t % cycle < still_s);
+            if t > end - 7.0 {
+                // The correction undoes the drift since the last still period.
+                let (t0, c0) = *from.get_or_insert((t, c));
+                worst = worst.max((c - c0 + rate * (t - t0)).abs());
             }
             t += 0.01;
         }
-        assert!((h.rate.unwrap() - rate).abs() < 1e-4);
+        (worst, h)
+    }
+
+    #[test]
+    fn learns_a_drift_seen_in_every_still_period_and_removes_it_in_motion() {
+        let rate = 0.2f64.to_radians(); // 0.2 °/s of relative drift
+        let (worst, many) = run(rate, 16, 3.0);
+        assert!((many.rate.unwrap() - rate).abs() < 0.1 * rate, "{}", many.rate.unwrap().to_degrees());
+        // The last 7 s of movement at most 10 % off: within 0.14°.
+        assert!(worst < 0.14f64.to_radians(), "{}", worst.to_degrees());
+    }
+
+    #[test]
+    fn one_short_still_period_is_not_taken_at_its_word() {
+        // 1.6 s in which the joint settled at 0.3 °/s: it could be drift,
+        // but it is as likely a slow real turn (see the module's comment).
+        let rate = 0.3f64.to_radians();
+        let (_, once) = run(rate, 1, 1.6);
+        let learned = once.rate.unwrap();
+        assert!(learned > 0.0 && learned < 0.5 * rate, "{}", learned.to_degrees());
     }
 
     #[test]

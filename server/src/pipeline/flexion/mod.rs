@@ -22,13 +22,17 @@
 //!    direction of the first movement is positive), which the fit then
 //!    takes and never flips.
 //!
-//! Every value is in (−180°, 180°]. A value is trusted only when the axis
-//! has converged (three stable refits, enough range, the fit's sign agreeing
-//! with the angle shown so far) and the uncertainty, which includes the
-//! disagreement between gyroscopes and orientations, is at most
-//! [`MAX_TRUSTED_DEG`].
+//! Every value is in (−180°, 180°]. A value is trusted only when its
+//! uncertainty is at most [`MAX_TRUSTED_DEG`] and: before the fit, the
+//! provisional angle has seen [`MIN_RANGE_DEG`] of movement (its
+//! uncertainty counts the off-axis rotation and the upper arm's own turn,
+//! through which an unknown heading leaks in); after it, the axis has
+//! converged (three stable refits, enough range, the fit's sign agreeing
+//! with the angle shown so far) and the carried angle's uncertainty, which
+//! includes the disagreement between gyroscopes and orientations, says so.
 
 pub mod axes;
+pub mod bias;
 pub mod carry;
 pub mod heading;
 pub mod provisional;
@@ -36,6 +40,7 @@ pub mod provisional;
 use nalgebra::Matrix3;
 
 use self::axes::{HingeFit, HingeSums};
+use self::bias::RestBias;
 use self::carry::Carry;
 use self::heading::HeadingDrift;
 use self::provisional::Provisional;
@@ -109,11 +114,9 @@ pub struct Flexion {
     #[serde(default)]
     since_fit_s: f64,
     stable_fits: u32,
-    /// The boards' residual gyroscope biases (sensor frames), the mean
-    /// reading over the last long still period.
-    bias: [V; 2],
+    /// The boards' residual gyroscope biases, from the still periods.
     #[serde(default)]
-    still_sum: Option<(f64, [V; 2], f64)>,
+    rest_bias: RestBias,
     /// The angle carried by the gyroscopes (from the first convergence on).
     #[serde(default)]
     carry: Option<Carry>,
@@ -125,6 +128,9 @@ pub struct Flexion {
     carry_axes: Option<(V, V)>,
     #[serde(default)]
     provisional: Provisional,
+    /// The provisional angle's last uncertainty, degrees.
+    #[serde(default)]
+    provisional_u: f64,
     /// Seconds of movement seen, and when the axis converged.
     moving_s: f64,
     pub converged_after_s: Option<f64>,
@@ -210,24 +216,10 @@ impl Flexion {
         self.tracked += (dt / TRACK_S) * w * w * mismatch;
     }
 
-    /// The residual gyroscope biases: the mean reading of each board over a
-    /// still period of at least [`heading::MIN_STILL_S`].
-    fn learn_bias(&mut self, u: &BoardSample, f: &BoardSample, still: bool) {
-        if still {
-            let (_, sum, n) = self.still_sum.get_or_insert((u.t, [V::zeros(); 2], 0.0));
-            sum[0] += u.gyro;
-            sum[1] += f.gyro;
-            *n += 1.0;
-        } else if let Some((t0, sum, n)) = self.still_sum.take() {
-            if u.t - t0 >= heading::MIN_STILL_S && n > 0.0 {
-                self.bias = [sum[0] / n, sum[1] / n];
-            }
-        }
-    }
-
     /// The hinge's rate from the gyroscopes about axes (j1, j2), °/s.
     fn rate_dps(&self, (j1, j2): (V, V), u: &BoardSample, f: &BoardSample) -> f64 {
-        ((f.gyro - self.bias[1]).dot(&j2) - (u.gyro - self.bias[0]).dot(&j1)).to_degrees()
+        let bias = &self.rest_bias.bias;
+        ((f.gyro - bias[1]).dot(&j2) - (u.gyro - bias[0]).dot(&j1)).to_degrees()
     }
 
     fn refit(&mut self) {
@@ -312,9 +304,17 @@ impl Flexion {
 
     fn trusted(&self) -> bool {
         let limit = if self.was_trusted { LOSE_TRUST_DEG } else { MAX_TRUSTED_DEG };
-        self.converged()
-            && self.reference.is_some_and(|r| r.confirmed)
-            && self.carry.is_some_and(|c| c.uncertainty_deg() <= limit)
+        let confirmed = self.reference.is_some_and(|r| r.confirmed);
+        if self.converged_after_s.is_none() {
+            // Before the fit: the projection, once it has seen the range a
+            // fit needs and says it is close (little off-axis rotation, the
+            // upper arm nearly where it was).
+            return confirmed
+                && self.provisional.axis().is_some()
+                && self.provisional.range_deg() >= MIN_RANGE_DEG
+                && self.provisional_u <= limit;
+        }
+        self.converged() && confirmed && self.carry.is_some_and(|c| c.uncertainty_deg() <= limit)
     }
 
     /// The rotation from the reference pose to now, upper sensor frame,
@@ -357,7 +357,7 @@ impl JointMethod for Flexion {
             if let Some((u, f)) = pairs.last() {
                 d.update(u.t, &u.q, &f.q, false);
             }
-            self.drift.rate = d.rate;
+            self.drift.adopt(&d);
         }
         self.reference =
             Some(Reference { qu, qf, correction: self.drift.correction + self.tracked, confirmed: true, frozen: None });
@@ -387,7 +387,7 @@ impl JointMethod for Flexion {
         let still = u.gyro.norm() < super::total::STILL_GYRO_RAD_S && f.gyro.norm() < super::total::STILL_GYRO_RAD_S;
         let moving = f.gyro.norm() > MOVING_RAD_S;
         let correction = self.drift.update(t, &u.q, &f.q, still);
-        self.learn_bias(u, f, still);
+        self.rest_bias.update(u, f, still);
         if let Some(fit) = self.fit {
             self.track(&fit, &u.q, &f.q, correction, dt);
         }
@@ -413,7 +413,9 @@ impl JointMethod for Flexion {
         if confirmed {
             flags |= joint_flags::REFERENCED;
         }
-        let provisional = self.provisional.update(&self.since_reference(u, f, correction), moving);
+        let upper_turn = self.reference.map_or(0.0, |r| (r.qu.inverse() * u.q).angle().to_degrees());
+        let provisional = self.provisional.update(&self.since_reference(u, f, correction), moving, upper_turn);
+        self.provisional_u = provisional.1;
         // The gyroscopes carry the angle once an axis has been trusted.
         if let Some(axes) = self.carry_axes.or(self.fit.map(|f| (f.j1, f.j2))) {
             let rate = self.rate_dps(axes, u, f);
@@ -449,17 +451,19 @@ impl JointMethod for Flexion {
             self.carry_axes = self.fit.map(|f| (f.j1, f.j2));
             let measured = angles.map_or(provisional.0, |a| a[0]);
             // Where the axis is horizontal enough for the orientations to
-            // know the angle, start from the fit's value (the one step
-            // between consecutive values, at the moment the flag changes);
-            // elsewhere from the value shown, as uncertain as it is far from
-            // the fit's, for the pull to close what it can.
+            // know the angle, and nothing was trusted yet, start from the
+            // fit's value (the one step between consecutive values, at the
+            // moment the flag changes); elsewhere, and after a trusted
+            // provisional value (which must not jump), from the value
+            // shown, as uncertain as it is far from the fit's, for the pull
+            // to close what it can.
             let from = self.carry.map_or(provisional.0, |c| c.theta);
             let axis = self.fit.map(|fit| u.q * fit.j1).unwrap_or_else(V::z);
             let horizontal = axis.x * axis.x + axis.y * axis.y;
-            self.carry = Some(if horizontal >= START_HORIZONTAL {
+            self.carry = Some(if horizontal >= START_HORIZONTAL && !self.was_trusted {
                 Carry::new(measured, 2.0)
             } else {
-                Carry::new(from, wrap_deg(measured - from).abs().max(2.0))
+                Carry::new(from, wrap_deg(measured - from).abs().max(provisional.1).max(2.0))
             });
         }
         let (angle, uncertainty) = match (self.fit, self.carry.as_mut(), angles) {

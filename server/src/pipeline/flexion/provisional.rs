@@ -20,12 +20,21 @@ use super::super::{Q, V};
 /// first (at 10° they did, on loose free-mounted boards).
 pub const SIGN_DEG: f64 = 25.0;
 
+/// What the projection cannot do better than, degrees.
+const FLOOR_DEG: f64 = 1.0;
+/// How much of the upper arm's own turn since the reference can leak into
+/// the angle through the boards' unknown relative heading.
+const UPPER_LEAK: f64 = 0.5;
+
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Provisional {
     /// The first rotation's axis (upper sensor frame): the positive sense.
     first: Option<V>,
     /// Σ of the signed axes, weighted by their angle.
     sum: V,
+    /// The range of angles shown in movement since the restart, degrees.
+    #[serde(default)]
+    range: Option<(f64, f64)>,
 }
 
 /// (angle, uncertainty), degrees.
@@ -33,7 +42,7 @@ pub type Estimate = (f64, f64);
 
 impl Provisional {
     /// The rotation `d` from the reference to now (upper sensor frame).
-    pub fn update(&mut self, d: &Q, moving: bool) -> Estimate {
+    pub fn update(&mut self, d: &Q, moving: bool, upper_turn_deg: f64) -> Estimate {
         let v = d.imag();
         let angle = d.angle().to_degrees();
         if moving && angle > SIGN_DEG && angle < 170.0 {
@@ -50,7 +59,18 @@ impl Provisional {
         let along = v.dot(&axis);
         let theta = 2.0 * along.atan2(w);
         let off = (v - axis * along).norm().min(1.0).asin() * 2.0;
-        (super::wrap_deg(theta.to_degrees()), (9.0 + off.to_degrees().powi(2)).sqrt())
+        let theta = super::wrap_deg(theta.to_degrees());
+        if moving {
+            let (lo, hi) = self.range.unwrap_or((theta, theta));
+            self.range = Some((lo.min(theta), hi.max(theta)));
+        }
+        let leak = UPPER_LEAK * upper_turn_deg;
+        (theta, (FLOOR_DEG.powi(2) + off.to_degrees().powi(2) + leak * leak).sqrt())
+    }
+
+    /// The range of angles seen in movement, degrees.
+    pub fn range_deg(&self) -> f64 {
+        self.range.map_or(0.0, |(lo, hi)| hi - lo)
     }
 
     /// The signed axis so far (upper sensor frame).
@@ -61,7 +81,7 @@ impl Provisional {
     /// Starts again (a new reference pose), keeping `sense` as the positive
     /// direction if one is known (the fitted axis, already signed).
     pub fn restart(&mut self, sense: Option<V>) {
-        *self = Provisional { first: sense, sum: V::zeros() };
+        *self = Provisional { first: sense, sum: V::zeros(), range: None };
     }
 }
 
@@ -79,10 +99,31 @@ mod tests {
             let t = k as f64 / 100.0;
             let deg = 60.0 * (t * std::f64::consts::PI / 2.0).sin() - 10.0 * t;
             let d = Q::from_scaled_axis(axis * deg.to_radians());
-            out.push((deg, p.update(&d, true).0));
+            out.push((deg, p.update(&d, true, 0.0).0));
         }
         for (truth, got) in out.iter().skip(40) {
             assert!((truth - got).abs() < 1e-6, "{truth} vs {got}");
         }
+    }
+
+    #[test]
+    fn off_axis_rotation_and_the_upper_arms_turn_are_its_uncertainty() {
+        let axis = V::new(0.2, -0.9, 0.3).normalize();
+        let side = axis.cross(&V::x()).normalize();
+        let mut p = Provisional::default();
+        let at = |p: &mut Provisional, deg: f64, off: f64, upper: f64| {
+            p.update(
+                &(Q::from_scaled_axis(side * off.to_radians()) * Q::from_scaled_axis(axis * deg.to_radians())),
+                true,
+                upper,
+            )
+        };
+        at(&mut p, 40.0, 0.0, 0.0);
+        // A clean hinge, the upper arm still: within the 3° trust needs.
+        assert!(at(&mut p, 60.0, 0.0, 0.0).1 < 1.5);
+        // 5° off the axis, or the upper arm turned 10°: not.
+        assert!(at(&mut p, 60.0, 5.0, 0.0).1 > 3.0);
+        assert!(at(&mut p, 60.0, 0.0, 10.0).1 > 3.0);
+        assert!(p.range_deg() >= 20.0);
     }
 }
