@@ -15,6 +15,7 @@
 pub mod accuracy;
 pub mod acquisition;
 pub mod api;
+pub mod assessment;
 pub mod auth;
 pub mod clock;
 pub mod csv;

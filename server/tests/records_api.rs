@@ -307,6 +307,7 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
         "GET /api/ports",
         "GET /api/sessions",
         "GET /api/sessions/{id}",
+        "GET /api/sessions/{id}/assessment",
         "GET /api/sessions/{id}/export",
         "GET /api/sessions/{id}/results",
         "GET /api/sessions/{id}/summary",
@@ -464,6 +465,17 @@ async fn session_summary_and_patient_progress() {
     assert!(v["joint"]["t"].as_array().unwrap().len() <= 202);
     let (st, _) = call(&r, "GET", &format!("/api/sessions/{sid0}/summary?points=3"), None).await;
     assert_eq!(st, StatusCode::UNPROCESSABLE_ENTITY);
+    // The same angles assessed: |sin| repetitions of 2π s from −2° to the
+    // peak − 2°; the first begins in the untrusted second (its trusted part
+    // starts half way up) and the last is cut by the end: three whole ones.
+    let (st, a) = call(&r, "GET", &format!("/api/sessions/{sid0}/assessment"), None).await;
+    assert_eq!(st, StatusCode::OK, "{a}");
+    let reps = a["repetitions"].as_array().unwrap();
+    assert_eq!(reps.len(), 3, "{a}");
+    assert!((a["max_flexion_deg"].as_f64().unwrap() - (peak0 - 2.0)).abs() < 0.1, "{a}");
+    assert!((a["hyperextension_deg"].as_f64().unwrap() - 2.0).abs() < 0.1, "{a}");
+    assert_eq!(a["extension_deficit_deg"], 0.0);
+    assert!(a["flexion_vs_normal"][0]["source"].as_str().unwrap().contains("Orthopaedic"), "{a}");
     let (st, _) = call(&r, "GET", "/api/sessions/999/summary", None).await;
     assert_eq!(st, StatusCode::NOT_FOUND);
     let (st, prog) = call(&r, "GET", &format!("/api/patients/{pid}/progress"), None).await;
@@ -477,6 +489,11 @@ async fn session_summary_and_patient_progress() {
     assert!((s0["range_of_motion"]["rom_deg"].as_f64().unwrap() - roms[0]).abs() < 1e-9, "{s0}");
     let (st, _) = call(&r, "GET", "/api/patients/999/progress", None).await;
     assert_eq!(st, StatusCode::NOT_FOUND);
+    // A session with nothing trusted says so.
+    let (_, empty) = call(&r, "POST", "/api/sessions", Some(json!({ "patient_id": pid }))).await;
+    let (st, e) = call(&r, "GET", &format!("/api/sessions/{}/assessment", empty["id"]), None).await;
+    assert_eq!(st, StatusCode::UNPROCESSABLE_ENTITY, "{e}");
+    assert!(e["error"].as_str().unwrap_or_default().contains("no trusted"), "{e}");
 }
 
 #[tokio::test]

@@ -139,6 +139,7 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(records::results))
         .routes(routes!(records::validate))
         .routes(routes!(records::summary))
+        .routes(routes!(records::assessment))
         .routes(routes!(records::progress))
         .routes(routes!(export::export));
     let (router, mut doc) = OpenApiRouter::new().nest("/api", api).split_for_parts();

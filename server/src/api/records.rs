@@ -444,6 +444,22 @@ pub async fn summary(
     Ok(Json(json!(crate::summary::session_summary(&s.store, id, points).await?)))
 }
 
+#[utoipa::path(get, path = "/sessions/{id}/assessment", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Flexion–extension assessment over the trusted angles: every repetition found (start, peak, return, with hysteresis), maximum flexion, extension (deficit or hyperextension), arc, each against published norms with their sources", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Nothing to assess: no trusted angle, or no complete repetition (the reason)", body = super::error::ErrorBody)))]
+pub async fn assessment(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Value>> {
+    let x = session_of(&s, id).await?;
+    record(&s, &who, "session.view", x.patient_id, Some(id), "assessment").await?;
+    let joint = crate::summary::joint_angles(&s.store, id).await?;
+    let a = crate::assessment::flexion(&joint, crate::assessment::Hysteresis::default())
+        .map_err(|e| ApiError::unprocessable(e.to_string()))?;
+    let mut v = json!(a);
+    v["session_id"] = json!(id);
+    Ok(Json(v))
+}
+
 #[utoipa::path(get, path = "/patients/{id}/progress", tag = "records", params(("id" = i64, Path, description = "Patient id")), responses((status = 200, description = "`{patient_id, items}`: every session of the patient, oldest first, with its range of motion (null where no angle was trusted)", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
 pub async fn progress(
     State(s): State<AppState>,
