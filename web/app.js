@@ -443,6 +443,7 @@ async function openSession(id) {
     } catch { found = ""; }
   }
   $("sv-validation").textContent = found;
+  showAssessment(id);
   const el = $("plot-session");
   if (sessionPlot) sessionPlot.destroy();
   sessionPlot = new uPlot({
@@ -452,6 +453,35 @@ async function openSession(id) {
     series: [{ label: "time", value: (u, v) => (v == null ? "–" : `${v.toFixed(2)} s`) }, { label: "angle", stroke: "#0b63c5", width: 1.5, spanGaps: true }, { label: "encoder", stroke: "#e11d48", width: 1.5, spanGaps: true }],
   }, join(sum.joint, sum.encoder), el);
   $("session-view").scrollIntoView({ behavior: "smooth", block: "start" });
+}
+// The session's assessment: repetitions found by the server, the figures a
+// therapist reports, each against the norms with their sources. Built with
+// textContent: nothing from the server is parsed as HTML.
+async function showAssessment(id) {
+  const out = $("sv-assessment"), reps = $("sv-reps"), norms = $("sv-norms");
+  reps.replaceChildren();
+  norms.textContent = "";
+  const r = await fetch(`/api/sessions/${id}/assessment`);
+  const v = await r.json().catch(() => ({}));
+  if (!r.ok) {
+    out.textContent = r.status === 422 ? `Nothing to assess: ${v.error}.` : `The assessment could not be loaded (${v.error || r.status}).`;
+    return;
+  }
+  const ext = Math.abs(v.extension_deg) < 0.5 ? "full extension"
+    : v.hyperextension_deg > 0 ? `hyperextension ${fmt(v.hyperextension_deg, 0)}°` : `extension deficit ${fmt(v.extension_deficit_deg, 0)}°`;
+  out.textContent = `${v.repetitions.length} repetitions · maximum flexion ${fmt(v.max_flexion_deg, 0)}° · ${ext} · arc ${fmt(v.arc_deg, 0)}°` +
+    (v.untrusted_share > 0 ? ` · ${fmt(100 * v.untrusted_share, 0)} % of the session untrusted, not counted` : "");
+  v.repetitions.forEach((x, i) => {
+    const tr = document.createElement("tr");
+    for (const text of [String(i + 1), fmt(x.start_deg, 0), fmt(x.peak_deg, 0), fmt(x.end_deg, 0), fmt(x.peak_deg - Math.min(x.start_deg, x.end_deg), 0)]) {
+      const td = document.createElement("td");
+      td.textContent = text;
+      tr.append(td);
+    }
+    reps.append(tr);
+  });
+  norms.textContent = "Maximum flexion against normal: " +
+    v.flexion_vs_normal.map((c) => `${fmt(c.percent_of_normal, 0)} % of ${fmt(c.normal_deg, 0)}° (${c.source})`).join("; ") + ".";
 }
 $("sv-close").onclick = () => { $("session-view").hidden = true; };
 $("sv-save").onclick = async () => {

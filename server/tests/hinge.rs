@@ -17,7 +17,7 @@ fn real_hinge_recordings_are_well_defined_accurate_and_trusted_when_right() {
         assert!(s.rmse_all_deg <= 3.0, "{}: RMSE over all samples {:.2}°", s.name, s.rmse_all_deg);
         // hinge_1D_01's IMU and optical clocks are 10 ms apart (the error
         // falls to 1.1° with the reference 10 ms earlier, and no causal
-        // method can lead): 2.18–2.20° as measured, hence the 2.25° bound there.
+        // method can lead): 2.20–2.22° as measured, hence the 2.25° bound there.
         let bound = if s.name == "hinge_1D_01" { 2.25 } else { 2.0 };
         let trusted = s.rmse_trusted_deg.expect("some samples trusted");
         assert!(trusted <= bound, "{}: trusted RMSE {trusted:.2}°", s.name);

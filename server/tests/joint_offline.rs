@@ -95,3 +95,17 @@ fn a_short_session_is_trusted_from_the_projection_before_the_fit() {
     let trusted = s.rmse_trusted_deg.expect("some trusted values");
     assert!(trusted < 4.0, "RMSE trusted {trusted:.2}°");
 }
+
+/// One subject of the project's own cohort (seed 5, P2, the thesis'
+/// protocol, arm at the side) was 7° off in every block while trusted: with
+/// the upper arm still the upper axis's sense and the heading trade half a
+/// turn, and refits whose axes disagreed in sense with the converged ones
+/// were refused, keeping an early, worse fit.
+#[test]
+fn later_refits_replace_an_early_fit_whatever_their_sense() {
+    use gonio::sim::arm::Placement;
+    let rec = record(5, Scenario { placement: Placement::P2, ..Scenario::default() }, HostSetup::default()).unwrap();
+    let s = gonio::joint_accuracy::score_recording("p2-s5", &rec, Algorithm::Gonio, "flexion").unwrap();
+    let trusted = s.rmse_trusted_deg.expect("some trusted values");
+    assert!(trusted < 3.0, "RMSE trusted {trusted:.2}°");
+}

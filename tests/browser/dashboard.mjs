@@ -161,6 +161,10 @@ try {
   check(true, "the board reconnects by itself and the alert clears");
   await page.waitForFunction(() => [...document.querySelectorAll("#devices tr")].every((r) => r.textContent.includes("streaming") && r.textContent.includes("Hz")), null, { timeout: 15000 });
   check(true, "all three devices stream again, with their rates");
+  // Until the angle is trusted again after the replug, and then a couple of
+  // repetitions more, for the session's assessment to have whole ones.
+  await page.waitForFunction(() => !document.querySelector("#angle").classList.contains("provisional"), null, { timeout: 60000 });
+  await page.waitForTimeout(15000);
 
   // Stop and save: the session opens with its plot.
   await page.click("#btn-stop");
@@ -168,6 +172,14 @@ try {
   await page.waitForFunction(() => document.querySelector("#sv-info").textContent.includes("range of motion"), null, { timeout: 15000 });
   const info = await page.textContent("#sv-info");
   check(/range of motion \d+°/.test(info), `the session page shows its range of motion: ${info}`);
+  // The assessment: the repetitions the simulated subject made while the
+  // angle was trusted, each with a peak, and the norms with their source.
+  await page.waitForFunction(() => document.querySelector("#sv-assessment").textContent !== "", null, { timeout: 15000 });
+  const assessed = await page.textContent("#sv-assessment");
+  const repRows = await page.$$eval("#sv-reps tr", (rows) => rows.map((r) => Number(r.cells[2].textContent)));
+  check(/^\d+ repetitions · maximum flexion \d+°/.test(assessed) && repRows.length >= 1 && repRows.every((p) => p > 40),
+    `the session's assessment: "${assessed}", peaks ${repRows.join(", ")}°`);
+  check((await page.textContent("#sv-norms")).includes("American Academy of Orthopaedic Surgeons"), "the norms name their source");
   const listed = await page.textContent("#sessions tr:first-child td:nth-child(6)");
   check(/^\d+°$/.test(listed), `the sessions list shows the range of motion kept with the session: ${listed}`);
   await page.click("#sv-validate");

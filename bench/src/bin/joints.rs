@@ -5,8 +5,9 @@
 //! to report, not to adjust) and `holdout-b` (seeds 200 001…: the first
 //! holdout, run once, showed a failure that was then fixed; `holdout-b`
 //! likewise; `holdout-c`, seeds 300 001…, run once on session 6's final
-//! build, then looked at; `holdout-d`, seeds 400 001…, run once on
-//! session 7's final build).
+//! build, then looked at; `holdout-d`, seeds 400 001…, run once in
+//! session 7 and seen before a last change; `holdout-e`, seeds 500 001…,
+//! run once on session 7's final build).
 //!
 //! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
 //! (default: every part, N = 40 sessions per split; `total-tune`,
@@ -247,5 +248,8 @@ fn main() {
     }
     if part == "all" || part == "holdout-d" {
         split("holdout-d", 400_001, n, method);
+    }
+    if part == "all" || part == "holdout-e" {
+        split("holdout-e", 500_001, n, method);
     }
 }

@@ -227,21 +227,20 @@ impl Flexion {
         let Some(mut new) = self.sums.fit(prior, HEADING_PULL) else { return };
         match self.fit {
             Some(old) => {
-                // A singular pair's sign is arbitrary: keep the old one —
-                // judged on both axes, for a heading half a turn away can
-                // turn the forearm's axis round with the upper one still
-                // agreeing: that is another solution, not a sign.
+                // A singular pair's sign is arbitrary: keep the old one,
+                // judged on both axes together.
                 let (s1, s2) = self.carry_axes.unwrap_or((old.j1, old.j2));
                 if new.j1.dot(&s1) + new.j2.dot(&s2) < 0.0 {
                     new.j1 = -new.j1;
                     new.j2 = -new.j2;
                 }
-                if new.j1.dot(&s1) * new.j2.dot(&s2) < 0.0 && self.converged_after_s.is_some() {
-                    // The gyroscopes carry the angle on the old axes; taking
-                    // a fit whose axes disagree in sense would mirror it.
-                    self.stable_fits = 0;
-                    return;
-                }
+                // (A refit whose two axes disagree in sense with the old ones
+                // is taken as well: with the upper arm still, the upper
+                // axis's sense and the heading trade half a turn, and
+                // refusing such refits kept an early, worse fit — 7° off in
+                // one subject of the project's own cohort. The check after
+                // each refit, that the fit says what the angle shown says,
+                // keeps the sense.)
                 let angle = |a: &V, b: &V| a.dot(b).clamp(-1.0, 1.0).acos().to_degrees();
                 let moved = angle(&new.j1, &old.j1).max(angle(&new.j2, &old.j2));
                 // Once converged, soft tissue moves the refits by a degree or
@@ -306,10 +305,14 @@ impl Flexion {
         let limit = if self.was_trusted { LOSE_TRUST_DEG } else { MAX_TRUSTED_DEG };
         let confirmed = self.reference.is_some_and(|r| r.confirmed);
         if self.converged_after_s.is_none() {
-            // Before the fit: the projection, once it has seen the range a
-            // fit needs and says it is close (little off-axis rotation, the
-            // upper arm nearly where it was).
-            return confirmed
+            // Before the first fit: the projection, once it has seen the
+            // range a fit needs and says it is close (little off-axis
+            // rotation, the upper arm nearly where it was). Not after a
+            // board's restart (a carried angle exists): the projection is
+            // measured from a reference whose heading the restart lost, and
+            // only the re-converged fit re-earns trust.
+            return self.carry.is_none()
+                && confirmed
                 && self.provisional.axis().is_some()
                 && self.provisional.range_deg() >= MIN_RANGE_DEG
                 && self.provisional_u <= limit;
