@@ -21,8 +21,9 @@
 # but the request cannot mean, each with its reason in the answer —
 #   a CSV export without `stream`; an algorithm parameter the algorithm does
 #   not have; a session (or recording) for a patient id that does not exist;
-#   validating a session that has no joint angles; a device path that is not
-#   a serial port on this computer.
+#   validating a session that has no joint angles; assessing one with no
+#   trusted angle or no whole repetition; a device path that is not a serial
+#   port on this computer.
 # To accept a new one after review: ST_EXTRA=--baseline-update scripts/api-fuzz.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
