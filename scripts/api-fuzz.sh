@@ -56,15 +56,29 @@ printf '\n[checks.negative_data_rejection]\nexpected-statuses = ["400", "401", "
 seed=()
 if [ "${CI:-}" = true ]; then seed=(--seed "${API_FUZZ_SEED:-20261213}"); fi
 echo "[api-fuzz] schemathesis, $examples examples per operation, against $base ${seed[*]}"
+fuzz() {
+  "$venv/bin/schemathesis" --config-file "$work/schemathesis.toml" run "$base/api/openapi.json" \
+    --checks all --max-examples "$examples" --request-timeout 20 --workers 2 \
+    --exclude-path /api/logout --exclude-path /api/me/password --exclude-path '/api/users/{id}' \
+    --exclude-path /api/login --exclude-path /api/setup --exclude-path /api/live \
+    --exclude-path /api/acquisition/frequency --exclude-path /api/acquisition/relative-calibration \
+    --exclude-path /api/devices/gyro-calibration \
+    --suppress-health-check all "${seed[@]}" --baseline tests/api-fuzz-baseline.json ${ST_EXTRA:-} 2>&1 | tee target/api-fuzz-report.txt | grep -vE '^\s*$' | tail -40
+  return "${PIPESTATUS[0]}"
+}
 set +e
-"$venv/bin/schemathesis" --config-file "$work/schemathesis.toml" run "$base/api/openapi.json" \
-  --checks all --max-examples "$examples" --request-timeout 20 --workers 2 \
-  --exclude-path /api/logout --exclude-path /api/me/password --exclude-path '/api/users/{id}' \
-  --exclude-path /api/login --exclude-path /api/setup --exclude-path /api/live \
-  --exclude-path /api/acquisition/frequency --exclude-path /api/acquisition/relative-calibration \
-  --exclude-path /api/devices/gyro-calibration \
-  --suppress-health-check all "${seed[@]}" --baseline tests/api-fuzz-baseline.json ${ST_EXTRA:-} 2>&1 | tee target/api-fuzz-report.txt | grep -vE '^\s*$' | tail -40
-rc=${PIPESTATUS[0]}
+fuzz
+rc=$?
+# schemathesis itself (CPython) has crashed once in a fresh install with
+# "SystemError: AST constructor recursion depth mismatch" while compiling
+# its own generated code, every request having passed; the same seed then
+# passed twice. A crash of the tool with no finding is run once more, and
+# says so; a finding never is.
+if [ "$rc" -ne 0 ] && grep -q "SystemError" target/api-fuzz-report.txt && ! grep -q "^Failures:" target/api-fuzz-report.txt; then
+  echo "[api-fuzz] schemathesis crashed (a Python SystemError, not a finding about the API): running it once more"
+  fuzz
+  rc=$?
+fi
 set -e
 alive=ok
 kill -0 $server 2>/dev/null || alive="the server died"
