@@ -11,9 +11,7 @@
 //! horizontal axis, which it can see) is not a rest at all.
 
 use super::super::{BoardSample, V};
-
-/// A still period shorter than this says nothing, s.
-pub const MIN_STILL_S: f64 = 1.5;
+use super::heading::MIN_STILL_S;
 /// The bias before any still period, rad/s (0.3 °/s: the boards calibrate
 /// at start; uncalibrated data's first still period — the reference —
 /// still teaches it at once).
