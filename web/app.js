@@ -276,6 +276,8 @@ $("btn-start").onclick = async () => {
   const pid = $("patient").value;
   const v = await post("/api/acquisition/start", {
     patient_id: pid ? Number(pid) : null,
+    side: $("side").value,
+    movement: $("movement").value,
     configuration: $("configuration").value,
     inclination_deg: Number($("inclination").value),
     notes: $("notes").value,
@@ -346,14 +348,31 @@ async function loadPatients() {
 $("btn-add-patient").onclick = async () => {
   const name = $("new-patient").value.trim();
   if (!name) { showMessage("Type a name or a pseudonymous code first.", true); return; }
-  const p = await post("/api/patients", { name });
-  $("new-patient").value = "";
+  const body = { name, sex: $("np-sex").value, side: $("np-side").value };
+  for (const [field, id] of [["code", "np-code"], ["date_of_birth", "np-dob"], ["diagnosis", "np-diagnosis"]]) {
+    const v = $(id).value.trim();
+    if (v) body[field] = v;
+  }
+  const p = await post("/api/patients", body);
+  for (const id of ["new-patient", "np-code", "np-dob", "np-diagnosis"]) $(id).value = "";
+  $("np-details").open = false;
   await loadPatients();
   $("patient").value = String(p.id);
   $("patient").dispatchEvent(new Event("change"));
 };
+// The selected patient's record in one line, and the side to measure
+// preset to the affected one (the therapist changes it for the other arm).
+function showPatientInfo() {
+  const p = patients.find((x) => String(x.id) === $("patient").value);
+  if (!p) { $("patient-info").textContent = ""; return; }
+  const parts = [p.code ? `MRN ${p.code}` : null, p.date_of_birth ? `born ${p.date_of_birth}` : null,
+    p.sex !== "unspecified" ? p.sex : null, `affected side ${p.side}`, p.diagnosis || null];
+  $("patient-info").textContent = parts.filter(Boolean).join(" · ");
+  $("side").value = p.side;
+}
 $("patient").onchange = () => {
   sessionStorage.setItem("gonio.patient", $("patient").value);
+  showPatientInfo();
   loadSessions();
   loadProgress();
 };
@@ -420,7 +439,10 @@ async function openSession(id) {
   openVersion = s.version;
   $("sv-notes").value = s.notes;
   const r = sum.range_of_motion;
-  $("sv-info").textContent = `${localTime(s.started_at)} (${TIME_ZONE}) · ${s.configuration} at ${s.inclination_deg}° · ` +
+  $("sv-report").href = `report.html?session=${id}`;
+  const movement = { flexion_extension: "flexion–extension", pronation_supination: "pronation–supination" }[s.movement] || s.movement;
+  $("sv-info").textContent = `${localTime(s.started_at)} (${TIME_ZONE}) · ${s.side ? `${s.side} elbow` : "side not recorded"}, ${movement} · ` +
+    `${s.configuration} at ${s.inclination_deg}° · ` +
     `${s.algorithm} / ${s.method} · ${s.status}` + (r ? ` · range of motion ${fmt(r.rom_deg, 0)}° (${fmt(r.min_deg, 0)}° to ${fmt(r.max_deg, 0)}°)` : "") +
     (s.notes ? ` · ${s.notes}` : "");
   $("sv-exports").innerHTML = ["joint", "upper", "forearm", "encoder"]
@@ -524,6 +546,7 @@ async function loadProgress() {
   const v = await getJson(`/api/patients/${pid}/progress`);
   const p = patients.find((x) => String(x.id) === pid);
   $("pv-name").textContent = p ? p.name : `patient ${pid}`;
+  $("pv-report").href = `report.html?patient=${pid}`;
   const best = Math.max(1, ...v.items.map((x) => (x.range_of_motion ? x.range_of_motion.rom_deg : 0)));
   $("progress").innerHTML = v.items.map((x) => {
     const r = x.range_of_motion;

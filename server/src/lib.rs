@@ -25,6 +25,7 @@ pub mod joint_accuracy;
 pub mod offline;
 pub mod pipeline;
 pub mod recorder;
+pub mod report;
 pub mod sim;
 pub mod store;
 pub mod summary;

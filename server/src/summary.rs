@@ -62,6 +62,9 @@ pub fn range_of_motion(joint: &[(f64, f64, bool)]) -> Option<RangeOfMotion> {
 pub struct SessionSummary {
     pub session_id: i64,
     pub joint: Series,
+    /// The trusted joint angles alone (a gap where they were not): what a
+    /// plot draws as fact, the rest shown apart.
+    pub trusted: Series,
     pub encoder: Series,
     pub range_of_motion: Option<RangeOfMotion>,
     pub joint_samples: usize,
@@ -98,9 +101,11 @@ pub async fn session_summary(store: &Store, id: i64, points: usize) -> StoreResu
     let joint = joint_angles(store, id).await?;
     let encoder = encoder_angles(store, id).await?;
     let angles: Vec<(f64, f64)> = joint.iter().map(|j| (j.0, j.1)).collect();
+    let trusted: Vec<(f64, f64)> = joint.iter().filter(|j| j.2).map(|j| (j.0, j.1)).collect();
     Ok(SessionSummary {
         session_id: id,
         joint: Series::thinned(&angles, points),
+        trusted: Series::thinned(&trusted, points),
         encoder: Series::thinned(&encoder, points),
         range_of_motion: range_of_motion(&joint),
         joint_samples: joint.len(),

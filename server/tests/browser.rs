@@ -1,7 +1,8 @@
 //! The dashboard in a real browser: runs `tests/browser/dashboard.mjs`
 //! (Playwright driving Debian's Chromium) against this build's
 //! `gonio serve --simulate`. It needs `node`, `tests/browser/node_modules`
-//! (`npm ci` there) and `/usr/bin/chromium`; without them it says so and
+//! (`npm ci` there), `/usr/bin/chromium` and `pdftotext` (Debian's
+//! poppler-utils, to read the printed report back); without them it says so and
 //! passes locally, but fails under CI (`CI=true`), where `.ci/run` installs
 //! them. Screenshots go to `$SCREENSHOTS` (default `target/screenshots`).
 
@@ -17,6 +18,7 @@ fn the_dashboard_end_to_end_in_chromium() {
         (Command::new("node").arg("--version").output().is_err(), "node"),
         (!root.join("tests/browser/node_modules/playwright-core").exists(), "tests/browser/node_modules (npm ci)"),
         (!Path::new(&chromium).exists(), "chromium"),
+        (Command::new("pdftotext").arg("-v").output().is_err(), "pdftotext (poppler-utils)"),
     ]
     .into_iter()
     .filter_map(|(m, what)| m.then_some(what))

@@ -304,11 +304,13 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
         "GET /api/patients",
         "GET /api/patients/{id}",
         "GET /api/patients/{id}/progress",
+        "GET /api/patients/{id}/report",
         "GET /api/ports",
         "GET /api/sessions",
         "GET /api/sessions/{id}",
         "GET /api/sessions/{id}/assessment",
         "GET /api/sessions/{id}/export",
+        "GET /api/sessions/{id}/report",
         "GET /api/sessions/{id}/results",
         "GET /api/sessions/{id}/summary",
         "GET /api/setup",
@@ -516,4 +518,105 @@ async fn a_database_url_is_refused_not_taken_for_a_file_name() {
         assert!(e.contains("database URL"), "{url}: {e}");
     }
     assert!(!cwd.join("postgres:").exists(), "no file was made for the URL");
+}
+
+/// A session of `peaks` repetitions (|sin|, 2π s each, trusted throughout).
+async fn session_with_reps(r: &Api, store: &Store, body: Value, peak: f64) -> i64 {
+    let (st, s) = call(r, "POST", "/api/sessions", Some(body)).await;
+    assert_eq!(st, StatusCode::CREATED, "{s}");
+    let sid = s["id"].as_i64().unwrap();
+    let joint: Vec<Record> = (0..3000)
+        .map(|i| {
+            let t = f64::from(i) / 100.0;
+            Record::Joint(JointRecord {
+                t,
+                angle_deg: (peak * (t * 0.5).sin().abs() + 5.0) as f32,
+                euler_deg: [0.0; 3],
+                uncertainty_deg: Some(1.0),
+                flags: 1,
+            })
+        })
+        .collect();
+    store.write_chunks(&[Chunk { session_id: sid, stream: "joint".into(), seq: 1, records: joint }]).await.unwrap();
+    sid
+}
+
+#[tokio::test]
+async fn clinical_fields_and_the_reports() {
+    let (r, store, _t) = setup().await;
+    // A patient as a clinic records them; a wrong vocabulary is refused.
+    let (st, e) = call(&r, "POST", "/api/patients", Some(json!({ "name": "X", "sex": "F" }))).await;
+    assert!(is_error(&e, StatusCode::UNPROCESSABLE_ENTITY), "{st} {e}");
+    let (st, e) = call(&r, "POST", "/api/patients", Some(json!({ "name": "X", "diagnosis": "d".repeat(501) }))).await;
+    assert!(
+        is_error(&e, StatusCode::UNPROCESSABLE_ENTITY) && e["error"].as_str().unwrap().contains("diagnosis"),
+        "{st} {e}"
+    );
+    let (st, p) = call(
+        &r,
+        "POST",
+        "/api/patients",
+        Some(json!({ "name": "Anna Bianchi", "code": "MRN-0042", "date_of_birth": "1961-03-09", "sex": "female",
+                     "side": "left", "diagnosis": "distal humerus fracture, 6 weeks post-op" })),
+    )
+    .await;
+    assert_eq!(st, StatusCode::CREATED, "{p}");
+    assert_eq!((p["sex"].as_str(), p["side"].as_str()), (Some("female"), Some("left")), "{p}");
+    let pid = p["id"].as_i64().unwrap();
+    let (st, p2) = call(&r, "PUT", &format!("/api/patients/{pid}"), Some(json!({ "sex": "other" }))).await;
+    assert_eq!(
+        (st, p2["sex"].as_str(), p2["diagnosis"].as_str()),
+        (StatusCode::OK, Some("other"), p["diagnosis"].as_str())
+    );
+    // Sessions carry the side measured and the movement.
+    let (st, e) = call(&r, "POST", "/api/sessions", Some(json!({ "patient_id": pid, "movement": "abduction" }))).await;
+    assert!(is_error(&e, StatusCode::UNPROCESSABLE_ENTITY), "{st} {e}");
+    let left =
+        session_with_reps(&r, &store, json!({ "patient_id": pid, "side": "left", "therapist": "Dr Verdi" }), 100.0)
+            .await;
+    let right = session_with_reps(&r, &store, json!({ "patient_id": pid, "side": "right" }), 125.0).await;
+    let pron = session_with_reps(
+        &r,
+        &store,
+        json!({ "patient_id": pid, "side": "left", "movement": "pronation_supination" }),
+        60.0,
+    )
+    .await;
+    let (_, s) = call(&r, "GET", &format!("/api/sessions/{left}"), None).await;
+    assert_eq!((s["side"].as_str(), s["movement"].as_str()), (Some("left"), Some("flexion_extension")), "{s}");
+
+    // The session's report: the patient, the session, the figures.
+    let (st, rep) = call(&r, "GET", &format!("/api/sessions/{left}/report"), None).await;
+    assert_eq!(st, StatusCode::OK, "{rep}");
+    assert_eq!(rep["format"], "gonio-report/1");
+    assert_eq!(rep["patient"]["code"], "MRN-0042");
+    assert_eq!(rep["patient"]["affected_side"], "left");
+    assert_eq!(rep["session"]["therapist"], "Dr Verdi");
+    let age = rep["session"]["age_years"].as_u64().unwrap();
+    assert!((64..=67).contains(&age), "{age}: born 1961, seen now");
+    let a = &rep["session"]["assessment"];
+    assert!((a["max_flexion_deg"].as_f64().unwrap() - 105.0).abs() < 0.1, "{a}");
+    assert!((a["extension_deficit_deg"].as_f64().unwrap() - 5.0).abs() < 0.1, "{a}");
+    assert_eq!(a["extension_norm"]["degrees"], 0.0);
+    assert!(rep["session"]["validation"].as_array().unwrap().is_empty(), "not validated");
+    // Pronation–supination is not assessed, and says why instead of a number.
+    let (_, rep) = call(&r, "GET", &format!("/api/sessions/{pron}/report"), None).await;
+    assert!(rep["session"]["assessment"].is_null(), "{rep}");
+    assert!(rep["session"]["not_assessed"].as_str().unwrap().contains("pronation"), "{rep}");
+    let (st, e) = call(&r, "GET", &format!("/api/sessions/{pron}/assessment"), None).await;
+    assert!(is_error(&e, StatusCode::UNPROCESSABLE_ENTITY), "{st} {e}");
+
+    // The patient's report: every session oldest first, left against right.
+    let (st, rep) = call(&r, "GET", &format!("/api/patients/{pid}/report"), None).await;
+    assert_eq!(st, StatusCode::OK, "{rep}");
+    let ids: Vec<i64> = rep["sessions"].as_array().unwrap().iter().map(|s| s["id"].as_i64().unwrap()).collect();
+    assert_eq!(ids, vec![left, right, pron]);
+    let y = &rep["asymmetry"];
+    assert_eq!((y["left_session_id"].as_i64(), y["right_session_id"].as_i64()), (Some(left), Some(right)), "{y}");
+    // Maximum flexion 105° against 130°: 19.2 % of the better side.
+    assert!((y["max_flexion_percent"].as_f64().unwrap() - 100.0 * 25.0 / 130.0).abs() < 0.2, "{y}");
+    let (st, _) = call(&r, "GET", "/api/patients/999/report", None).await;
+    assert_eq!(st, StatusCode::NOT_FOUND);
+    let (st, _) = call(&r, "GET", "/api/sessions/999/report", None).await;
+    assert_eq!(st, StatusCode::NOT_FOUND);
 }

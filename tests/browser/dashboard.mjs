@@ -9,7 +9,7 @@
 // and a wrong password. Screenshots go to $SCREENSHOTS (printed at the end).
 //
 //   GONIO_BIN=target/debug/gonio node tests/browser/dashboard.mjs
-import { spawn } from "node:child_process";
+import { spawn, spawnSync } from "node:child_process";
 import { mkdtempSync, mkdirSync, readFileSync, rmSync } from "node:fs";
 import { createServer } from "node:net";
 import { tmpdir } from "node:os";
@@ -114,10 +114,21 @@ try {
   await page.waitForFunction(() => document.querySelector("#message").textContent.includes("Reference pose set"), null, { timeout: 20000 });
   check(true, "the reference pose is set");
 
-  // A patient and a recording.
+  // A patient as a clinic records them, and a recording of the left elbow.
   await page.fill("#new-patient", "Test patient 001");
+  await page.click("#np-details summary");
+  await page.fill("#np-code", "MRN-7781");
+  await page.fill("#np-dob", "1958-11-02");
+  await page.selectOption("#np-sex", "female");
+  await page.selectOption("#np-side", "left");
+  await page.fill("#np-diagnosis", "stiff elbow after a radial head fracture");
   await page.click("#btn-add-patient");
   await page.waitForFunction(() => document.querySelector("#patient").selectedOptions[0].textContent === "Test patient 001");
+  const pinfo = await page.textContent("#patient-info");
+  check(pinfo.includes("MRN-7781") && pinfo.includes("affected side left") && pinfo.includes("radial head"),
+    `the chosen patient's record is shown: "${pinfo}"`);
+  check((await page.inputValue("#side")) === "left", "the side to measure is preset to the affected one");
+  await page.selectOption("#movement", "flexion_extension");
   await page.selectOption("#configuration", "P1");
   await page.fill("#notes", "browser test");
   await page.click("#btn-start");
@@ -193,6 +204,38 @@ try {
   check(rmse < 5, `validation against the encoder: session RMSE ${rmse}° (< 5°, through the replug)`);
   await shot(page, "05-session-view", "the saved session: its angle and encoder over the whole recording, range of motion, validation figures, exports");
 
+  check((await page.textContent("#sv-info")).includes("left elbow, flexion–extension"), "the session says which side and movement it measured");
+
+  // The session's report: a page of its own, printed to PDF by the
+  // browser (what "Print or save as PDF" gives), read back as text.
+  const [reportPage] = await Promise.all([context.waitForEvent("page"), page.click("#sv-report")]);
+  reportPage.on("pageerror", (e) => errors.push(`report: ${e}`));
+  await reportPage.waitForFunction(() => document.body.dataset.ready, null, { timeout: 15000 });
+  check((await reportPage.evaluate(() => document.body.dataset.ready)) === "true",
+    `the session report renders (${(await reportPage.textContent("main")).slice(0, 120)})`);
+  const summaryLine = await reportPage.textContent("#r-summary");
+  const head = (line) => line.split(" · ").slice(0, 4).join(" · ");
+  check(head(summaryLine) === head(assessed), `the report's figures are the session page's: "${summaryLine}"`);
+  const figures = await reportPage.$$eval("#r-figures tbody tr", (rows) => rows.map((r) => [...r.cells].map((c) => c.textContent)));
+  check(figures.length === 5 && /^\d+°$/.test(figures[0][1]) && figures[0][2].startsWith("150°") && figures[1][2].startsWith("146°"),
+    `the report lists maximum flexion, extension and arc against both norms: ${JSON.stringify(figures[0])}`);
+  await reportPage.setViewportSize({ width: 900, height: 1200 });
+  await shot(reportPage, "10-session-report", "the session's printable report: patient, side and movement, figures against the norms with sources, repetitions, the plot, validation, signature line");
+  const pdf = join(shots, "session-report.pdf");
+  await reportPage.emulateMedia({ media: "print" });
+  await reportPage.pdf({ path: pdf, format: "A4", printBackground: true });
+  const text = spawnSync("pdftotext", ["-layout", pdf, "-"], { encoding: "utf8" });
+  check(text.status === 0, `pdftotext reads the report's PDF (${text.stderr || "ok"})`);
+  const maxFlex = figures[0][1];
+  for (const want of ["Test patient 001", "MRN-7781", "female", "radial head fracture", "left", "flexion–extension",
+    "Maximum flexion", maxFlex, "150°", "146°", "American Academy of Orthopaedic Surgeons", "Zwerus", "Therapist", "Validation against the encoder", "RMSE"]) {
+    check(text.stdout.includes(want), `the PDF's text holds "${want}"`);
+  }
+  const pages = (spawnSync("pdfinfo", [pdf], { encoding: "utf8" }).stdout.match(/Pages:\s+(\d+)/) || [])[1];
+  check(Number(pages) >= 1 && Number(pages) <= 3, `the session report prints on ${pages} A4 page(s)`);
+  spawnSync("pdftoppm", ["-png", "-r", "60", pdf, join(shots, "session-report-page")]);
+  await reportPage.close();
+
   // Download the joint-angle export.
   const [download] = await Promise.all([page.waitForEvent("download"), page.click("#sv-exports a:first-child")]);
   const file = join(work, "joint.csv");
@@ -206,6 +249,16 @@ try {
   check(true, "the patient's progress lists the session with its range of motion");
   await page.locator("#progress-view").scrollIntoViewIfNeeded();
   await shot(page, "06-progress", "the patient's range of motion across sessions");
+  const [progressReport] = await Promise.all([context.waitForEvent("page"), page.click("#pv-report")]);
+  progressReport.on("pageerror", (e) => errors.push(`progress report: ${e}`));
+  await progressReport.waitForFunction(() => document.body.dataset.ready === "true", null, { timeout: 15000 });
+  const rows = await progressReport.$$eval("#r-sessions tbody tr", (r) => r.map((x) => [...x.cells].map((c) => c.textContent)));
+  check(rows.length === 1 && rows[0][1] === "left" && rows[0][3] === figures[0][1],
+    `the progress report lists the session with its side and maximum flexion: ${JSON.stringify(rows[0])}`);
+  check((await progressReport.textContent("#r-asymmetry")).includes("Both sides need"), "with one side measured it says what a comparison needs");
+  await progressReport.setViewportSize({ width: 900, height: 1200 });
+  await shot(progressReport, "11-progress-report", "the patient's printable progress report: record, progress chart, sessions with their figures");
+  await progressReport.close();
 
   // Two browsers and the API edit the same session's notes at once. The
   // admin adds a therapist account; the therapist logs in in a second

@@ -141,6 +141,8 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(records::summary))
         .routes(routes!(records::assessment))
         .routes(routes!(records::progress))
+        .routes(routes!(records::session_report))
+        .routes(routes!(records::patient_report))
         .routes(routes!(export::export));
     let (router, mut doc) = OpenApiRouter::new().nest("/api", api).split_for_parts();
     doc.paths.paths.insert(

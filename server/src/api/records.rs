@@ -57,14 +57,9 @@ fn check_patient(f: &PatientFields) -> ApiResult<()> {
         }
         _ => {}
     }
-    for (name, v, max) in [("code", &f.code, 200), ("notes", &f.notes, 10_000)] {
+    for (name, v, max) in [("code", &f.code, 200), ("diagnosis", &f.diagnosis, 500), ("notes", &f.notes, 10_000)] {
         if v.as_ref().is_some_and(|v| v.chars().count() > max) {
             return Err(ApiError::unprocessable(format!("`{name}` is longer than {max} characters")));
-        }
-    }
-    if let Some(side) = &f.side {
-        if side != "left" && side != "right" {
-            return Err(ApiError::unprocessable("`side` must be `left` or `right`"));
         }
     }
     if let Some(d) = &f.date_of_birth {
@@ -89,8 +84,11 @@ pub struct NewPatient {
     code: Option<String>,
     #[schema(pattern = "^[0-9]{4}-[0-9]{2}-[0-9]{2}$")]
     date_of_birth: Option<String>,
-    #[schema(pattern = "^(left|right)$")]
-    side: Option<String>,
+    /// The affected side (default: right).
+    side: Option<crate::store::clinical::Side>,
+    sex: Option<crate::store::clinical::Sex>,
+    #[schema(max_length = 500)]
+    diagnosis: Option<String>,
     #[schema(max_length = 10000)]
     notes: Option<String>,
 }
@@ -106,6 +104,8 @@ pub async fn create_patient(
         code: n.code,
         date_of_birth: n.date_of_birth,
         side: n.side,
+        sex: n.sex,
+        diagnosis: n.diagnosis,
         notes: n.notes,
         version: None,
     };
@@ -133,7 +133,7 @@ pub async fn get_patient(
     Extension(who): Extension<Principal>,
     Path(id): Path<i64>,
 ) -> ApiResult<Json<Value>> {
-    let p = s.store.patient(id).await.map_err(|_| ApiError::not_found(format!("patient {id} not found")))?;
+    let p = patient_of(&s, id).await?;
     record(&s, &who, "patient.view", Some(id), None, "").await?;
     Ok(Json(json!(p)))
 }
@@ -198,6 +198,8 @@ fn changed_fields(f: &PatientFields) -> String {
         ("code", f.code.is_some()),
         ("date_of_birth", f.date_of_birth.is_some()),
         ("side", f.side.is_some()),
+        ("sex", f.sex.is_some()),
+        ("diagnosis", f.diagnosis.is_some()),
         ("notes", f.notes.is_some()),
     ];
     set.iter().filter(|(_, on)| *on).map(|(k, _)| *k).collect::<Vec<_>>().join(",")
@@ -452,9 +454,7 @@ pub async fn assessment(
 ) -> ApiResult<Json<Value>> {
     let x = session_of(&s, id).await?;
     record(&s, &who, "session.view", x.patient_id, Some(id), "assessment").await?;
-    let joint = crate::summary::joint_angles(&s.store, id).await?;
-    let a = crate::assessment::flexion(&joint, crate::assessment::Hysteresis::default())
-        .map_err(|e| ApiError::unprocessable(e.to_string()))?;
+    let a = crate::assessment::session(&s.store, &x).await?.map_err(|e| ApiError::unprocessable(e.to_string()))?;
     let mut v = json!(a);
     v["session_id"] = json!(id);
     Ok(Json(v))
@@ -466,13 +466,9 @@ pub async fn progress(
     Extension(who): Extension<Principal>,
     Path(id): Path<i64>,
 ) -> ApiResult<Json<Value>> {
-    s.store.patient(id).await.map_err(|_| ApiError::not_found(format!("patient {id} not found")))?;
+    patient_of(&s, id).await?;
     record(&s, &who, "patient.progress", Some(id), None, "").await?;
-    let (mut sessions, _) = s
-        .store
-        .sessions(&SessionQuery { patient_id: Some(id), from: None, to: None, limit: MAX_PAGE, offset: 0 })
-        .await?;
-    sessions.reverse();
+    let sessions = sessions_oldest_first(&s, id).await?;
     let mut items = Vec::new();
     for x in &sessions {
         let rom = crate::summary::session_rom(&s.store, x).await?;
@@ -487,6 +483,46 @@ pub async fn progress(
         }));
     }
     Ok(Json(json!({ "patient_id": id, "items": items })))
+}
+
+#[utoipa::path(get, path = "/sessions/{id}/report", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "The session's report (`gonio-report/1`): the patient (record number, date of birth, sex, affected side, diagnosis), the session's side, movement, start (UTC), therapist, range of motion, assessment against the norms or why there is none, validation figures against the encoder; what the printable page shows", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
+pub async fn session_report(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Value>> {
+    let x = session_of(&s, id).await?;
+    record(&s, &who, "session.report", x.patient_id, Some(id), "").await?;
+    Ok(Json(json!(crate::report::session_report(&s.store, &x).await?)))
+}
+
+#[utoipa::path(get, path = "/patients/{id}/report", tag = "records", params(("id" = i64, Path, description = "Patient id")), responses((status = 200, description = "The patient's report (`gonio-report/1`): the patient and every session, oldest first, each with its figures (the progress), and the left/right asymmetry of the latest assessed session of each side", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
+pub async fn patient_report(
+    State(s): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<i64>,
+) -> ApiResult<Json<Value>> {
+    let p = patient_of(&s, id).await?;
+    record(&s, &who, "patient.report", Some(id), None, "").await?;
+    let sessions = sessions_oldest_first(&s, id).await?;
+    Ok(Json(json!(crate::report::patient_report(&s.store, &p, &sessions).await?)))
+}
+
+/// A patient's sessions (the latest [`MAX_PAGE`]), oldest first: the
+/// order progress is read in.
+async fn sessions_oldest_first(s: &AppState, patient_id: i64) -> ApiResult<Vec<Session>> {
+    let q = SessionQuery { patient_id: Some(patient_id), from: None, to: None, limit: MAX_PAGE, offset: 0 };
+    let (mut sessions, _) = s.store.sessions(&q).await?;
+    sessions.reverse();
+    Ok(sessions)
+}
+
+/// The patient, or a 404 that names it (a busy database keeps its status).
+pub async fn patient_of(s: &AppState, id: i64) -> ApiResult<Patient> {
+    s.store.patient(id).await.map_err(|e| match e {
+        crate::store::StoreError::NotFound => ApiError::not_found(format!("patient {id} not found")),
+        e => e.into(),
+    })
 }
 
 /// The session, or a 404 that names it (other database failures keep their

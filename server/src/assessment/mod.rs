@@ -30,6 +30,8 @@ pub struct FlexionAssessment {
     pub hyperextension_deg: f64,
     /// Maximum flexion less the extension, degrees.
     pub arc_deg: f64,
+    /// Normal extension (0°, full) and its source.
+    pub extension_norm: normative::Norm,
     pub flexion_vs_normal: Vec<Comparison>,
     /// The arc against the normal arc (full extension to normal flexion).
     pub arc_vs_normal: Vec<Comparison>,
@@ -42,6 +44,10 @@ pub struct FlexionAssessment {
 #[derive(Debug, PartialEq)]
 pub enum AssessmentError {
     NothingTrusted,
+    /// Pronation–supination: the method's third angle is not a clinical
+    /// figure yet (2.6–10.4° RMSE on the simulator's truth, its sign not
+    /// fixed; docs/accuracy.md), so no figure is given rather than a wrong one.
+    PronationNotMeasured,
     /// The smallest arc that would have counted, degrees.
     NoRepetition(f64),
 }
@@ -50,6 +56,11 @@ impl std::fmt::Display for AssessmentError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             AssessmentError::NothingTrusted => write!(f, "no trusted joint angle in the session"),
+            AssessmentError::PronationNotMeasured => write!(
+                f,
+                "pronation–supination is not assessed yet: Gonio's forearm-rotation angle is not accurate enough \
+                 to report (2.6–10.4° off on simulated sessions); measure it with a goniometer"
+            ),
             AssessmentError::NoRepetition(arc) => {
                 write!(
                     f,
@@ -83,11 +94,26 @@ pub fn flexion(samples: &[(f64, f64, bool)], h: Hysteresis) -> Result<FlexionAss
         extension_deficit_deg: extension_deg.max(0.0),
         hyperextension_deg: (-extension_deg).max(0.0),
         arc_deg,
+        extension_norm: normative::EXTENSION,
         flexion_vs_normal: normative::compare(max_flexion_deg, &normative::FLEXION),
         arc_vs_normal: normative::compare(arc_deg, &normal_arcs),
         untrusted_share: 1.0 - trusted as f64 / samples.len() as f64,
         repetitions,
     })
+}
+
+/// A stored session's assessment, for the movement it recorded; the outer
+/// error is the store's, the inner why there is nothing to assess.
+pub async fn session(
+    store: &crate::store::Store,
+    session: &crate::store::Session,
+) -> crate::store::StoreResult<Result<FlexionAssessment, AssessmentError>> {
+    use crate::store::clinical::Movement;
+    if Movement::parse(&session.movement) == Some(Movement::PronationSupination) {
+        return Ok(Err(AssessmentError::PronationNotMeasured));
+    }
+    let joint = crate::summary::joint_angles(store, session.id).await?;
+    Ok(flexion(&joint, Hysteresis::default()))
 }
 
 /// The difference between two sides' figures as a share of the larger,

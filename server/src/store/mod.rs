@@ -11,6 +11,7 @@
 
 pub mod accounts;
 pub mod chunk;
+pub mod clinical;
 
 use std::path::Path;
 use std::str::FromStr;
@@ -171,8 +172,8 @@ impl Store {
     pub async fn create_session(&self, new: &NewSession) -> StoreResult<i64> {
         let row = sqlx::query(
             "INSERT INTO sessions (patient_id, therapist, started_at, protocol, configuration, inclination_deg, \
-             algorithm, algorithm_params, method, notes, status) \
-             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, 'created') RETURNING id",
+             algorithm, algorithm_params, method, notes, status, side, movement) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, 'created', $11, $12) RETURNING id",
         )
         .bind(new.patient_id)
         .bind(&new.therapist)
@@ -184,6 +185,8 @@ impl Store {
         .bind(&new.algorithm_params)
         .bind(&new.method)
         .bind(&new.notes)
+        .bind(new.side.map(clinical::Side::as_str))
+        .bind(new.movement.as_str())
         .fetch_one(&self.pool)
         .await?;
         Ok(row.try_get(0)?)
@@ -334,7 +337,11 @@ pub struct Patient {
     pub name: String,
     pub code: Option<String>,
     pub date_of_birth: Option<String>,
+    /// The affected side (`left`, `right`).
     pub side: String,
+    /// `female`, `male`, `other` or `unspecified` (see [`clinical::Sex`]).
+    pub sex: String,
+    pub diagnosis: String,
     pub notes: String,
     pub created_at: String,
     /// Increases with every change; an edit may name the version it was
@@ -353,8 +360,11 @@ pub struct PatientFields {
     pub code: Option<String>,
     #[schema(pattern = "^[0-9]{4}-[0-9]{2}-[0-9]{2}$")]
     pub date_of_birth: Option<String>,
-    #[schema(pattern = "^(left|right)$")]
-    pub side: Option<String>,
+    /// The affected side.
+    pub side: Option<clinical::Side>,
+    pub sex: Option<clinical::Sex>,
+    #[schema(max_length = 500)]
+    pub diagnosis: Option<String>,
     #[schema(max_length = 10000)]
     pub notes: Option<String>,
     /// On an update: the version the edit was made on. If the patient has
@@ -386,24 +396,33 @@ pub struct Session {
     pub range_of_motion: Option<String>,
     /// Increases with every edit of notes or therapist.
     pub version: i64,
+    /// The side measured (`left`, `right`; none on sessions recorded
+    /// before it was asked).
+    pub side: Option<String>,
+    /// `flexion_extension` or `pronation_supination` (see
+    /// [`clinical::Movement`]).
+    pub movement: String,
 }
 
 const SESSION_COLUMNS: &str =
     "id, patient_id, therapist, started_at, ended_at, protocol, configuration, inclination_deg, \
-     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes, range_of_motion, version";
+     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes, range_of_motion, version, side, movement";
 
 impl Store {
     pub async fn create_patient(&self, f: &PatientFields) -> StoreResult<Patient> {
         let p = sqlx::query_as::<_, Patient>(
-            "INSERT INTO patients (name, code, date_of_birth, side, notes, created_at) VALUES ($1, $2, $3, $4, $5, $6) \
-             RETURNING id, name, code, date_of_birth, side, notes, created_at, version",
+            "INSERT INTO patients (name, code, date_of_birth, side, notes, created_at, sex, diagnosis) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8) \
+             RETURNING id, name, code, date_of_birth, side, sex, diagnosis, notes, created_at, version",
         )
         .bind(f.name.clone().unwrap_or_default())
         .bind(&f.code)
         .bind(&f.date_of_birth)
-        .bind(f.side.clone().unwrap_or_else(|| "right".into()))
+        .bind(f.side.unwrap_or(clinical::Side::Right).as_str())
         .bind(f.notes.clone().unwrap_or_default())
         .bind(now())
+        .bind(f.sex.unwrap_or(clinical::Sex::Unspecified).as_str())
+        .bind(f.diagnosis.clone().unwrap_or_default())
         .fetch_one(&self.pool)
         .await?;
         Ok(p)
@@ -411,7 +430,7 @@ impl Store {
 
     pub async fn patient(&self, id: i64) -> StoreResult<Patient> {
         Ok(sqlx::query_as::<_, Patient>(
-            "SELECT id, name, code, date_of_birth, side, notes, created_at, version FROM patients WHERE id = $1",
+            "SELECT id, name, code, date_of_birth, side, sex, diagnosis, notes, created_at, version FROM patients WHERE id = $1",
         )
         .bind(id)
         .fetch_one(&self.pool)
@@ -421,7 +440,7 @@ impl Store {
     /// A page of patients by name, `limit` at most.
     pub async fn patients(&self, limit: i64, offset: i64) -> StoreResult<(Vec<Patient>, i64)> {
         let rows = sqlx::query_as::<_, Patient>(
-            "SELECT id, name, code, date_of_birth, side, notes, created_at, version FROM patients ORDER BY name, id LIMIT $1 OFFSET $2",
+            "SELECT id, name, code, date_of_birth, side, sex, diagnosis, notes, created_at, version FROM patients ORDER BY name, id LIMIT $1 OFFSET $2",
         )
         .bind(limit)
         .bind(offset)
@@ -435,15 +454,18 @@ impl Store {
         let r = sqlx::query(
             "UPDATE patients SET name = COALESCE($1, name), code = COALESCE($2, code), \
              date_of_birth = COALESCE($3, date_of_birth), side = COALESCE($4, side), notes = COALESCE($5, notes), \
+             sex = COALESCE($8, sex), diagnosis = COALESCE($9, diagnosis), \
              version = version + 1 WHERE id = $6 AND (CAST($7 AS BIGINT) IS NULL OR version = $7)",
         )
         .bind(&f.name)
         .bind(&f.code)
         .bind(&f.date_of_birth)
-        .bind(&f.side)
+        .bind(f.side.map(clinical::Side::as_str))
         .bind(&f.notes)
         .bind(id)
         .bind(f.version)
+        .bind(f.sex.map(clinical::Sex::as_str))
+        .bind(&f.diagnosis)
         .execute(&self.pool)
         .await?;
         if r.rows_affected() == 0 {
@@ -713,6 +735,10 @@ pub struct NewSession {
     pub method: String,
     #[schema(max_length = 10000)]
     pub notes: String,
+    /// The side measured.
+    pub side: Option<clinical::Side>,
+    /// Default: flexion–extension.
+    pub movement: clinical::Movement,
 }
 
 #[cfg(test)]
