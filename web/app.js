@@ -3,7 +3,7 @@
 // redrawn once per animation frame (setData), so they keep up with the full
 // data rate however often samples arrive. Nothing here holds state the
 // server does not: a reload picks the session up where it is.
-"use strict";
+import { exerciseTarget, setupPatientView, showExercise, unlockAudio } from "./exercise.js";
 
 const WINDOW_S = 20;
 const $ = (id) => document.getElementById(id);
@@ -116,6 +116,7 @@ function onJoint(m) {
   }
   $("trust").hidden = trusted;
   if (!trusted) $("trust").textContent = trustMessage(m.flags);
+  showExercise(m, trusted);
 }
 
 function deviceProblem(d) {
@@ -272,9 +273,13 @@ $("btn-reference").onclick = async () => {
   }
 };
 $("btn-rom-reset").onclick = () => { rom = null; $("rom").textContent = "–"; $("rom-span").textContent = "–"; };
+setupPatientView();
 $("btn-start").onclick = async () => {
   const pid = $("patient").value;
+  unlockAudio();
+  const exercise = exerciseTarget();
   const v = await post("/api/acquisition/start", {
+    ...(exercise ? { exercise } : {}),
     patient_id: pid ? Number(pid) : null,
     side: $("side").value,
     movement: $("movement").value,
@@ -440,6 +445,8 @@ async function openSession(id) {
   $("sv-notes").value = s.notes;
   const r = sum.range_of_motion;
   $("sv-report").href = `report.html?session=${id}`;
+  $("sv-exercise").hidden = !s.exercise;
+  if (s.exercise) $("sv-exercise").textContent = exerciseText(s.exercise);
   const movement = { flexion_extension: "flexion–extension", pronation_supination: "pronation–supination" }[s.movement] || s.movement;
   $("sv-info").textContent = `${localTime(s.started_at)} (${TIME_ZONE}) · ${s.side ? `${s.side} elbow` : "side not recorded"}, ${movement} · ` +
     `${s.configuration} at ${s.inclination_deg}° · ` +
@@ -475,6 +482,15 @@ async function openSession(id) {
     series: [{ label: "time", value: (u, v) => (v == null ? "–" : `${v.toFixed(2)} s`) }, { label: "angle", stroke: "#0b63c5", width: 1.5, spanGaps: true }, { label: "encoder", stroke: "#e11d48", width: 1.5, spanGaps: true }],
   }, join(sum.joint, sum.encoder), el);
   $("session-view").scrollIntoView({ behavior: "smooth", block: "start" });
+}
+/// A stored exercise in one line (its counts exist once it was stopped).
+function exerciseText(x) {
+  const t = x.target;
+  const what = `Exercise: reach ${t.target_deg}° (within ${t.band_deg}°), hold ${t.hold_s} s`;
+  if (x.repetitions === undefined) return `${what}; not counted (the recording did not stop normally).`;
+  return `${what}: ${x.repetitions} of ${t.goal_reps} repetitions held` +
+    (x.attempts_not_held ? `, ${x.attempts_not_held} not held long enough` : "") +
+    (x.best_deg != null ? `; highest ${fmt(x.best_deg, 0)}°.` : ".");
 }
 // The session's assessment: repetitions found by the server, the figures a
 // therapist reports, each against the norms with their sources. Built with

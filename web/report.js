@@ -194,6 +194,14 @@ async function sessionReport(id) {
     assessed.append(el("p", { id: "r-summary", class: "error" }, `Not assessed: ${s.not_assessed}.`));
   }
   parts.push(assessed);
+  if (s.exercise) {
+    const x = s.exercise, t = x.target;
+    const counted = x.repetitions === undefined ? "not counted (the recording did not stop normally)"
+      : `${x.repetitions} of ${t.goal_reps} repetitions held` + (x.attempts_not_held ? `, ${x.attempts_not_held} not held long enough` : "") +
+        (x.best_deg != null ? `; highest angle ${fmt(x.best_deg)}°` : "");
+    parts.push(el("section", { id: "r-exercise" }, el("h2", {}, "Exercise"),
+      el("p", {}, `Target ${fmt(t.target_deg)}° (counted from ${fmt(t.target_deg - t.band_deg)}°), held ${t.hold_s} s: ${counted}.`)));
+  }
   // Seconds from the session's first sample; the untrusted angle in grey
   // under the trusted one, which alone counts.
   const t0 = Math.min(...[sum.joint.t[0], sum.encoder.t[0]].filter(Number.isFinite), Infinity);

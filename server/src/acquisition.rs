@@ -209,6 +209,8 @@ struct Recording {
     /// The range of motion over the trusted angles recorded so far (stored
     /// with the session at Stop, so nothing re-reads it for that).
     rom: Option<crate::summary::RangeOfMotion>,
+    /// The exercise's counter, fed the recorded angles (stored at Stop).
+    exercise: Option<crate::assessment::exercise::Counter>,
 }
 
 struct Hub {
@@ -534,6 +536,7 @@ impl Hub {
                     recorder: recorder::start(self.store.clone(), id),
                     joints_started: false,
                     rom: None,
+                    exercise: session.exercise.map(crate::assessment::exercise::Counter::new),
                 });
                 self.publish(json!({ "type": "recording", "state": "started", "session_id": id }));
                 let _ = reply.send(Ok(json!({ "session_id": id })));
@@ -573,6 +576,10 @@ impl Hub {
         if let Some(rom) = &rec.rom {
             let rom = self.store.set_range_of_motion(rec.session_id, &json!(rom).to_string()).await;
             logged(rec.session_id, "its range of motion", rom);
+        }
+        if let Some(c) = &rec.exercise {
+            let done = self.store.set_session_exercise(rec.session_id, &json!(c.outcome()).to_string()).await;
+            logged(rec.session_id, "its exercise's counts", done);
         }
         self.publish(json!({ "type": "recording", "state": "stopped", "session_id": rec.session_id }));
         Some(
@@ -840,10 +847,19 @@ impl Hub {
             if let Some(c) = &mut self.reference {
                 c.pairs.push((*u, *f));
             }
+            let mut exercise = Value::Null;
             if let Some(r) = self.recording.as_mut().filter(|r| r.joints_started) {
+                // As stored (f32), so the figures equal those from the database.
+                let stored = f64::from(j.angle_deg as f32);
                 if j.trusted() {
-                    // As stored (f32), so it equals a count from the database.
-                    r.rom = Some(crate::summary::RangeOfMotion::take(r.rom.take(), f64::from(j.angle_deg as f32)));
+                    r.rom = Some(crate::summary::RangeOfMotion::take(r.rom.take(), stored));
+                }
+                if let Some(c) = &mut r.exercise {
+                    let event = c.update(j.t, stored, j.trusted());
+                    exercise = json!({
+                        "target": c.target, "phase": c.phase, "held_s": c.held_s, "repetitions": c.repetitions,
+                        "attempts_not_held": c.attempts_not_held, "best_deg": c.best_deg, "event": event,
+                    });
                 }
                 let rec = JointRecord {
                     t: j.t,
@@ -860,6 +876,8 @@ impl Hub {
                 "flags": j.flags, "method": self.method,
                 // True exactly for the angles that go into the recording.
                 "recording": self.recording.as_ref().is_some_and(|r| r.joints_started),
+                // During an exercise's recording: its counter after this angle.
+                "exercise": exercise,
             }));
         }
         self.joints = joints;

@@ -74,6 +74,8 @@ pub struct SessionPart {
     pub assessment: Option<FlexionAssessment>,
     pub not_assessed: Option<String>,
     pub validation: Vec<Validation>,
+    /// An exercise's target and, once stopped, its counts (as stored).
+    pub exercise: Option<serde_json::Value>,
 }
 
 #[derive(Debug, Serialize)]
@@ -151,6 +153,7 @@ async fn session_part(store: &Store, s: &Session, patient: Option<&Patient>) -> 
         assessment,
         not_assessed,
         validation,
+        exercise: s.exercise.as_deref().and_then(|j| serde_json::from_str(j).ok()),
     })
 }
 

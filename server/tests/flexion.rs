@@ -223,3 +223,53 @@ fn a_board_restart_with_an_unknown_heading_is_relearned() {
     assert_eq!(untrusted, 0.0, "trusted again");
     assert!(m.converged_after_s.is_some());
 }
+
+#[test]
+fn after_a_restart_no_trusted_value_is_far_off_whatever_the_phase_and_heading() {
+    // A restart at every phase of the movement, with headings lost by any
+    // amount: what is trusted after it is within a few degrees, or not
+    // trusted (a browser test met a re-converged angle 180° off, trusted).
+    let mut worst_seen: (f64, f64, f64) = (0.0, 0.0, 0.0);
+    for k in 0..24 {
+        for jump in [40.0, 120.0, 180.0, -150.0] {
+            let at = 56.0 + f64::from(k);
+            let (out, _) = Hinge { restart: Some((at, jump)), ..default_hinge() }.run(at + 60.0);
+            let worst = out
+                .iter()
+                .filter(|s| s.0 > at && s.2 & joint_flags::UNTRUSTED == 0)
+                .fold(0.0f64, |a, s| a.max(super_wrap(s.1).abs()));
+            // Trusted again: the last 10 s of the minute after it.
+            let late: Vec<_> = out.iter().filter(|s| s.0 > at + 50.0).collect();
+            let untrusted =
+                late.iter().filter(|s| s.2 & joint_flags::UNTRUSTED != 0).count() as f64 / late.len() as f64;
+            let first =
+                out.iter().find(|s| s.0 > at && s.2 & joint_flags::UNTRUSTED == 0).map_or(f64::NAN, |s| s.0 - at);
+            if std::env::var("SHOW").is_ok() {
+                eprintln!(
+                    "restart at {at} s, heading {jump}°: trusted again after {first:.1} s, worst trusted {worst:.1}°"
+                );
+            }
+            assert!(
+                untrusted < 0.05,
+                "still {:.0} % untrusted 50–60 s after a restart at {at} s, heading {jump}°",
+                100.0 * untrusted
+            );
+            if worst > worst_seen.0 {
+                worst_seen = (worst, at, jump);
+            }
+        }
+    }
+    // Before the check of a restart's fit against the carried angle
+    // (`flexion::rejoin`): 30 of these 96 were trusted 4–25° off.
+    assert!(
+        worst_seen.0 < 3.0,
+        "trusted {:.1}° off after a restart at {} s with the heading {}° off",
+        worst_seen.0,
+        worst_seen.1,
+        worst_seen.2
+    );
+}
+
+fn super_wrap(a: f64) -> f64 {
+    (a + 180.0).rem_euclid(360.0) - 180.0
+}

@@ -194,3 +194,63 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
     }
     drop(rig);
 }
+
+/// An exercise recorded live: the counter the WebSocket shows each angle
+/// with is the one stored at Stop, and re-running it over the stored
+/// angles gives the same counts.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_exercise_is_counted_live_and_stored_with_the_session() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rig =
+        VirtualRig::start(&tmp.path().join("dev"), 13, Scenario { rest_start_s: 5.0, ..Scenario::default() }).unwrap();
+    let s = server(&tmp.path().join("gonio.db")).await;
+    connect_rig(&s, &rig).await;
+    let (st, v) = call(&s, "POST", "/api/acquisition/relative-calibration", Some(json!({ "seconds": 2 }))).await;
+    assert_eq!(st, StatusCode::OK, "{v}");
+    let target = json!({ "target_deg": 60.0, "band_deg": 5.0, "hold_s": 0.3, "goal_reps": 3 });
+    let (st, e) = call(
+        &s,
+        "POST",
+        "/api/acquisition/start",
+        Some(json!({ "exercise": { "target_deg": 60.0, "band_deg": 0.0 } })),
+    )
+    .await;
+    assert_eq!(st, StatusCode::UNPROCESSABLE_ENTITY, "a band of 0° is refused: {e}");
+    let mut ws = common::live(&s).await;
+    let session = start_recording(&s, json!({ "exercise": target })).await;
+    let (mut seen, mut events) = (0u64, Vec::new());
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
+    while seen < 2 {
+        let Ok(Some(Ok(m))) = tokio::time::timeout_at(deadline, ws.next()).await else { break };
+        let Ok(text) = m.into_text() else { continue };
+        let v: Value = serde_json::from_str(&text).unwrap();
+        if v["type"] != "joint" || v["recording"] != true {
+            continue;
+        }
+        let ex = &v["exercise"];
+        let reps = ex["repetitions"].as_u64().unwrap_or_else(|| panic!("no exercise state: {v}"));
+        assert!(reps >= seen, "the count never goes back: {reps} after {seen}");
+        seen = reps;
+        if let Some(e) = ex["event"].as_str() {
+            events.push(e.to_string());
+        }
+    }
+    let (_, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    assert_eq!(v["status"], "completed", "{v}");
+    assert!(seen >= 2, "two repetitions above 55° within a minute of a 37 °/s exercise: {seen}, events {events:?}");
+    assert!(events.iter().filter(|e| *e == "repetition").count() as u64 == seen, "one cue per repetition: {events:?}");
+    let (_, x) = call(&s, "GET", &format!("/api/sessions/{session}"), None).await;
+    let stored = &x["exercise"];
+    assert_eq!(stored["target"]["target_deg"], 60.0, "{x}");
+    let stored_reps = stored["repetitions"].as_u64().unwrap();
+    assert!(stored_reps >= seen, "{stored} after {seen} seen");
+    // The same counter over the stored angles: the same counts.
+    let joint = gonio::summary::joint_angles(&s.store, session).await.unwrap();
+    let t: gonio::store::clinical::Target = serde_json::from_value(target).unwrap();
+    let again = gonio::assessment::exercise::Counter::over(t, &joint);
+    assert_eq!(
+        (u64::from(again.repetitions), u64::from(again.attempts_not_held)),
+        (stored_reps, stored["attempts_not_held"].as_u64().unwrap())
+    );
+    drop(rig);
+}

@@ -129,6 +129,12 @@ try {
     `the chosen patient's record is shown: "${pinfo}"`);
   check((await page.inputValue("#side")) === "left", "the side to measure is preset to the affected one");
   await page.selectOption("#movement", "flexion_extension");
+  // An exercise counted during the recording: reach 60°, hold 0.5 s, 3 times.
+  await page.check("#ex-on");
+  await page.fill("#ex-target", "60");
+  await page.fill("#ex-band", "5");
+  await page.fill("#ex-hold", "0.5");
+  await page.fill("#ex-goal", "3");
   await page.selectOption("#configuration", "P1");
   await page.fill("#notes", "browser test");
   await page.click("#btn-start");
@@ -152,6 +158,18 @@ try {
     return blue;
   });
   check(plotted > 200, `the angle is drawn on the live plot (${plotted} px of its colour)`);
+  // The exercise's counter: the server counts, the page shows and cues.
+  await page.waitForFunction(() => Number(document.querySelector("#ex-reps").textContent) >= 1, null, { timeout: 30000 });
+  check(!(await page.$eval("#ex-live", (e) => e.hidden)), `the exercise counter shows ${await page.textContent("#ex-counter")}`);
+  const counterPx = await page.$eval("#ex-counter", (e) => parseFloat(getComputedStyle(e).fontSize));
+  check(counterPx >= 64, `the counter is large enough to read from 2 m (${counterPx} px)`);
+  await page.waitForFunction(() => document.querySelector("#angle").classList.contains("in-band"), null, { timeout: 20000 });
+  check(true, "the angle turns green in the target band");
+  check(Number(await page.$eval("#ex-counter", (e) => e.dataset.cues || 0)) >= 1, "a sound cue was played for the repetition");
+  await page.click("#ex-fullscreen");
+  check(await page.$eval("#btn-start", (e) => e.offsetParent === null), "the patient view hides the therapist's controls");
+  await shot(page, "12-patient-view", "the patient's view during an exercise: the angle (green in the band) and the repetition counter, large");
+  await page.click("#ex-fullscreen");
   await shot(page, "03-recording-live", "recording: the flexion angle moving on the live plot with the encoder, the large read-out and the range of motion");
 
   // A reload mid-recording: the server kept recording, the page shows it.
@@ -205,6 +223,9 @@ try {
   await shot(page, "05-session-view", "the saved session: its angle and encoder over the whole recording, range of motion, validation figures, exports");
 
   check((await page.textContent("#sv-info")).includes("left elbow, flexion–extension"), "the session says which side and movement it measured");
+  const exText = await page.textContent("#sv-exercise");
+  const exMatch = exText.match(/: (\d+) of 3 repetitions held/);
+  check(exMatch && Number(exMatch[1]) >= 1, `the session keeps its exercise's counts: "${exText}"`);
 
   // The session's report: a page of its own, printed to PDF by the
   // browser (what "Print or save as PDF" gives), read back as text.
@@ -228,7 +249,7 @@ try {
   check(text.status === 0, `pdftotext reads the report's PDF (${text.stderr || "ok"})`);
   const maxFlex = figures[0][1];
   for (const want of ["Test patient 001", "MRN-7781", "female", "radial head fracture", "left", "flexion–extension",
-    "Maximum flexion", maxFlex, "150°", "146°", "American Academy of Orthopaedic Surgeons", "Zwerus", "Therapist", "Validation against the encoder", "RMSE"]) {
+    "Maximum flexion", maxFlex, "150°", "146°", `${exMatch[1]} of 3 repetitions held`, "American Academy of Orthopaedic Surgeons", "Zwerus", "Therapist", "Validation against the encoder", "RMSE"]) {
     check(text.stdout.includes(want), `the PDF's text holds "${want}"`);
   }
   const pages = (spawnSync("pdfinfo", [pdf], { encoding: "utf8" }).stdout.match(/Pages:\s+(\d+)/) || [])[1];

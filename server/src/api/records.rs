@@ -236,6 +236,9 @@ pub async fn check_new_session(s: &AppState, n: &mut NewSession) -> ApiResult<()
     if !n.algorithm_params.is_empty() && serde_json::from_str::<Value>(&n.algorithm_params).is_err() {
         return Err(ApiError::unprocessable("`algorithm_params` must be JSON text, e.g. `[]` or `{\"beta\":0.1}`"));
     }
+    if let Some(t) = &n.exercise {
+        t.check().map_err(|e| ApiError::unprocessable(format!("`exercise`: {e}")))?;
+    }
     if !(-180.0..=180.0).contains(&n.inclination_deg) {
         return Err(ApiError::unprocessable("`inclination_deg` must be between -180 and 180"));
     }
@@ -260,6 +263,7 @@ pub fn session_json(x: &Session) -> Value {
     v["devices"] = parse(&x.devices);
     v["faults"] = parse(&x.faults);
     v["range_of_motion"] = x.range_of_motion.as_deref().map_or(Value::Null, parse);
+    v["exercise"] = x.exercise.as_deref().map_or(Value::Null, parse);
     v
 }
 

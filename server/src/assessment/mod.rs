@@ -8,6 +8,7 @@
 //! assessment`) and any series of joint angles (the simulator's tests):
 //! only trusted samples count.
 
+pub mod exercise;
 pub mod normative;
 pub mod repetitions;
 

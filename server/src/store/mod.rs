@@ -172,8 +172,8 @@ impl Store {
     pub async fn create_session(&self, new: &NewSession) -> StoreResult<i64> {
         let row = sqlx::query(
             "INSERT INTO sessions (patient_id, therapist, started_at, protocol, configuration, inclination_deg, \
-             algorithm, algorithm_params, method, notes, status, side, movement) \
-             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, 'created', $11, $12) RETURNING id",
+             algorithm, algorithm_params, method, notes, status, side, movement, exercise) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, 'created', $11, $12, $13) RETURNING id",
         )
         .bind(new.patient_id)
         .bind(&new.therapist)
@@ -187,9 +187,16 @@ impl Store {
         .bind(&new.notes)
         .bind(new.side.map(clinical::Side::as_str))
         .bind(new.movement.as_str())
+        .bind(new.exercise.map(|t| serde_json::json!({ "target": t }).to_string()))
         .fetch_one(&self.pool)
         .await?;
         Ok(row.try_get(0)?)
+    }
+
+    /// What an exercise counted (JSON), at Stop.
+    pub async fn set_session_exercise(&self, id: i64, json: &str) -> StoreResult<()> {
+        sqlx::query("UPDATE sessions SET exercise = $1 WHERE id = $2").bind(json).bind(id).execute(&self.pool).await?;
+        Ok(())
     }
 
     pub async fn set_range_of_motion(&self, id: i64, rom_json: &str) -> StoreResult<()> {
@@ -402,11 +409,14 @@ pub struct Session {
     /// `flexion_extension` or `pronation_supination` (see
     /// [`clinical::Movement`]).
     pub movement: String,
+    /// An exercise's JSON: `{target}` from Start, the counts too from Stop
+    /// (see `assessment::exercise::Outcome`).
+    pub exercise: Option<String>,
 }
 
 const SESSION_COLUMNS: &str =
     "id, patient_id, therapist, started_at, ended_at, protocol, configuration, inclination_deg, \
-     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes, range_of_motion, version, side, movement";
+     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes, range_of_motion, version, side, movement, exercise";
 
 impl Store {
     pub async fn create_patient(&self, f: &PatientFields) -> StoreResult<Patient> {
@@ -739,6 +749,8 @@ pub struct NewSession {
     pub side: Option<clinical::Side>,
     /// Default: flexion–extension.
     pub movement: clinical::Movement,
+    /// An exercise to count (a recording's repetitions against it).
+    pub exercise: Option<clinical::Target>,
 }
 
 #[cfg(test)]

@@ -36,6 +36,7 @@ pub mod bias;
 pub mod carry;
 pub mod heading;
 pub mod provisional;
+pub mod rejoin;
 
 use nalgebra::Matrix3;
 
@@ -44,6 +45,7 @@ use self::bias::RestBias;
 use self::carry::Carry;
 use self::heading::HeadingDrift;
 use self::provisional::Provisional;
+use self::rejoin::{Kept, Rejoin};
 use super::{joint_flags, mean_q, BoardSample, JointMethod, JointSample, Q, V};
 
 /// A forearm faster than this, rad/s, is a movement sample for the fit.
@@ -74,9 +76,12 @@ pub const LOSE_TRUST_DEG: f64 = 4.0;
 /// The squared horizontal part of the axis above which a newly converged
 /// fit's orientation-based angle is taken as the start (cos² 60°).
 const START_HORIZONTAL: f64 = 0.25;
-/// What a board's restart may have hidden, degrees (the arm moving during
-/// the gap).
-const RESTART_DEG: f64 = 30.0;
+/// Seconds of movement after a restart's fit took over during which a
+/// jumping refit withdraws it (see [`rejoin`]).
+const REJOIN_PROBATION_S: f64 = 20.0;
+/// On probation, how far the fit's angle may stray from the carried one,
+/// degrees.
+const PROBATION_DEG: f64 = 4.0;
 /// Seconds of movement the fit's sign must have agreed with the angle.
 const AGREE_S: f64 = 0.5;
 
@@ -93,6 +98,17 @@ struct Reference {
     /// longer follows the heading estimate, which starts afresh.
     #[serde(default)]
     frozen: Option<Q>,
+}
+
+/// A restart's fit that took over: when, and what it did to the carried
+/// angle (undone if it fails its probation).
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
+struct Rejoined {
+    /// `moving_s` then.
+    at: f64,
+    offset_deg: f64,
+    /// The carried angle's variance before.
+    p: f64,
 }
 
 #[derive(Default, serde::Serialize, serde::Deserialize)]
@@ -145,6 +161,19 @@ pub struct Flexion {
     /// Whether the last value was trusted (see [`MAX_TRUSTED_DEG`]).
     #[serde(default)]
     was_trusted: bool,
+    /// After a restart, until the new fit has converged: what it is
+    /// checked against (see [`rejoin`]).
+    #[serde(default)]
+    rejoin: Rejoin,
+    /// Seconds of movement (`moving_s`) when a fit after a restart took over:
+    /// for [`REJOIN_PROBATION_S`] after it, a refit that jumps sends it back
+    /// to being checked (its heading was not yet what it seemed).
+    #[serde(default)]
+    rejoined: Option<Rejoined>,
+    /// What the data's gaps since the last restart may have hidden, °²
+    /// (how far a restart's fit may move the carried angle).
+    #[serde(default)]
+    hidden_var: f64,
 }
 
 /// A unit vector perpendicular to `axis`, built from sensor axis `seed`.
@@ -225,6 +254,7 @@ impl Flexion {
     fn refit(&mut self) {
         let prior = self.fit.map_or(0.0, |f| f.delta);
         let Some(mut new) = self.sums.fit(prior, HEADING_PULL) else { return };
+        let mut withdraw = false;
         match self.fit {
             Some(old) => {
                 // A singular pair's sign is arbitrary: keep the old one,
@@ -246,8 +276,13 @@ impl Flexion {
                 // Once converged, soft tissue moves the refits by a degree or
                 // two: only a jump (a strap slipped) starts convergence again.
                 let limit = if self.converged_after_s.is_some() { JUMP_DEG } else { STABLE_DEG };
+                let on_probation = self.on_probation();
                 if moved < limit {
                     self.stable_fits += 1;
+                } else if on_probation && self.converged_after_s.is_some() {
+                    // A fit that took over after a restart moves: it was not
+                    // settled.
+                    withdraw = true;
                 } else if let Some(c) = self.carry.as_mut().filter(|_| self.converged_after_s.is_some()) {
                     // The axis moved after convergence (more data refining
                     // an early fit, or a strap that slipped): the sign is
@@ -272,10 +307,29 @@ impl Flexion {
                 self.forearm_seed = Some(least_aligned(&new.j2));
             }
         }
-        if self.converged_after_s.is_some() {
+        // The axes the gyroscopes carry the angle about follow the fit once
+        // it has converged — but not a restart's fit on probation: the old
+        // ones are the boards' own and still right.
+        if self.converged_after_s.is_some() && !self.on_probation() {
             self.carry_axes = Some((new.j1, new.j2));
         }
         self.fit = Some(new);
+        if withdraw {
+            self.withdraw_rejoin();
+        }
+    }
+
+    /// A restart's fit failed its probation: the carried angle is given back
+    /// what the fit had moved it by, goes on untrusted, and the next fit is
+    /// checked against it afresh.
+    fn withdraw_rejoin(&mut self) {
+        if let (Some(r), Some(c)) = (self.rejoined.take(), self.carry.as_mut()) {
+            c.theta = wrap_deg(c.theta - r.offset_deg);
+            c.p = c.p.max(r.p);
+        }
+        self.stable_fits = 0;
+        self.converged_after_s = None;
+        self.was_trusted = false;
     }
 
     fn flip(&mut self) {
@@ -285,6 +339,11 @@ impl Flexion {
         }
         self.agreement = -self.agreement;
         self.range = self.range.map(|(lo, hi)| (-hi, -lo));
+    }
+
+    /// Whether a fit that took over after a restart is still on probation.
+    fn on_probation(&self) -> bool {
+        self.rejoined.is_some_and(|r| self.moving_s - r.at < REJOIN_PROBATION_S)
     }
 
     /// Whether the axis fit can be relied on (its sign included).
@@ -385,7 +444,9 @@ impl JointMethod for Flexion {
         if let Some(c) = self.carry.as_mut().filter(|_| gap > 0.1) {
             // No gyroscope sample for a while: the joint may have moved
             // at up to a fast repetition's speed meanwhile.
-            c.p += (100.0 * (gap - 0.1)).powi(2);
+            let hidden = (100.0 * (gap - 0.1)).powi(2);
+            c.p += hidden;
+            self.hidden_var += hidden;
         }
         let still = u.gyro.norm() < super::total::STILL_GYRO_RAD_S && f.gyro.norm() < super::total::STILL_GYRO_RAD_S;
         let moving = f.gyro.norm() > MOVING_RAD_S;
@@ -449,9 +510,35 @@ impl JointMethod for Flexion {
             let (lo, hi) = self.range.unwrap_or((a[0], a[0]));
             self.range = Some((lo.min(a[0]), hi.max(a[0])));
         }
+        // After a restart (an angle is carried, the fit is new): the recent
+        // movement, to check a candidate fit on.
+        match (&self.carry, self.converged_after_s) {
+            (Some(c), None) => {
+                self.rejoin.keep(Kept { t, qu: u.q, qf: f.q, correction, carried: c.theta });
+            }
+            _ => self.rejoin.clear(),
+        }
+        let mut rejoined = None;
+        if self.converged_after_s.is_none() && self.carry.is_some() && self.converged() {
+            // A fit converging after a restart takes over only if its
+            // angles are the carried ones plus a constant (what the
+            // joint did while the board was away, at most what the gaps
+            // allow); else it is not ready.
+            let verdict = self.rejoin.judge(|qu, qf, corr| self.angles(qu, qf, corr).map(|a| a[0]));
+            // As far as the gaps since the restart may have moved the
+            // joint unseen (with none, the carried angle is right and an
+            // offset is the fit's own error).
+            let bound = 3.0 * self.hidden_var.sqrt() + rejoin::MAX_OFFSET_NO_GAP_DEG;
+            match verdict.filter(|v| v.accepts(bound)) {
+                Some(v) => rejoined = Some(v),
+                None => self.stable_fits = 0,
+            }
+        }
         if self.converged_after_s.is_none() && self.converged() {
             self.converged_after_s = Some(self.moving_s);
-            self.carry_axes = self.fit.map(|f| (f.j1, f.j2));
+            if rejoined.is_none() {
+                self.carry_axes = self.fit.map(|f| (f.j1, f.j2));
+            }
             let measured = angles.map_or(provisional.0, |a| a[0]);
             // Where the axis is horizontal enough for the orientations to
             // know the angle, and nothing was trusted yet, start from the
@@ -463,15 +550,29 @@ impl JointMethod for Flexion {
             let from = self.carry.map_or(provisional.0, |c| c.theta);
             let axis = self.fit.map(|fit| u.q * fit.j1).unwrap_or_else(V::z);
             let horizontal = axis.x * axis.x + axis.y * axis.y;
-            self.carry = Some(if horizontal >= START_HORIZONTAL && !self.was_trusted {
+            self.rejoined =
+                rejoined.zip(self.carry).map(|(v, c)| Rejoined { at: self.moving_s, offset_deg: v.offset_deg, p: c.p });
+            self.carry = Some(if let Some(v) = rejoined {
+                // The carried angle, moved by what the gap missed: as
+                // certain as the fit and the carried angle agree.
+                Carry::new(from + v.offset_deg, v.spread_deg.max(2.0))
+            } else if horizontal >= START_HORIZONTAL && !self.was_trusted {
                 Carry::new(measured, 2.0)
             } else {
                 Carry::new(from, wrap_deg(measured - from).abs().max(provisional.1).max(2.0))
             });
         }
-        let (angle, uncertainty) = match (self.fit, self.carry.as_mut(), angles) {
+        let on_probation = self.on_probation();
+        let mut withdraw = false;
+        let (mut angle, mut uncertainty) = match (self.fit, self.carry.as_mut(), angles) {
             (Some(fit), Some(c), Some(a)) => {
-                if self.converged_after_s.is_some() {
+                if self.converged_after_s.is_some() && on_probation {
+                    // A fit that took over after a restart is on probation:
+                    // the gyroscopes carry the angle alone, and the fit must
+                    // keep saying the same; where it does not, its heading
+                    // was not what it seemed, and it is checked afresh.
+                    withdraw = wrap_deg(a[0] - c.theta).abs() > PROBATION_DEG;
+                } else if self.converged_after_s.is_some() {
                     let axis = u.q * fit.j1;
                     c.correct(a[0], axis.x * axis.x + axis.y * axis.y, dt);
                 }
@@ -480,6 +581,12 @@ impl JointMethod for Flexion {
             (_, Some(c), _) => (c.theta, c.uncertainty_deg()),
             _ => provisional,
         };
+        if withdraw {
+            self.withdraw_rejoin();
+            if let Some(c) = self.carry {
+                (angle, uncertainty) = (c.theta, c.uncertainty_deg());
+            }
+        }
         self.was_trusted = self.trusted();
         if !self.was_trusted {
             flags |= joint_flags::UNTRUSTED;
@@ -508,16 +615,16 @@ impl JointMethod for Flexion {
             r.frozen = frozen;
         }
         self.sums = HingeSums::default();
-        // The carried angle keeps its sense (the axes in the boards' own
-        // frames do not change with a filter's restart, and the next fit is
-        // turned to agree with them), but it missed what happened in the gap:
-        // as uncertain as a large movement, untrusted until the new fit has
-        // converged and re-anchored it. (The provisional angle, measured
-        // from a reference whose heading the restart lost, is worse.)
-        if let Some(c) = &mut self.carry {
-            c.p += RESTART_DEG * RESTART_DEG;
-        }
+        // The carried angle keeps its sense and its value (the axes in the
+        // boards' own frames do not change with a filter's restart, and the
+        // gyroscopes go on): what it missed is only what the data's gap
+        // hid, which `update` adds to its variance. It is untrusted until
+        // the new fit has converged and agrees with it (`rejoin`). (The
+        // provisional angle, measured from a reference whose heading the
+        // restart lost, is worse.)
         self.was_trusted = false;
+        self.hidden_var = 0.0;
+        self.rejoined = None;
         self.since_fit_s = 0.0;
         self.stable_fits = 0;
         self.converged_after_s = None;
