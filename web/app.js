@@ -488,7 +488,7 @@ function exerciseText(x) {
   const t = x.target;
   const what = `Exercise: reach ${t.target_deg}° (within ${t.band_deg}°), hold ${t.hold_s} s`;
   if (x.repetitions === undefined) return `${what}; not counted (the recording did not stop normally).`;
-  return `${what}: ${x.repetitions} of ${t.goal_reps} repetitions held` +
+  return `${what}: ${x.repetitions} repetitions held (goal ${t.goal_reps})` +
     (x.attempts_not_held ? `, ${x.attempts_not_held} not held long enough` : "") +
     (x.best_deg != null ? `; highest ${fmt(x.best_deg, 0)}°.` : ".");
 }

@@ -197,7 +197,7 @@ async function sessionReport(id) {
   if (s.exercise) {
     const x = s.exercise, t = x.target;
     const counted = x.repetitions === undefined ? "not counted (the recording did not stop normally)"
-      : `${x.repetitions} of ${t.goal_reps} repetitions held` + (x.attempts_not_held ? `, ${x.attempts_not_held} not held long enough` : "") +
+      : `${x.repetitions} repetitions held (goal ${t.goal_reps})` + (x.attempts_not_held ? `, ${x.attempts_not_held} not held long enough` : "") +
         (x.best_deg != null ? `; highest angle ${fmt(x.best_deg)}°` : "");
     parts.push(el("section", { id: "r-exercise" }, el("h2", {}, "Exercise"),
       el("p", {}, `Target ${fmt(t.target_deg)}° (counted from ${fmt(t.target_deg - t.band_deg)}°), held ${t.hold_s} s: ${counted}.`)));

@@ -224,7 +224,7 @@ try {
 
   check((await page.textContent("#sv-info")).includes("left elbow, flexion–extension"), "the session says which side and movement it measured");
   const exText = await page.textContent("#sv-exercise");
-  const exMatch = exText.match(/: (\d+) of 3 repetitions held/);
+  const exMatch = exText.match(/: (\d+) repetitions held \(goal 3\)/);
   check(exMatch && Number(exMatch[1]) >= 1, `the session keeps its exercise's counts: "${exText}"`);
 
   // The session's report: a page of its own, printed to PDF by the
@@ -249,7 +249,7 @@ try {
   check(text.status === 0, `pdftotext reads the report's PDF (${text.stderr || "ok"})`);
   const maxFlex = figures[0][1];
   for (const want of ["Test patient 001", "MRN-7781", "female", "radial head fracture", "left", "flexion–extension",
-    "Maximum flexion", maxFlex, "150°", "146°", `${exMatch[1]} of 3 repetitions held`, "American Academy of Orthopaedic Surgeons", "Zwerus", "Therapist", "Validation against the encoder", "RMSE"]) {
+    "Maximum flexion", maxFlex, "150°", "146°", `${exMatch[1]} repetitions held (goal 3)`, "American Academy of Orthopaedic Surgeons", "Zwerus", "Therapist", "Validation against the encoder", "RMSE"]) {
     check(text.stdout.includes(want), `the PDF's text holds "${want}"`);
   }
   const pages = (spawnSync("pdfinfo", [pdf], { encoding: "utf8" }).stdout.match(/Pages:\s+(\d+)/) || [])[1];
