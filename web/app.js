@@ -4,6 +4,7 @@
 // data rate however often samples arrive. Nothing here holds state the
 // server does not: a reload picks the session up where it is.
 import { exerciseTarget, setupPatientView, showExercise, unlockAudio } from "./exercise.js";
+import { guideJoint, guidedRecordingStopped, guideRepetition, setupGuidedAssessment } from "./assessment.js";
 
 const WINDOW_S = 20;
 const $ = (id) => document.getElementById(id);
@@ -117,6 +118,7 @@ function onJoint(m) {
   $("trust").hidden = trusted;
   if (!trusted) $("trust").textContent = trustMessage(m.flags);
   showExercise(m, trusted);
+  guideJoint(m, trusted);
 }
 
 function deviceProblem(d) {
@@ -222,7 +224,11 @@ function connect() {
         break;
       }
       case "device_fault": showMessage(`${m.port}: ${m.fault}`, true); break;
-      case "recording": loadSessions(); break;
+      case "recording":
+        loadSessions();
+        if (m.state === "stopped") guidedRecordingStopped(m.session_id);
+        break;
+      case "repetition": guideRepetition(m); break;
       case "lagged": showMessage(`This screen fell behind and skipped ${m.missed} updates; the recording is complete.`); break;
       case "logged_out": showGate("Your login has ended; log in again. The recording, if any, goes on."); break;
     }
@@ -274,7 +280,9 @@ $("btn-reference").onclick = async () => {
 };
 $("btn-rom-reset").onclick = () => { rom = null; $("rom").textContent = "–"; $("rom-span").textContent = "–"; };
 setupPatientView();
-$("btn-start").onclick = async () => {
+/// Starts a recording with the session fields on the page, `over` taking
+/// precedence (the guided assessment's side, movement and protocol).
+async function startRecording(over = {}) {
   const pid = $("patient").value;
   unlockAudio();
   const exercise = exerciseTarget();
@@ -286,27 +294,39 @@ $("btn-start").onclick = async () => {
     configuration: $("configuration").value,
     inclination_deg: Number($("inclination").value),
     notes: $("notes").value,
+    ...over,
   });
   rom = null;
   showMessage(`Recording session ${v.session_id}.`);
   loadSessions();
-};
+  return v.session_id;
+}
+$("btn-start").onclick = () => startRecording();
 // One Stop per recording: a second click while the first is on its way
 // (or just answered) would only be told "not recording".
 let stopping = false;
-$("btn-stop").onclick = async () => {
-  if (stopping) return;
+async function stopRecording() {
+  if (stopping) return null;
   stopping = true;
   $("btn-stop").disabled = true;
   try {
     const v = await post("/api/acquisition/stop");
     showMessage(`Session ${v.session_id} saved (${v.rows_written} rows).`);
     await loadSessions();
-    openSession(v.session_id);
+    return v.session_id;
   } finally {
     stopping = false;
   }
+}
+$("btn-stop").onclick = async () => {
+  const id = await stopRecording();
+  if (id !== null) openSession(id);
 };
+setupGuidedAssessment({
+  start: (over) => startRecording(over),
+  stop: () => stopRecording(),
+  done: (id) => { openSession(id); loadProgress(); },
+});
 $("algorithm").onchange = (e) => post("/api/acquisition/algorithm", { algorithm: e.target.value });
 $("joint-method").onchange = (e) => post("/api/acquisition/method", { method: e.target.value });
 $("btn-connect").onclick = async () => {
@@ -563,6 +583,7 @@ async function loadProgress() {
   const p = patients.find((x) => String(x.id) === pid);
   $("pv-name").textContent = p ? p.name : `patient ${pid}`;
   $("pv-report").href = `report.html?patient=${pid}`;
+  showSides(pid);
   const best = Math.max(1, ...v.items.map((x) => (x.range_of_motion ? x.range_of_motion.rom_deg : 0)));
   $("progress").innerHTML = v.items.map((x) => {
     const r = x.range_of_motion;
@@ -574,6 +595,22 @@ async function loadProgress() {
       `<td>${r ? fmt(r.max_deg, 0) + "°" : "–"}</td><td class="rom-cell">${r ? fmt(r.rom_deg, 0) + "°" : "–"} ${bar}</td></tr>`;
   }).join("") || `<tr><td colspan="6" class="sub">No sessions yet.</td></tr>`;
   for (const b of $("progress").querySelectorAll(".bar[data-width]")) b.style.width = `${b.dataset.width}%`;
+}
+
+/// Left against right: each side's latest assessed flexion–extension, and
+/// the asymmetry (from the patient's report, the server's figures).
+async function showSides(pid) {
+  const out = $("pv-sides");
+  const r = await getJson(`/api/patients/${pid}/report`).catch(() => null);
+  if (!r) { out.textContent = ""; return; }
+  const latest = (side) => [...r.sessions].reverse().find((s) => s.side === side && s.assessment && s.movement === "flexion_extension");
+  const part = (side) => {
+    const s = latest(side);
+    return s ? `${side} ${fmt(s.assessment.max_flexion_deg, 0)}° (arc ${fmt(s.assessment.arc_deg, 0)}°, ${localTime(s.started_at, false)})` : `${side} not assessed yet`;
+  };
+  const y = r.asymmetry;
+  out.textContent = `Left and right, maximum flexion: ${part("left")} · ${part("right")}` +
+    (y ? ` · asymmetry ${fmt(y.max_flexion_percent, 0)} % in flexion, ${fmt(y.arc_percent, 0)} % in arc.` : ".");
 }
 
 // ---- account, tokens, administration ----------------------------------

@@ -179,7 +179,9 @@ async function sessionReport(id) {
   const rom = s.range_of_motion;
   parts.push(el("section", { id: "r-session" }, el("h2", {}, "Session"), el("dl", {},
     [["Date and time", `${local(s.started_at)} (${ZONE})`], ["Side measured", s.side || "not recorded"],
-      ["Movement", MOVEMENT[s.movement] || s.movement], ["Therapist", s.therapist || "not recorded"],
+      ["Movement", MOVEMENT[s.movement] || s.movement],
+      ["Protocol", { "assessment-active": "guided assessment, active range", "assessment-passive": "guided assessment, passive range" }[s.protocol] || s.protocol],
+      ["Therapist", s.therapist || "not recorded"],
       ["Set-up", `${s.configuration}, ${s.algorithm} / ${s.method}`],
       ["Range over trusted angles", rom ? `${fmt(rom.min_deg)}° to ${fmt(rom.max_deg)}° (${fmt(rom.rom_deg)}°)` : "none trusted"],
       ["Notes", s.notes || "–"]].map(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]))));

@@ -211,6 +211,9 @@ struct Recording {
     rom: Option<crate::summary::RangeOfMotion>,
     /// The exercise's counter, fed the recorded angles (stored at Stop).
     exercise: Option<crate::assessment::exercise::Counter>,
+    /// The repetitions found so far, as the session's assessment finds them.
+    repetitions: crate::assessment::Finder,
+    repetitions_found: u32,
 }
 
 struct Hub {
@@ -537,6 +540,8 @@ impl Hub {
                     joints_started: false,
                     rom: None,
                     exercise: session.exercise.map(crate::assessment::exercise::Counter::new),
+                    repetitions: crate::assessment::Finder::new(crate::assessment::Hysteresis::default(), true),
+                    repetitions_found: 0,
                 });
                 self.publish(json!({ "type": "recording", "state": "started", "session_id": id }));
                 let _ = reply.send(Ok(json!({ "session_id": id })));
@@ -848,11 +853,21 @@ impl Hub {
                 c.pairs.push((*u, *f));
             }
             let mut exercise = Value::Null;
+            let mut repetition = None;
             if let Some(r) = self.recording.as_mut().filter(|r| r.joints_started) {
                 // As stored (f32), so the figures equal those from the database.
                 let stored = f64::from(j.angle_deg as f32);
                 if j.trusted() {
                     r.rom = Some(crate::summary::RangeOfMotion::take(r.rom.take(), stored));
+                }
+                if let Some(rep) = r.repetitions.update(j.t, stored, j.trusted()) {
+                    r.repetitions_found += 1;
+                    // For the guided assessment: what the session's page
+                    // will find, as it is found.
+                    repetition = Some(json!({
+                        "type": "repetition", "session_id": r.session_id, "number": r.repetitions_found,
+                        "repetition": rep,
+                    }));
                 }
                 if let Some(c) = &mut r.exercise {
                     let event = c.update(j.t, stored, j.trusted());
@@ -879,6 +894,9 @@ impl Hub {
                 // During an exercise's recording: its counter after this angle.
                 "exercise": exercise,
             }));
+            if let Some(m) = repetition {
+                self.publish(m);
+            }
         }
         self.joints = joints;
     }

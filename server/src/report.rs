@@ -62,6 +62,9 @@ pub struct SessionPart {
     /// The side measured (none on sessions recorded before it was asked).
     pub side: Option<String>,
     pub movement: String,
+    /// `validation` (the thesis' protocol), `assessment-active`,
+    /// `assessment-passive` (a guided assessment), or what a client set.
+    pub protocol: String,
     /// The patient's age in whole years on the session's day.
     pub age_years: Option<u32>,
     pub configuration: String,
@@ -143,6 +146,7 @@ async fn session_part(store: &Store, s: &Session, patient: Option<&Patient>) -> 
         therapist: s.therapist.clone(),
         side: s.side.clone(),
         movement: s.movement.clone(),
+        protocol: s.protocol.clone(),
         age_years: patient.and_then(|p| p.date_of_birth.as_deref()).and_then(|d| age_years(d, &s.started_at)),
         configuration: s.configuration.clone(),
         algorithm: s.algorithm.clone(),

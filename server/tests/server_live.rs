@@ -218,12 +218,17 @@ async fn an_exercise_is_counted_live_and_stored_with_the_session() {
     assert_eq!(st, StatusCode::UNPROCESSABLE_ENTITY, "a band of 0° is refused: {e}");
     let mut ws = common::live(&s).await;
     let session = start_recording(&s, json!({ "exercise": target })).await;
-    let (mut seen, mut events) = (0u64, Vec::new());
+    let (mut seen, mut events, mut live_reps) = (0u64, Vec::new(), Vec::new());
     let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
-    while seen < 2 {
+    while seen < 2 || live_reps.is_empty() {
         let Ok(Some(Ok(m))) = tokio::time::timeout_at(deadline, ws.next()).await else { break };
         let Ok(text) = m.into_text() else { continue };
         let v: Value = serde_json::from_str(&text).unwrap();
+        if v["type"] == "repetition" {
+            live_reps.push(v["repetition"].clone());
+            assert_eq!(v["number"].as_u64(), Some(live_reps.len() as u64), "{v}");
+            continue;
+        }
         if v["type"] != "joint" || v["recording"] != true {
             continue;
         }
@@ -244,6 +249,15 @@ async fn an_exercise_is_counted_live_and_stored_with_the_session() {
     assert_eq!(stored["target"]["target_deg"], 60.0, "{x}");
     let stored_reps = stored["repetitions"].as_u64().unwrap();
     assert!(stored_reps >= seen, "{stored} after {seen} seen");
+    // The repetitions the live view was told of are the stored session's
+    // assessment's, as found (it may add the last, completed at the end).
+    let (st, a) = call(&s, "GET", &format!("/api/sessions/{session}/assessment"), None).await;
+    assert_eq!(st, StatusCode::OK, "{a}");
+    let stored_found = a["repetitions"].as_array().unwrap();
+    assert!(!live_reps.is_empty() && live_reps.len() <= stored_found.len(), "{live_reps:?} vs {a}");
+    for (l, r) in live_reps.iter().zip(stored_found) {
+        assert_eq!(l, r, "live and stored repetitions differ");
+    }
     // The same counter over the stored angles: the same counts.
     let joint = gonio::summary::joint_angles(&s.store, session).await.unwrap();
     let t: gonio::store::clinical::Target = serde_json::from_value(target).unwrap();

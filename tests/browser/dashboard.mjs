@@ -363,6 +363,33 @@ try {
   check(audit.includes("therapist2") && audit.includes("session.export") && audit.includes("patient.create"),
     "the audit log lists the views, exports and edits with who made them");
 
+  // A guided assessment of the other (right) elbow: the page guides, lists
+  // each repetition as the server finds it, stops by itself after the
+  // repetitions asked for, and the patient's page compares the two sides.
+  await page.selectOption("#ga-side", "right");
+  await page.selectOption("#ga-mode", "active");
+  await page.fill("#ga-reps", "2");
+  await page.click("#ga-begin");
+  await page.waitForSelector("#rec:not([hidden])", { timeout: 10000 });
+  await page.waitForFunction(() => /as far as you can|back to full extension/.test(document.querySelector("#ga-guide").textContent), null, { timeout: 60000 });
+  check(true, `the page guides: "${await page.textContent("#ga-guide")}"`);
+  await shot(page, "13-guided-assessment", "a guided assessment of the right elbow: the prompt, the repetitions found so far");
+  await page.waitForFunction(() => document.querySelector("#ga-guide").textContent.startsWith("Done"), null, { timeout: 120000 });
+  const guided = await page.$$eval("#ga-list li", (li) => li.map((x) => x.textContent));
+  check(guided.length === 2 && guided.every((x) => /^Repetition \d: from -?\d+° to \d+° and back/.test(x)), `the repetitions found live: ${guided.join("; ")}`);
+  await page.waitForSelector("#rec", { state: "hidden", timeout: 15000 });
+  check(true, "the assessment stopped by itself after the repetitions asked for");
+  await page.waitForFunction(() => document.querySelector("#sv-info").textContent.includes("right elbow"), null, { timeout: 15000 });
+  await page.waitForFunction(() => document.querySelectorAll("#sv-reps tr").length >= 2, null, { timeout: 15000 });
+  const savedPeaks = await page.$$eval("#sv-reps tr", (rows) => rows.map((r) => r.cells[2].textContent));
+  const livePeaks = guided.map((x) => x.match(/to (\d+)°/)[1]);
+  check(livePeaks.every((p, i) => p === savedPeaks[i]), `the saved session's assessment has the same repetitions (peaks ${livePeaks.join(", ")}° live, ${savedPeaks.join(", ")}° saved)`);
+  await page.waitForFunction(() => document.querySelector("#pv-sides").textContent.includes("asymmetry"), null, { timeout: 15000 });
+  const sides = await page.textContent("#pv-sides");
+  check(/left \d+°.*right \d+°.*asymmetry \d+ % in flexion/.test(sides), `left and right compared: "${sides}"`);
+  await page.locator("#progress-view").scrollIntoViewIfNeeded();
+  await shot(page, "14-left-right", "the patient's page after both elbows were assessed: left and right maximum flexion and their asymmetry");
+
   // Logout ends the login; a wrong password is refused with a reason.
   await page.click("#btn-logout");
   await page.waitForSelector("#gate:not([hidden])");

@@ -15,7 +15,7 @@ pub mod repetitions;
 use serde::Serialize;
 
 use self::normative::Comparison;
-pub use self::repetitions::{Hysteresis, Repetition};
+pub use self::repetitions::{Finder, Hysteresis, Repetition};
 
 /// Flexion–extension figures of one session (one side).
 #[derive(Debug, Serialize)]

@@ -79,61 +79,86 @@ struct Turn {
 /// extension; pass `false` for a series whose repetitions go down, e.g.
 /// pronation taken as negative).
 pub fn find(samples: &[(f64, f64, bool)], h: Hysteresis, flexion_up: bool) -> Vec<Repetition> {
-    let sign = if flexion_up { 1.0 } else { -1.0 };
-    let mut reps = Vec::new();
-    // The turns confirmed since the last gap, and the extreme in progress.
-    let mut turns: Vec<Turn> = Vec::new();
-    let mut candidate: Option<Turn> = None;
-    let mut last_t: Option<f64> = None;
-    for &(t, raw, trusted) in samples {
+    let mut f = Finder::new(h, flexion_up);
+    let mut reps: Vec<Repetition> = samples.iter().filter_map(|&(t, deg, trusted)| f.update(t, deg, trusted)).collect();
+    reps.extend(f.finish());
+    reps
+}
+
+/// The same, sample by sample: what the live view runs on each recorded
+/// angle (a stored session's [`find`] is this over its angles, so the two
+/// find the same repetitions).
+#[derive(Clone, Debug)]
+pub struct Finder {
+    h: Hysteresis,
+    sign: f64,
+    /// The turns confirmed since the last gap, and the extreme in progress.
+    turns: Vec<Turn>,
+    candidate: Option<Turn>,
+    last_t: Option<f64>,
+}
+
+impl Finder {
+    pub fn new(h: Hysteresis, flexion_up: bool) -> Self {
+        Finder { h, sign: if flexion_up { 1.0 } else { -1.0 }, turns: Vec::new(), candidate: None, last_t: None }
+    }
+
+    fn signed(&self, mut r: Repetition) -> Repetition {
+        r.start_deg *= self.sign;
+        r.peak_deg *= self.sign;
+        r.end_deg *= self.sign;
+        r
+    }
+
+    /// One sample; the repetition it completes, if any.
+    pub fn update(&mut self, t: f64, raw: f64, trusted: bool) -> Option<Repetition> {
         if !trusted || !raw.is_finite() {
-            continue;
+            return None;
         }
-        let deg = sign * raw;
-        if last_t.is_some_and(|l| t - l > h.max_gap_s) {
+        let h = self.h;
+        let deg = self.sign * raw;
+        if self.last_t.is_some_and(|l| t - l > h.max_gap_s) {
             // A gap: what was in progress is unknown; start afresh.
-            turns.clear();
-            candidate = None;
+            self.turns.clear();
+            self.candidate = None;
         }
-        last_t = Some(t);
-        let Some(c) = candidate.as_mut() else {
+        self.last_t = Some(t);
+        let Some(c) = self.candidate.as_mut() else {
             // The first sample: a valley so far (a movement starts at rest).
-            candidate = Some(Turn { kind: Kind::Valley, t, deg, edge: true });
-            continue;
+            self.candidate = Some(Turn { kind: Kind::Valley, t, deg, edge: true });
+            return None;
         };
-        match c.kind {
-            Kind::Valley if deg < c.deg => (c.t, c.deg, c.edge) = (t, deg, false),
-            Kind::Peak if deg > c.deg => (c.t, c.deg) = (t, deg),
+        let done = match c.kind {
+            Kind::Valley if deg < c.deg => {
+                (c.t, c.deg, c.edge) = (t, deg, false);
+                None
+            }
+            Kind::Peak if deg > c.deg => {
+                (c.t, c.deg) = (t, deg);
+                None
+            }
             Kind::Valley if deg >= c.deg + h.turn_deg => {
-                push(&mut turns, *c);
+                push(&mut self.turns, *c);
                 *c = Turn { kind: Kind::Peak, t, deg, edge: false };
-                if let Some(r) = repetition(&mut turns, h) {
-                    reps.push(r);
-                }
+                repetition(&mut self.turns, h)
             }
             Kind::Peak if deg <= c.deg - h.turn_deg => {
-                push(&mut turns, *c);
+                push(&mut self.turns, *c);
                 *c = Turn { kind: Kind::Valley, t, deg, edge: false };
+                None
             }
-            _ => {}
-        }
+            _ => None,
+        };
+        done.map(|r| self.signed(r))
     }
-    // A last valley still in progress at the end (the arm back at rest and
-    // still) completes the repetition before it.
-    if let Some(c) = candidate.filter(|c| c.kind == Kind::Valley) {
-        push(&mut turns, Turn { edge: true, ..c });
-        if let Some(r) = repetition(&mut turns, h) {
-            reps.push(r);
-        }
+
+    /// At the end of the data: a last valley still in progress (the arm
+    /// back at rest and still) completes the repetition before it.
+    pub fn finish(&mut self) -> Option<Repetition> {
+        let c = self.candidate.take().filter(|c| c.kind == Kind::Valley)?;
+        push(&mut self.turns, Turn { edge: true, ..c });
+        repetition(&mut self.turns, self.h).map(|r| self.signed(r))
     }
-    if !flexion_up {
-        for r in &mut reps {
-            r.start_deg = -r.start_deg;
-            r.peak_deg = -r.peak_deg;
-            r.end_deg = -r.end_deg;
-        }
-    }
-    reps
 }
 
 /// Appends a turn; after a dropped dip two of a kind meet, and the more
