@@ -15,7 +15,12 @@ const GYRO_CAL_SAMPLES = 1000;
 function escapeHtml(s) {
   return String(s).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
 }
-const fmt = (v, d = 1) => (v === null || v === undefined || Number.isNaN(v) ? "–" : Number(v).toFixed(d));
+// A number with `d` decimals; "–" for none, and never "-0".
+const fmt = (v, d = 1) => {
+  if (v === null || v === undefined || Number.isNaN(Number(v))) return "–";
+  const s = Number(v).toFixed(d);
+  return Number(s) === 0 ? (0).toFixed(d) : s;
+};
 
 // ---- live plots ----------------------------------------------------------
 
@@ -170,7 +175,7 @@ function renderDevices(devices) {
       const roles = d.kind === "encoder" ? ["encoder"] : ["upper_arm", "forearm"];
       const roleSel = `<select data-role="${escapeHtml(d.port)}" aria-label="Role of ${escapeHtml(d.port)}"><option value="">—</option>` +
         roles.map((r) => `<option value="${r}" ${d.role === r ? "selected" : ""}>${ROLE_NAMES[r]}</option>`).join("") + `</select>`;
-      const calText = calibrating.has(d.port) ? "keep the board still (≈10 s)…"
+      const calText = d.kind === "encoder" ? "–" : calibrating.has(d.port) ? "keep the board still (≈10 s)…"
         : cal ? `${cal.status}${cal.std_dps ? `, noise ${fmt(Math.max(...cal.std_dps), 3)} °/s` : ""}` : "not calibrated";
       const calBtn = d.kind === "imu"
         ? ` <button data-cal="${escapeHtml(d.port)}" ${calibrating.has(d.port) ? "disabled" : ""} aria-label="Calibrate the gyroscope of ${escapeHtml(d.port)}">Calibrate</button>` : "";
@@ -320,7 +325,7 @@ async function stopRecording() {
 }
 $("btn-stop").onclick = async () => {
   const id = await stopRecording();
-  if (id !== null) openSession(id);
+  if (id !== null) { openSession(id); loadProgress(); }
 };
 setupGuidedAssessment({
   start: (over) => startRecording(over),
@@ -373,6 +378,11 @@ async function loadPatients() {
 $("btn-add-patient").onclick = async () => {
   const name = $("new-patient").value.trim();
   if (!name) { showMessage("Type a name or a pseudonymous code first.", true); return; }
+  const same = patients.find((p) => p.name.trim().toLowerCase() === name.toLowerCase());
+  if (same && !confirm(`A patient named “${same.name}” is already recorded${same.code ? ` (MRN ${same.code})` : ""}. Add another patient of the same name?`)) {
+    showMessage(`Not added: “${same.name}” exists; choose it in the list.`);
+    return;
+  }
   const body = { name, sex: $("np-sex").value, side: $("np-side").value };
   for (const [field, id] of [["code", "np-code"], ["date_of_birth", "np-dob"], ["diagnosis", "np-diagnosis"]]) {
     const v = $(id).value.trim();
@@ -499,7 +509,9 @@ async function openSession(id) {
     ...plotSize(el),
     scales: { x: { time: false } },
     axes: [{ values: (u, ticks) => ticks.map((t) => `${t.toFixed(0)} s`) }, { values: (u, ticks) => ticks.map((v) => `${v}°`), size: 56 }],
-    series: [{ label: "time", value: (u, v) => (v == null ? "–" : `${v.toFixed(2)} s`) }, { label: "angle", stroke: "#0b63c5", width: 1.5, spanGaps: true }, { label: "encoder", stroke: "#e11d48", width: 1.5, spanGaps: true }],
+    series: [{ label: "time", value: (u, v) => (v == null ? "–" : `${v.toFixed(2)} s`) },
+      { label: "angle", stroke: "#0b63c5", width: 1.5, spanGaps: true, value: (u, v) => (v == null ? "–" : `${fmt(v)}°`) },
+      { label: "encoder", stroke: "#e11d48", width: 1.5, spanGaps: true, value: (u, v) => (v == null ? "–" : `${fmt(v)}°`) }],
   }, join(sum.joint, sum.encoder), el);
   $("session-view").scrollIntoView({ behavior: "smooth", block: "start" });
 }

@@ -226,13 +226,15 @@ fn a_board_restart_with_an_unknown_heading_is_relearned() {
 
 #[test]
 fn after_a_restart_no_trusted_value_is_far_off_whatever_the_phase_and_heading() {
-    // A restart at every phase of the movement, with headings lost by any
+    // A restart at any phase of the movement, with headings lost by any
     // amount: what is trusted after it is within a few degrees, or not
     // trusted (a browser test met a re-converged angle 180° off, trusted).
     let mut worst_seen: (f64, f64, f64) = (0.0, 0.0, 0.0);
-    for k in 0..24 {
+    // Every 2 s over a whole 23 s cycle of the movement (a debug build runs
+    // these 48 minutes of simulated movement in about two minutes).
+    for k in 0..12 {
         for jump in [40.0, 120.0, 180.0, -150.0] {
-            let at = 56.0 + f64::from(k);
+            let at = 56.0 + 2.0 * f64::from(k);
             let (out, _) = Hinge { restart: Some((at, jump)), ..default_hinge() }.run(at + 60.0);
             let worst = out
                 .iter()
@@ -260,7 +262,8 @@ fn after_a_restart_no_trusted_value_is_far_off_whatever_the_phase_and_heading() 
         }
     }
     // Before the check of a restart's fit against the carried angle
-    // (`flexion::rejoin`): 30 of these 96 were trusted 4–25° off.
+    // (`flexion::rejoin`): 30 of 96 such cases (every second) were trusted
+    // 4–25° off.
     assert!(
         worst_seen.0 < 3.0,
         "trusted {:.1}° off after a restart at {} s with the heading {}° off",

@@ -7,9 +7,14 @@
 macro_rules! vocabulary {
     ($(#[$m:meta])* $name:ident { $($(#[$vm:meta])* $variant:ident = $text:literal),+ $(,)? }) => {
         $(#[$m])*
+        // The variants' snake_case names are the stored ones (`as_str`; a
+        // test checks they agree): a literal `rename_all` here, because a
+        // per-variant rename from the macro's fragment is lost on utoipa's
+        // derive, which then documented `Right` for `right`.
         #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+        #[serde(rename_all = "snake_case")]
         pub enum $name {
-            $($(#[$vm])* #[serde(rename = $text)] $variant),+
+            $($(#[$vm])* $variant),+
         }
 
         impl $name {
@@ -129,7 +134,14 @@ mod tests {
         }
         for s in Sex::ALL {
             assert_eq!(Sex::parse(s.as_str()), Some(*s));
+            assert_eq!(serde_json::to_value(s).unwrap(), serde_json::json!(s.as_str()));
         }
+        for s in Side::ALL {
+            assert_eq!(serde_json::to_value(s).unwrap(), serde_json::json!(s.as_str()));
+        }
+        // The API document names the same values.
+        let doc = serde_json::to_value(<Side as utoipa::PartialSchema>::schema()).unwrap();
+        assert_eq!(doc["enum"], serde_json::json!(["left", "right"]), "{doc}");
         assert_eq!(Side::parse("Left"), None);
         assert!(serde_json::from_str::<Side>("\"up\"").is_err());
     }
