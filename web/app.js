@@ -104,8 +104,10 @@ function trustMessage(flags) {
   return `Learning the elbow's axis: flex and extend the elbow fully a few times${moved}. Grey values are provisional.`;
 }
 
+let lastFlags = 0;
 function onJoint(m) {
   now = m.t;
+  lastFlags = m.flags;
   const trusted = !(m.flags & 4);
   const enc = lastEncoder && now - lastEncoder.t < 0.3 ? lastEncoder.deg : null;
   live.push(m.t, [enc, trusted ? null : m.angle_deg, trusted ? m.angle_deg : null]);
@@ -253,14 +255,24 @@ class HttpError extends Error {
 /// Every request goes through here: errors are shown, a 401 brings the
 /// login back (the page stays as it is behind it).
 async function call(method, path, body) {
-  const r = await fetch(path, {
-    method, headers: { "content-type": "application/json" }, body: body === undefined ? undefined : JSON.stringify(body),
-  });
+  let r;
+  try {
+    r = await fetch(path, {
+      method, headers: { "content-type": "application/json" }, body: body === undefined ? undefined : JSON.stringify(body),
+    });
+  } catch {
+    showMessage("The Gonio server does not answer: check that it is running on this computer (the recording, if any, goes on there).", true);
+    throw new HttpError(0, "no answer");
+  }
   const v = await r.json().catch(() => ({}));
   if (r.status === 401) { showGate("Your login has ended; log in again."); throw new HttpError(401, v.error); }
   if (!r.ok) { showMessage(v.error || `error ${r.status}`, true); throw new HttpError(r.status, v.error || String(r.status)); }
   return v;
 }
+// An error a request met is shown where it happened (above); a handler
+// that does not catch it has nothing more to do, and the page no longer
+// reports it as an uncaught error.
+window.addEventListener("unhandledrejection", (e) => { if (e.reason instanceof HttpError) e.preventDefault(); });
 const post = (path, body) => call("POST", path, body || {});
 const getJson = (path) => call("GET", path);
 
@@ -289,6 +301,9 @@ setupPatientView();
 /// precedence (the guided assessment's side, movement and protocol).
 async function startRecording(over = {}) {
   const pid = $("patient").value;
+  // Guards: a recording nobody can find later, or angles with no reference.
+  if (!pid && !confirm("No patient is chosen: record anyway? The session will belong to no patient.")) return null;
+  if (!(lastFlags & 1) && !confirm("The reference pose is not set (Relative calibration): the angles will be untrusted until it is. Record anyway?")) return null;
   unlockAudio();
   const exercise = exerciseTarget();
   const v = await post("/api/acquisition/start", {

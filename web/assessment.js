@@ -34,6 +34,7 @@ async function begin() {
     say(`Could not begin: ${e.message}`);
     return;
   }
+  if (id === null) return; // the therapist thought again
   running = { sessionId: id, goal, found: 0, top: null, side };
   $("ga-begin").disabled = true;
   $("ga-stop").disabled = false;

@@ -70,6 +70,8 @@ try {
   // First run: no account exists; the server printed a one-time link.
   const link = serverLog.match(/http:\/\/\S+\/#setup=([0-9a-f]{64})/);
   check(link, "the server printed the first-run setup link on its console");
+  const fav = await fetch(`${base}/favicon.ico`);
+  check(fav.ok && (fav.headers.get("content-type") || "").includes("svg"), `/favicon.ico answers with the icon (${fav.status})`);
   const plain = await fetch(`${base}/api/patients`);
   check(plain.status === 401, `no data without a login (GET /api/patients: ${plain.status})`);
   await page.goto(`${base}/#setup=${link[1]}`);
@@ -113,6 +115,13 @@ try {
   await shot(page, "02-relative-calibration", "relative calibration: the 'keep still' countdown and its progress bar");
   await page.waitForFunction(() => document.querySelector("#message").textContent.includes("Reference pose set"), null, { timeout: 20000 });
   check(true, "the reference pose is set");
+
+  // Start with no patient chosen asks first; declining records nothing.
+  let asked = "";
+  page.once("dialog", (d) => { asked = d.message(); d.dismiss(); });
+  await page.click("#btn-start");
+  await page.waitForTimeout(500);
+  check(asked.includes("No patient is chosen") && (await page.$eval("#rec", (e) => e.hidden)), `Start without a patient asks first: "${asked}"`);
 
   // A patient as a clinic records them, and a recording of the left elbow.
   await page.fill("#new-patient", "Test patient 001");

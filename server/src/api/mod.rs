@@ -179,7 +179,10 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
         .layer(axum::middleware::from_fn(body_limit_up_front))
         .with_state(state.clone());
     let router = match web_dir {
-        Some(dir) => router.fallback_service(ServeDir::new(dir)),
+        // Browsers ask for /favicon.ico whatever the page declares.
+        Some(dir) => router
+            .route("/favicon.ico", axum::routing::get(|| async { axum::response::Redirect::permanent("/favicon.svg") }))
+            .fallback_service(ServeDir::new(dir)),
         None => router,
     };
     use axum::http::{header, HeaderValue};
