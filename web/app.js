@@ -392,7 +392,7 @@ async function loadPatients() {
 }
 $("btn-add-patient").onclick = async () => {
   const name = $("new-patient").value.trim();
-  if (!name) { showMessage("Type a name or a pseudonymous code first.", true); return; }
+  if (!name) { $("patient-error").textContent = "Type a name or a pseudonymous code first."; return; }
   const same = patients.find((p) => p.name.trim().toLowerCase() === name.toLowerCase());
   if (same && !confirm(`A patient named “${same.name}” is already recorded${same.code ? ` (MRN ${same.code})` : ""}. Add another patient of the same name?`)) {
     showMessage(`Not added: “${same.name}” exists; choose it in the list.`);
@@ -403,7 +403,15 @@ $("btn-add-patient").onclick = async () => {
     const v = $(id).value.trim();
     if (v) body[field] = v;
   }
-  const p = await post("/api/patients", body);
+  $("patient-error").textContent = "";
+  let p;
+  try {
+    p = await post("/api/patients", body);
+  } catch (e) {
+    // Next to the form it is about (the message box above says it too).
+    $("patient-error").textContent = `The patient was not added: ${e.message}.`;
+    return;
+  }
   for (const id of ["new-patient", "np-code", "np-dob", "np-diagnosis"]) $(id).value = "";
   $("np-details").open = false;
   await loadPatients();

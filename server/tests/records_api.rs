@@ -114,8 +114,10 @@ async fn patients_crud_and_errors() {
     let (st, _) = raw(&r, "POST", "/api/patients", "text/plain", "{\"name\":\"x\"}".into()).await;
     assert_eq!(st, StatusCode::UNSUPPORTED_MEDIA_TYPE);
     let big = format!("{{\"name\":\"{}\"}}", "x".repeat(100_000));
-    let (st, _) = raw(&r, "POST", "/api/patients", "application/json", big).await;
+    let (st, text) = raw(&r, "POST", "/api/patients", "application/json", big).await;
     assert_eq!(st, StatusCode::PAYLOAD_TOO_LARGE);
+    // In words a person reads, not the framework's ("Failed to buffer…").
+    assert!(text.contains("larger than 64 kB"), "{text}");
     // An integer may come as `3.0` (JSON Schema's integers), not as `3.5`.
     let (_, p) = call(&r, "POST", "/api/patients", Some(json!({ "name": "Int" }))).await;
     let uri = format!("/api/patients/{}", p["id"]);

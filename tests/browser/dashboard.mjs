@@ -123,6 +123,10 @@ try {
   await page.waitForTimeout(500);
   check(asked.includes("No patient is chosen") && (await page.$eval("#rec", (e) => e.hidden)), `Start without a patient asks first: "${asked}"`);
 
+  // An error shows next to the form it is about, and goes with success.
+  await page.click("#btn-add-patient");
+  check((await page.textContent("#patient-error")).includes("Type a name"), "adding a patient with no name says so next to the form");
+
   // A patient as a clinic records them, and a recording of the left elbow.
   await page.fill("#new-patient", "Test patient 001");
   await page.click("#np-details summary");
@@ -133,6 +137,7 @@ try {
   await page.fill("#np-diagnosis", "stiff elbow after a radial head fracture");
   await page.click("#btn-add-patient");
   await page.waitForFunction(() => document.querySelector("#patient").selectedOptions[0].textContent === "Test patient 001");
+  check((await page.textContent("#patient-error")) === "", "the error is gone once the patient is added");
   const pinfo = await page.textContent("#patient-info");
   check(pinfo.includes("MRN-7781") && pinfo.includes("affected side left") && pinfo.includes("radial head"),
     `the chosen patient's record is shown: "${pinfo}"`);

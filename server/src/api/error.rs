@@ -92,6 +92,12 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Body<T> {
                 JsonRejection::MissingJsonContentType(_) => {
                     ApiError::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, e.body_text())
                 }
+                // A body streamed without its length, over the limit: the
+                // same words as when the length was announced.
+                _ if e.status() == StatusCode::PAYLOAD_TOO_LARGE => ApiError::new(
+                    StatusCode::PAYLOAD_TOO_LARGE,
+                    format!("the request body is larger than {} kB", super::MAX_BODY / 1024),
+                ),
                 _ => ApiError::new(e.status(), e.body_text()),
             }),
         }
