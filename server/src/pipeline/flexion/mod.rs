@@ -77,11 +77,16 @@ pub const LOSE_TRUST_DEG: f64 = 4.0;
 /// fit's orientation-based angle is taken as the start (cos² 60°).
 const START_HORIZONTAL: f64 = 0.25;
 /// Seconds of movement after a restart's fit took over during which a
-/// jumping refit withdraws it (see [`rejoin`]).
-const REJOIN_PROBATION_S: f64 = 20.0;
+/// jumping refit, or its angle straying from the carried one, withdraws it
+/// (see [`rejoin`]). Short: a wrong heading shows within a second or two,
+/// while the carried angle of a board that restarted without its gyroscope
+/// calibration drifts by up to ~0.5 °/s, and a longer probation withdrew
+/// good fits for that drift (a browser test's replug flapped between
+/// trusted and untrusted for 20 s).
+const REJOIN_PROBATION_S: f64 = 5.0;
 /// On probation, how far the fit's angle may stray from the carried one,
-/// degrees.
-const PROBATION_DEG: f64 = 4.0;
+/// degrees (the carried angle's drift over the probation included).
+const PROBATION_DEG: f64 = 6.0;
 /// Seconds of movement the fit's sign must have agreed with the angle.
 const AGREE_S: f64 = 0.5;
 
