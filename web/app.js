@@ -4,6 +4,7 @@
 // data rate however often samples arrive. Nothing here holds state the
 // server does not: a reload picks the session up where it is.
 import { exerciseTarget, setupPatientView, showExercise, unlockAudio } from "./exercise.js";
+import { exerciseCounts, extensionText, fmt, movementName } from "./words.js";
 import { guideJoint, guidedRecordingStopped, guideRepetition, setupGuidedAssessment } from "./assessment.js";
 
 const WINDOW_S = 20;
@@ -15,12 +16,6 @@ const GYRO_CAL_SAMPLES = 1000;
 function escapeHtml(s) {
   return String(s).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
 }
-// A number with `d` decimals; "–" for none, and never "-0".
-const fmt = (v, d = 1) => {
-  if (v === null || v === undefined || Number.isNaN(Number(v))) return "–";
-  const s = Number(v).toFixed(d);
-  return Number(s) === 0 ? (0).toFixed(d) : s;
-};
 
 // ---- live plots ----------------------------------------------------------
 
@@ -500,7 +495,7 @@ async function openSession(id) {
   $("sv-report").href = `report.html?session=${id}`;
   $("sv-exercise").hidden = !s.exercise;
   if (s.exercise) $("sv-exercise").textContent = exerciseText(s.exercise);
-  const movement = { flexion_extension: "flexion–extension", pronation_supination: "pronation–supination" }[s.movement] || s.movement;
+  const movement = movementName(s.movement);
   $("sv-info").textContent = `${localTime(s.started_at)} (${TIME_ZONE}) · ${s.side ? `${s.side} elbow` : "side not recorded"}, ${movement} · ` +
     `${s.configuration} at ${s.inclination_deg}° · ` +
     `${s.algorithm} / ${s.method} · ${s.status}` + (r ? ` · range of motion ${fmt(r.rom_deg, 0)}° (${fmt(r.min_deg, 0)}° to ${fmt(r.max_deg, 0)}°)` : "") +
@@ -541,11 +536,7 @@ async function openSession(id) {
 /// A stored exercise in one line (its counts exist once it was stopped).
 function exerciseText(x) {
   const t = x.target;
-  const what = `Exercise: reach ${t.target_deg}° (within ${t.band_deg}°), hold ${t.hold_s} s`;
-  if (x.repetitions === undefined) return `${what}; not counted (the recording did not stop normally).`;
-  return `${what}: ${x.repetitions} repetitions held (goal ${t.goal_reps})` +
-    (x.attempts_not_held ? `, ${x.attempts_not_held} not held long enough` : "") +
-    (x.best_deg != null ? `; highest ${fmt(x.best_deg, 0)}°.` : ".");
+  return `Exercise: reach ${t.target_deg}° (within ${t.band_deg}°), hold ${t.hold_s} s: ${exerciseCounts(x)}.`;
 }
 // The session's assessment: repetitions found by the server, the figures a
 // therapist reports, each against the norms with their sources. Built with
@@ -560,8 +551,7 @@ async function showAssessment(id) {
     out.textContent = r.status === 422 ? `Nothing to assess: ${v.error}.` : `The assessment could not be loaded (${v.error || r.status}).`;
     return;
   }
-  const ext = Math.abs(v.extension_deg) < 0.5 ? "full extension"
-    : v.hyperextension_deg > 0 ? `hyperextension ${fmt(v.hyperextension_deg, 0)}°` : `extension deficit ${fmt(v.extension_deficit_deg, 0)}°`;
+  const ext = extensionText(v);
   out.textContent = `${v.repetitions.length} repetitions · maximum flexion ${fmt(v.max_flexion_deg, 0)}° · ${ext} · arc ${fmt(v.arc_deg, 0)}°` +
     (v.untrusted_share > 0 ? ` · ${fmt(100 * v.untrusted_share, 0)} % of the session untrusted, not counted` : "");
   v.repetitions.forEach((x, i) => {

@@ -10,9 +10,10 @@
 // The DOM is built with textContent only: nothing from the server is
 // parsed as HTML.
 
+import { exerciseCounts, extensionText, fmt as fmtDecimals, movementName } from "./words.js";
+
 const params = new URLSearchParams(location.search);
 const ZONE = Intl.DateTimeFormat().resolvedOptions().timeZone || "local time";
-const MOVEMENT = { flexion_extension: "flexion–extension", pronation_supination: "pronation–supination" };
 const SVG_NS = "http://www.w3.org/2000/svg";
 
 function el(tag, attrs = {}, ...children) {
@@ -34,12 +35,8 @@ function svg(tag, attrs = {}, ...children) {
   return e;
 }
 
-/// A number with `d` decimals; "–" for none. No "-0".
-function fmt(v, d = 0) {
-  if (v === null || v === undefined || !Number.isFinite(v)) return "–";
-  const s = v.toFixed(d);
-  return Number(s) === 0 ? (0).toFixed(d) : s;
-}
+/// Whole degrees unless said otherwise.
+const fmt = (v, d = 0) => fmtDecimals(v, d);
 
 const local = (iso, time = true) => {
   const d = new Date(iso);
@@ -53,11 +50,6 @@ async function getJson(path) {
   const v = await r.json().catch(() => ({}));
   if (!r.ok) throw new Error(v.error || `the server answered ${r.status}`);
   return v;
-}
-
-function extensionText(a) {
-  if (Math.abs(a.extension_deg) < 0.5) return "full extension";
-  return a.hyperextension_deg > 0 ? `hyperextension ${fmt(a.hyperextension_deg)}°` : `extension deficit ${fmt(a.extension_deficit_deg)}°`;
 }
 
 /// Numbered sources, in the order first cited.
@@ -174,12 +166,12 @@ async function sessionReport(id) {
   const s = r.session, sources = new Sources();
   const side = s.side ? `${s.side} elbow` : "side not recorded";
   const parts = header("Elbow range of motion — session report",
-    `Session ${s.id} · ${local(s.started_at)} (${ZONE}) · ${side} · ${MOVEMENT[s.movement] || s.movement}`);
+    `Session ${s.id} · ${local(s.started_at)} (${ZONE}) · ${side} · ${movementName(s.movement)}`);
   parts.push(patientBlock(r.patient, s.age_years));
   const rom = s.range_of_motion;
   parts.push(el("section", { id: "r-session" }, el("h2", {}, "Session"), el("dl", {},
     [["Date and time", `${local(s.started_at)} (${ZONE})`], ["Side measured", s.side || "not recorded"],
-      ["Movement", MOVEMENT[s.movement] || s.movement],
+      ["Movement", movementName(s.movement)],
       ["Protocol", { "assessment-active": "guided assessment, active range", "assessment-passive": "guided assessment, passive range" }[s.protocol] || s.protocol],
       ["Therapist", s.therapist || "not recorded"],
       ["Set-up", `${s.configuration}, ${s.algorithm} / ${s.method}`],
@@ -197,12 +189,9 @@ async function sessionReport(id) {
   }
   parts.push(assessed);
   if (s.exercise) {
-    const x = s.exercise, t = x.target;
-    const counted = x.repetitions === undefined ? "not counted (the recording did not stop normally)"
-      : `${x.repetitions} repetitions held (goal ${t.goal_reps})` + (x.attempts_not_held ? `, ${x.attempts_not_held} not held long enough` : "") +
-        (x.best_deg != null ? `; highest angle ${fmt(x.best_deg)}°` : "");
+    const t = s.exercise.target;
     parts.push(el("section", { id: "r-exercise" }, el("h2", {}, "Exercise"),
-      el("p", {}, `Target ${fmt(t.target_deg)}° (counted from ${fmt(t.target_deg - t.band_deg)}°), held ${t.hold_s} s: ${counted}.`)));
+      el("p", {}, `Target ${fmt(t.target_deg)}° (counted from ${fmt(t.target_deg - t.band_deg)}°), held ${t.hold_s} s: ${exerciseCounts(s.exercise)}.`)));
   }
   // Seconds from the session's first sample; the untrusted angle in grey
   // under the trusted one, which alone counts.
@@ -249,7 +238,7 @@ async function patientReport(id) {
   parts.push(chart);
   const row = (s) => {
     const a = s.assessment, pct = a && a.flexion_vs_normal[0];
-    return el("tr", {}, el("td", {}, `${local(s.started_at)}`), el("td", {}, s.side || "–"), el("td", {}, MOVEMENT[s.movement] || s.movement),
+    return el("tr", {}, el("td", {}, `${local(s.started_at)}`), el("td", {}, s.side || "–"), el("td", {}, movementName(s.movement)),
       el("td", { class: "num" }, a ? `${fmt(a.max_flexion_deg)}°` : "–"), el("td", { class: "num" }, a ? extensionText(a) : "–"),
       el("td", { class: "num" }, a ? `${fmt(a.arc_deg)}°` : "–"),
       el("td", { class: "num" }, pct ? `${fmt(pct.percent_of_normal)} % ${sources.cite(pct.source)}` : (s.not_assessed ? "not assessed" : "–")));

@@ -121,7 +121,9 @@ pub fn age_years(dob: &str, on: &str) -> Option<u32> {
 }
 
 async fn session_part(store: &Store, s: &Session, patient: Option<&Patient>) -> StoreResult<SessionPart> {
-    let (assessment, not_assessed) = match crate::assessment::session(store, s).await? {
+    // Read once: the assessment and the range of motion both come from them.
+    let joint = crate::summary::joint_angles(store, s.id).await?;
+    let (assessment, not_assessed) = match crate::assessment::of_session(s, &joint) {
         Ok(a) => (Some(a), None),
         Err(e) => (None, Some(e.to_string())),
     };
@@ -153,7 +155,7 @@ async fn session_part(store: &Store, s: &Session, patient: Option<&Patient>) -> 
         method: s.method.clone(),
         status: s.status.clone(),
         notes: s.notes.clone(),
-        range_of_motion: crate::summary::session_rom(store, s).await?,
+        range_of_motion: crate::summary::session_rom_of(store, s, &joint).await?,
         assessment,
         not_assessed,
         validation,
@@ -190,13 +192,15 @@ pub async fn patient_report(store: &Store, patient: &Patient, sessions: &[Sessio
 
 /// Each side's latest assessed flexion–extension session, compared.
 fn asymmetry(parts: &[SessionPart]) -> Option<Asymmetry> {
-    let latest = |side: &str| {
-        parts
-            .iter()
-            .rev()
-            .find(|p| p.side.as_deref() == Some(side) && p.assessment.is_some() && p.movement == "flexion_extension")
+    use crate::store::clinical::{Movement, Side};
+    let latest = |side: Side| {
+        parts.iter().rev().find(|p| {
+            p.side.as_deref() == Some(side.as_str())
+                && p.assessment.is_some()
+                && p.movement == Movement::FlexionExtension.as_str()
+        })
     };
-    let (l, r) = (latest("left")?, latest("right")?);
+    let (l, r) = (latest(Side::Left)?, latest(Side::Right)?);
     let (la, ra) = (l.assessment.as_ref()?, r.assessment.as_ref()?);
     Some(Asymmetry {
         left_session_id: l.id,

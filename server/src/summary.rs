@@ -116,14 +116,31 @@ pub async fn session_summary(store: &Store, id: i64, points: usize) -> StoreResu
 /// The range of motion of one session: the one kept with it if known, else
 /// computed from its stored angles (and kept, once it is finished).
 pub async fn session_rom(store: &Store, session: &Session) -> StoreResult<Option<RangeOfMotion>> {
-    if let Some(kept) = session.range_of_motion.as_deref().and_then(|j| serde_json::from_str(j).ok()) {
+    if let Some(kept) = kept_rom(session) {
         return Ok(Some(kept));
     }
-    let rom = range_of_motion(&joint_angles(store, session.id).await?);
+    session_rom_of(store, session, &joint_angles(store, session.id).await?).await
+}
+
+/// The same from the session's angles already read (`joint_angles`): a
+/// caller that needs them anyway does not read them twice.
+pub async fn session_rom_of(
+    store: &Store,
+    session: &Session,
+    joint: &[(f64, f64, bool)],
+) -> StoreResult<Option<RangeOfMotion>> {
+    if let Some(kept) = kept_rom(session) {
+        return Ok(Some(kept));
+    }
+    let rom = range_of_motion(joint);
     if let (Some(r), false) = (&rom, session.status == "recording") {
         store.set_range_of_motion(session.id, &serde_json::to_string(r).unwrap_or_default()).await?;
     }
     Ok(rom)
+}
+
+fn kept_rom(session: &Session) -> Option<RangeOfMotion> {
+    session.range_of_motion.as_deref().and_then(|j| serde_json::from_str(j).ok())
 }
 
 #[cfg(test)]

@@ -109,12 +109,26 @@ pub async fn session(
     store: &crate::store::Store,
     session: &crate::store::Session,
 ) -> crate::store::StoreResult<Result<FlexionAssessment, AssessmentError>> {
-    use crate::store::clinical::Movement;
-    if Movement::parse(&session.movement) == Some(Movement::PronationSupination) {
+    if pronation(session) {
         return Ok(Err(AssessmentError::PronationNotMeasured));
     }
-    let joint = crate::summary::joint_angles(store, session.id).await?;
-    Ok(flexion(&joint, Hysteresis::default()))
+    Ok(of_session(session, &crate::summary::joint_angles(store, session.id).await?))
+}
+
+/// The same from the session's angles already read (`summary::joint_angles`).
+pub fn of_session(
+    session: &crate::store::Session,
+    joint: &[(f64, f64, bool)],
+) -> Result<FlexionAssessment, AssessmentError> {
+    if pronation(session) {
+        return Err(AssessmentError::PronationNotMeasured);
+    }
+    flexion(joint, Hysteresis::default())
+}
+
+fn pronation(session: &crate::store::Session) -> bool {
+    use crate::store::clinical::Movement;
+    Movement::parse(&session.movement) == Some(Movement::PronationSupination)
 }
 
 /// The difference between two sides' figures as a share of the larger,
