@@ -169,6 +169,11 @@ struct Device {
     awaiting_restart: bool,
     /// Raw samples given to the current recording.
     recorded: u64,
+    /// The board's last calibration (by its device id): a board that
+    /// powers up again (a replug, a reset) has lost it, and gets it back
+    /// before it streams — else its gyroscopes' zero-rate offset, up to
+    /// ~0.5 °/s, runs into every angle until someone recalibrates.
+    kept_calibration: Option<(u32, gonio_firmware::calibration::Calibration)>,
 }
 
 impl Device {
@@ -356,6 +361,7 @@ impl Hub {
                         freq: None,
                         awaiting_restart: false,
                         recorded: 0,
+                        kept_calibration: None,
                     },
                 );
                 let _ = reply.send(Ok(()));
@@ -672,11 +678,16 @@ impl Hub {
                 d.role = Some(role);
                 d.status.role = Some(role_name(role).into());
                 let (setup, algorithm, params) = (self.setup.clone(), self.algorithm, self.params);
+                // The same board back (a replug): its calibration with it.
+                let restore = d.kept_calibration.filter(|(id, _)| *id == i.device_id).map(|(_, c)| c);
                 // Preview streaming starts as soon as a board is known.
                 tokio::spawn(async move {
                     if kind == DeviceKind::Imu {
                         let _ = link.ack(|seq| Command::Stop { seq }).await;
                         let _ = link.ack(|seq| Command::SetRole { seq, role }).await;
+                        if let Some(calibration) = restore {
+                            let _ = link.ack(|seq| Command::SetCalibration { seq, calibration }).await;
+                        }
                         let _ = link
                             .ack(|seq| Command::SetConfig {
                                 seq,
@@ -692,6 +703,9 @@ impl Hub {
                 });
             }
             Report::Config(c) => {
+                if let Some(id) = d.status.device_id.filter(|_| c.calibration != Default::default()) {
+                    d.kept_calibration = Some((id, c.calibration));
+                }
                 d.setup = ProcessingSetup::from_report(&c);
                 d.status.algorithm = Some(c.algorithm.name().into());
                 d.config_json = Some(json!({

@@ -172,6 +172,16 @@ pub fn recording_run(
     algorithm: Algorithm,
     method: &str,
 ) -> Result<crate::validation::JointRun, String> {
+    recording_run_replugged(rec, algorithm, method, None)
+}
+
+/// [`recording_run`] with the forearm board replugged once.
+pub fn recording_run_replugged(
+    rec: &crate::sim::record::Recording,
+    algorithm: Algorithm,
+    method: &str,
+    replug: Option<crate::validation::Replug>,
+) -> Result<crate::validation::JointRun, String> {
     let rows = |r: &[crate::sim::record::ImuRow]| -> Vec<[f64; 7]> {
         r.iter()
             .map(|s| {
@@ -181,7 +191,7 @@ pub fn recording_run(
             .collect()
     };
     let rest = (rec.meta.scenario.rest_start_s - 1.0).max(1.0);
-    joint_angles(&rows(&rec.upper), &rows(&rec.forearm), algorithm, method, rest)
+    crate::validation::joint_angles_replugged(&rows(&rec.upper), &rows(&rec.forearm), algorithm, method, rest, replug)
 }
 
 /// The true flexion relative to the pose at Start (as the encoder reads
@@ -198,6 +208,20 @@ pub fn recording_truth(rec: &crate::sim::record::Recording, t: f64) -> Option<f6
     }
     let s = (t - a.t) / (b.t - a.t).max(1e-9);
     Some(a.flexion_rel_deg + s * (b.flexion_rel_deg - a.flexion_rel_deg))
+}
+
+/// The largest error of a trusted angle from `from_s` on, against a
+/// simulated session's truth, degrees (0 when nothing there is trusted).
+pub fn worst_trusted_after(
+    rec: &crate::sim::record::Recording,
+    samples: &[crate::pipeline::JointSample],
+    from_s: f64,
+) -> f64 {
+    samples
+        .iter()
+        .filter(|j| j.t >= from_s && j.trusted())
+        .filter_map(|j| recording_truth(rec, j.t).map(|v| (j.angle_deg - v).abs()))
+        .fold(0.0, f64::max)
 }
 
 /// A simulated session scored against its truth over the movement part

@@ -84,14 +84,63 @@ pub fn joint_angles(
     method: &str,
     rest_s: f64,
 ) -> Result<JointRun, String> {
+    joint_angles_replugged(upper, forearm, algorithm, method, rest_s, None)
+}
+
+/// The forearm board unplugged at `at_s` (s on the rows' time base) and
+/// back `gap_s` later: nothing arrives in between, and its filter starts
+/// again from nothing, its heading carried across as the hub carries it
+/// ([`crate::pipeline::stream::HeadingContinuity`]) — what a replug does
+/// to the method, for sweeps over when it happens.
+#[derive(Clone, Copy, Debug)]
+pub struct Replug {
+    pub at_s: f64,
+    pub gap_s: f64,
+}
+
+/// [`joint_angles`], with the forearm board replugged once if `replug`.
+pub fn joint_angles_replugged(
+    upper: &[[f64; 7]],
+    forearm: &[[f64; 7]],
+    algorithm: Algorithm,
+    method: &str,
+    rest_s: f64,
+    replug: Option<Replug>,
+) -> Result<JointRun, String> {
     let mut m = method_by_name(method)
         .ok_or_else(|| format!("unknown method `{method}` ({})", crate::pipeline::METHODS.join(", ")))?;
     let mut pairer = Pairer::default();
     for s in fuse(upper, algorithm).map_err(|e| format!("upper: {e}"))? {
         pairer.push_upper(s);
     }
-    for s in fuse(forearm, algorithm).map_err(|e| format!("forearm: {e}"))? {
-        pairer.push_forearm(s);
+    // When the replugged board's first sample came after a gap the arm may
+    // have moved in: the method is told before that sample, as live.
+    let mut uncertain_from: Option<f64> = None;
+    match replug {
+        None => {
+            for s in fuse(forearm, algorithm).map_err(|e| format!("forearm: {e}"))? {
+                pairer.push_forearm(s);
+            }
+        }
+        Some(r) => {
+            let before = forearm.partition_point(|row| row[0] < r.at_s);
+            let after = forearm.partition_point(|row| row[0] < r.at_s + r.gap_s);
+            let mut heading = crate::pipeline::stream::HeadingContinuity::default();
+            for (k, run) in [&forearm[..before], &forearm[after..]].into_iter().enumerate() {
+                if k == 1 {
+                    heading.restart();
+                }
+                // A new filter for each run: the board starts from nothing.
+                for (i, mut s) in fuse(run, algorithm).map_err(|e| format!("forearm: {e}"))?.into_iter().enumerate() {
+                    let (q, uncertain) = heading.apply(s.t, s.q);
+                    s.q = q;
+                    if k == 1 && i == 0 && uncertain {
+                        uncertain_from = Some(s.t);
+                    }
+                    pairer.push_forearm(s);
+                }
+            }
+        }
     }
     let mut pairs = Vec::new();
     pairer.drain(&mut pairs);
@@ -107,7 +156,16 @@ pub fn joint_angles(
             later[0].1.t - t0
         }
     };
-    let samples = pairs.iter().map(|(u, f)| m.update(u, f)).collect();
+    let samples = pairs
+        .iter()
+        .map(|(u, f)| {
+            if uncertain_from.is_some_and(|t| f.t >= t) {
+                uncertain_from = None;
+                m.heading_uncertain();
+            }
+            m.update(u, f)
+        })
+        .collect();
     Ok(JointRun { samples, status: m.status(), reference_from_s })
 }
 

@@ -127,6 +127,18 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
     let rig = VirtualRig::start(&tmp.path().join("dev"), 12, Scenario::default()).unwrap();
     let s = server(&tmp.path().join("gonio.db")).await;
     connect_rig(&s, &rig).await;
+    // The forearm board's gyroscopes calibrated (the subject rests for the
+    // first 10 s): a replugged board powers up without it, and the server
+    // gives it back — else the live angles after the replug would come from
+    // uncalibrated gyroscopes and no longer equal their re-processing below
+    // (which uses the calibration stored at Start).
+    let (_, v) = call(&s, "GET", "/api/devices", None).await;
+    let port = v["devices"].as_array().unwrap().iter().find(|d| d["role"] == "forearm").unwrap()["port"].clone();
+    let (code, cal) =
+        call(&s, "POST", "/api/devices/gyro-calibration", Some(json!({ "port": port, "samples": 100 }))).await;
+    assert_eq!((code.as_u16(), cal["status"].as_str()), (200, Some("ok")), "{cal}");
+    assert!(cal["bias_rad_s"].as_array().unwrap().iter().any(|b| b.as_f64().unwrap() != 0.0), "{cal}");
+    wait_streaming(&s, 3).await;
     let session = start_recording(&s, json!({})).await;
     tokio::time::sleep(Duration::from_secs(1)).await;
 

@@ -156,12 +156,15 @@ try {
   check(true, "recording started");
 
   // The subject starts moving after the rest: the angle climbs on the plot.
-  await page.waitForFunction(() => !document.querySelector("#angle").classList.contains("provisional") &&
-    Number(document.querySelector("#angle").textContent) > 40, null, { timeout: 90000 });
+  // The uncertainty is read in the same frame as the trusted angle. A value
+  // becomes trusted at ≤ 3° and stays so up to 4° (LOSE_TRUST_DEG in
+  // server/src/pipeline/flexion/mod.rs), so a trusted value shows at most 4°.
+  const spread = await (await page.waitForFunction(() => !document.querySelector("#angle").classList.contains("provisional") &&
+    Number(document.querySelector("#angle").textContent) > 40 && document.querySelector("#uncertainty").textContent,
+  null, { timeout: 90000 })).jsonValue();
   step("the angle is trusted and above 40°");
-  const spread = await page.textContent("#uncertainty");
-  check(/^ ± \d+\.\d°$/.test(spread) && Number(spread.replace(/[^\d.]/g, "")) <= 3,
-    `the trusted angle shows its uncertainty, at most 3° ("${spread}")`);
+  check(/^ ± \d+\.\d°$/.test(spread) && Number(spread.replace(/[^\d.]/g, "")) <= 4,
+    `the trusted angle shows its uncertainty, at most 4° ("${spread}")`);
   await page.waitForTimeout(4000);
   const plotted = await page.evaluate(() => {
     const c = document.querySelector("#plot-angle canvas");

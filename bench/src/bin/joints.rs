@@ -14,7 +14,9 @@
 //! `total-holdout`: the thesis' `total` angle on the same sessions);
 //! `… --bin joints -- trace SEED [METHOD]` prints one session of the widened cohort
 //! every half second (truth, angle, uncertainty, trust) and the method's
-//! status at the end.
+//! status at the end; `… -- replug [SEED…]` replugs the forearm board at
+//! every 3 s of a session (seed 0, the default: `gonio serve --simulate`'s
+//! subject) and says how soon the angle is trusted again and how right.
 //!
 //! Options, before the part: `--algorithm NAME` (the orientation filter,
 //! default `gonio`: run the same sessions on `ekf` to tell a filter's error
@@ -183,6 +185,90 @@ fn split(label: &str, first_seed: u64, n: usize, method: &str) {
     summary(label, &ok);
 }
 
+/// What a replug of the forearm board does, at every 3 s of a session
+/// (a gap of 1.5 s, as the browser test's unplug and replug): how long
+/// until trusted again, how much of the next minute is trusted, and the
+/// worst trusted error after it. Seed 0 is `gonio serve --simulate`'s
+/// subject (seed 1, the thesis' protocol); others are the widened cohort's.
+fn replug(seeds: &[u64]) {
+    use gonio::joint_accuracy::{recording_run_replugged, recording_truth, worst_trusted_after};
+    println!(
+        "| session | replug at s | trusted again after s | trusted in the minute after | worst trusted error after ° |"
+    );
+    println!("|---|---|---|---|---|");
+    let mut firsts = Vec::new();
+    let mut never = 0;
+    let mut worst_all = 0.0f64;
+    for &seed in seeds {
+        let (sc, host, rec_seed) = if seed == 0 {
+            (gonio::sim::arm::Scenario::default(), HostSetup::default(), 1)
+        } else {
+            (scenario(seed), host_for(seed), seed)
+        };
+        let rec = record(rec_seed, sc, host).unwrap_or_else(|e| panic!("{e}"));
+        let moved = rec.truth.iter().find(|r| r.block >= 0).map_or(0.0, |r| r.t);
+        let end = rec.truth.last().map_or(0.0, |r| r.t);
+        let mut at = moved + 15.0;
+        // For scale: the same session without a replug.
+        let plain =
+            recording_run_replugged(&rec, options().algorithm, "flexion", None).unwrap_or_else(|e| panic!("{e}"));
+        let plain_worst = worst_trusted_after(&rec, &plain.samples, at);
+        println!("| {seed} | no replug | | | {plain_worst:.1} |");
+        while at + 60.0 < end {
+            let gap = 1.5;
+            let r = gonio::validation::Replug { at_s: at, gap_s: gap };
+            let run = recording_run_replugged(&rec, options().algorithm, "flexion", Some(r))
+                .unwrap_or_else(|e| panic!("{e}"));
+            let back = at + gap;
+            let after: Vec<_> = run.samples.iter().filter(|j| j.t >= back && j.t < back + 60.0).collect();
+            let first = after.iter().find(|j| j.trusted()).map(|j| j.t - back);
+            let share = after.iter().filter(|j| j.trusted()).count() as f64 / after.len().max(1) as f64;
+            let worst = worst_trusted_after(&rec, &run.samples, back);
+            worst_all = worst_all.max(worst);
+            if std::env::var("REPLUG_TRACE")
+                .ok()
+                .and_then(|v| v.parse::<f64>().ok())
+                .is_some_and(|v| (v - at).abs() < 0.5)
+            {
+                let mut next = at - 5.0;
+                for j in run.samples.iter().filter(|j| j.t >= at - 5.0 && j.t < back + 60.0) {
+                    if j.t >= next {
+                        next += 0.25;
+                        let truth = recording_truth(&rec, j.t);
+                        println!(
+                            "{:7.2} truth {:>7} angle {:7.2} ± {:5.2} {}",
+                            j.t,
+                            truth.map_or("–".into(), |v| format!("{v:.2}")),
+                            j.angle_deg,
+                            j.uncertainty_deg.unwrap_or(f64::NAN),
+                            if j.trusted() { "trusted" } else { "-------" }
+                        );
+                    }
+                }
+            }
+            match first {
+                Some(f) => firsts.push(f),
+                None => never += 1,
+            }
+            println!(
+                "| {seed} | {at:.0} | {} | {:.0} % | {worst:.1} |",
+                first.map_or("never".into(), |f| format!("{f:.1}")),
+                100.0 * share
+            );
+            at += 3.0;
+        }
+    }
+    firsts.sort_by(f64::total_cmp);
+    let q = |p: f64| firsts.get(((firsts.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN);
+    println!(
+        "\nreplugs: {}, never trusted again within 60 s: {never}; trusted again after median {:.1} s, 90th percentile {:.1} s, worst {:.1} s; worst trusted error after a replug {worst_all:.1}°",
+        firsts.len() + never,
+        q(0.5),
+        q(0.9),
+        firsts.last().copied().unwrap_or(f64::NAN)
+    );
+}
+
 fn main() {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
     let mut opts = Options { algorithm: Algorithm::Gonio, soft_tissue: None };
@@ -206,6 +292,10 @@ fn main() {
     if part == "trace" {
         let method = args.get(2).map_or("flexion", String::as_str);
         return trace(args.get(1).and_then(|a| a.parse().ok()).expect("trace SEED [METHOD]"), method);
+    }
+    if part == "replug" {
+        let seeds: Vec<u64> = args[1..].iter().map(|a| a.parse().expect("replug SEED…")).collect();
+        return replug(if seeds.is_empty() { &[0] } else { &seeds });
     }
     let n: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(40);
     if part == "all" || part == "hinge" {

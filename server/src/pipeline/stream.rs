@@ -73,9 +73,14 @@ pub struct HeadingContinuity {
 }
 
 impl HeadingContinuity {
+    /// The next orientation is the first of a new filter run.
+    pub fn restart(&mut self) {
+        self.restarted = true;
+    }
+
     /// The sample's orientation, turned; and whether a restart just now
     /// came after a gap long enough for the arm to have moved.
-    fn apply(&mut self, t: f64, q: Q) -> (Q, bool) {
+    pub fn apply(&mut self, t: f64, q: Q) -> (Q, bool) {
         let turn = |o: f64| Q::from_axis_angle(&nalgebra::Vector3::z_axis(), o);
         let mut uncertain = false;
         if std::mem::take(&mut self.restarted) {

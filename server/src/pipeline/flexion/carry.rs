@@ -62,6 +62,13 @@ pub struct Carry {
     /// (how far the orientations can pull), 0–1.
     #[serde(default = "one")]
     pub horizontal: f64,
+    /// A persistent error of the orientation-based angle, degrees: after a
+    /// board's restart that hid movement, the new fit's heading error
+    /// times the axis' vertical part. Pulling towards such a measurement
+    /// cannot make the angle surer than this (it is the same error every
+    /// sample, not noise that averages out).
+    #[serde(default)]
+    pub bias_deg: f64,
 }
 
 fn one() -> f64 {
@@ -72,7 +79,13 @@ impl Carry {
     /// Starts at `theta` with standard deviation `sigma_deg`.
     pub fn new(theta: f64, sigma_deg: f64) -> Self {
         let theta = wrap_deg(theta);
-        Carry { theta, p: sigma_deg * sigma_deg, disagreement: 0.0, anchor: theta, horizontal: 1.0 }
+        Carry { theta, p: sigma_deg * sigma_deg, disagreement: 0.0, anchor: theta, horizontal: 1.0, bias_deg: 0.0 }
+    }
+
+    /// Starts at `theta`, as sure as `sigma_deg`, its orientation-based
+    /// measurements off by up to `bias_deg` for good (see [`Carry::bias_deg`]).
+    pub fn with_bias(theta: f64, sigma_deg: f64, bias_deg: f64) -> Self {
+        Carry { bias_deg, ..Carry::new(theta, sigma_deg.hypot(bias_deg)) }
     }
 
     /// Moves the angle by the gyroscopes' rate (°/s) over `dt` seconds.
@@ -95,10 +108,14 @@ impl Carry {
             return;
         }
         // A measurement the disagreement says is off weighs less.
-        let r = (ORIENTATION_DEG2 + self.disagreement) * (ORIENTATION_CORRELATION_S / dt) / horizontal;
+        let bias2 = self.bias_deg * self.bias_deg;
+        if self.p <= bias2 {
+            return;
+        }
+        let r = (ORIENTATION_DEG2 + self.disagreement) * (ORIENTATION_CORRELATION_S / dt) / horizontal + bias2;
         let k = self.p / (self.p + r);
         self.theta = wrap_deg(self.theta + k * innovation);
-        self.p *= 1.0 - k;
+        self.p = (self.p * (1.0 - k)).max(bias2);
     }
 
     /// The angle's uncertainty, degrees (one standard deviation).
@@ -124,6 +141,26 @@ mod tests {
         // it is expected, adds nothing.
         let u = c.uncertainty_deg();
         assert!(u > 3.0 && u < 4.0, "{u}");
+    }
+
+    #[test]
+    fn a_persistent_measurement_error_is_never_averaged_away() {
+        // After a restart that hid movement: the orientation angle 20° off
+        // for good (the new heading's error), the carried angle unsure by
+        // its 12° bound. A minute of pulling must not make it sure.
+        let mut c = Carry::with_bias(0.0, 2.0, 12.0);
+        for _ in 0..6000 {
+            c.predict(0.0, 0.01);
+            c.correct(20.0, 0.5, 0.01);
+        }
+        assert!(c.uncertainty_deg() >= 12.0, "{}", c.uncertainty_deg());
+        // Without the bias the same pulls would have made it "sure".
+        let mut plain = Carry::new(0.0, 2.0f64.hypot(12.0));
+        for _ in 0..6000 {
+            plain.predict(0.0, 0.01);
+            plain.correct(20.0, 0.5, 0.01);
+        }
+        assert!(plain.uncertainty_deg() < 4.0, "{}", plain.uncertainty_deg());
     }
 
     #[test]

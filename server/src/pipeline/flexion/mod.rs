@@ -87,6 +87,11 @@ const REJOIN_PROBATION_S: f64 = 5.0;
 /// On probation, how far the fit's angle may stray from the carried one,
 /// degrees (the carried angle's drift over the probation included).
 const PROBATION_DEG: f64 = 6.0;
+/// How far a restart's new fit's heading may be off, degrees: where the
+/// board's restart hid movement, the offset the rejoin gives the carried
+/// angle is as uncertain as this times the axis' vertical part (the
+/// replug sweep's rejoins were up to 39° off in heading).
+const REJOIN_HEADING_DEG: f64 = 45.0;
 /// Seconds of movement the fit's sign must have agreed with the angle.
 const AGREE_S: f64 = 0.5;
 
@@ -381,7 +386,15 @@ impl Flexion {
                 && self.provisional.range_deg() >= MIN_RANGE_DEG
                 && self.provisional_u <= limit;
         }
-        self.converged() && confirmed && self.carry.is_some_and(|c| c.uncertainty_deg() <= limit)
+        // A restart's fit that moved the carried angle by more than its own
+        // error could (the joint moved while the board was away) is not
+        // trusted until its probation is served: its offset is only as
+        // right as its heading, and a sweep of replugs over a simulated
+        // session (`joints replug`) had it trusted 35° off for a second
+        // before the probation withdrew it.
+        let guessed =
+            self.on_probation() && self.rejoined.is_some_and(|r| r.offset_deg.abs() > rejoin::MAX_OFFSET_NO_GAP_DEG);
+        self.converged() && confirmed && !guessed && self.carry.is_some_and(|c| c.uncertainty_deg() <= limit)
     }
 
     /// The rotation from the reference pose to now, upper sensor frame,
@@ -559,8 +572,15 @@ impl JointMethod for Flexion {
                 rejoined.zip(self.carry).map(|(v, c)| Rejoined { at: self.moving_s, offset_deg: v.offset_deg, p: c.p });
             self.carry = Some(if let Some(v) = rejoined {
                 // The carried angle, moved by what the gap missed: as
-                // certain as the fit and the carried angle agree.
-                Carry::new(from + v.offset_deg, v.spread_deg.max(2.0))
+                // certain as the fit and the carried angle agree — and,
+                // where the gap hid movement, as the new fit's heading:
+                // a heading error moves flexion about an axis by the
+                // axis' vertical part, which the check above cannot see
+                // (fit − carried stays constant). A replug sweep
+                // (`joints replug`) found rejoins 10–35° off, trusted, with
+                // the axis 0.8–0.95 vertical, and none with it horizontal.
+                let heading_deg = (REJOIN_HEADING_DEG * axis.z.abs()).min(self.hidden_var.sqrt());
+                Carry::with_bias(from + v.offset_deg, v.spread_deg.max(2.0), heading_deg)
             } else if horizontal >= START_HORIZONTAL && !self.was_trusted {
                 Carry::new(measured, 2.0)
             } else {
