@@ -6,6 +6,7 @@
 import { exerciseTarget, setupPatientView, showExercise, unlockAudio } from "./exercise.js";
 import { exerciseCounts, extensionText, fmt, movementName } from "./words.js";
 import { guideJoint, guidedRecordingStopped, guideRepetition, setupGuidedAssessment } from "./assessment.js";
+import { go, labelTableCells, startRouter } from "./views.js";
 
 const WINDOW_S = 20;
 const $ = (id) => document.getElementById(id);
@@ -83,10 +84,14 @@ function frame() {
   requestAnimationFrame(frame);
 }
 requestAnimationFrame(frame);
-window.addEventListener("resize", () => {
-  for (const [p, el] of [[anglePlot, $("plot-angle")], [eulerPlot, $("plot-euler")]]) p.setSize(plotSize(el));
-  if (sessionPlot) sessionPlot.setSize(plotSize($("plot-session")));
-});
+/// The plots to their boxes' sizes: on a resize, and when a view is shown
+/// again (a hidden box has no size, so a resize meanwhile left them wrong).
+function resizePlots() {
+  for (const [p, el] of [[anglePlot, $("plot-angle")], [eulerPlot, $("plot-euler")], [sessionPlot, $("plot-session")]]) {
+    if (p && el.offsetParent !== null) p.setSize(plotSize(el));
+  }
+}
+window.addEventListener("resize", resizePlots);
 
 // ---- live messages ------------------------------------------------------
 
@@ -95,6 +100,13 @@ let rom = null, methodStatus = null, status = null;
 function trustMessage(flags) {
   if (!(flags & 1)) return "Not calibrated yet: run the relative calibration with the arm still and extended.";
   const st = methodStatus || {};
+  // After a board was replugged (server/src/pipeline/flexion/mod.rs, status).
+  if (st.after_restart === "unrecoverable") {
+    return "A board restarted while the elbow moved, and with the arm held this way the angle cannot be found again: Stop, then run the relative calibration (arm still and extended) and record again.";
+  }
+  if (st.after_restart === "checking") {
+    return "A board restarted: checking the angle again — keep flexing and extending the elbow. Grey values are provisional.";
+  }
   const moved = st.movement_s ? ` (${st.movement_s.toFixed(0)} s of movement so far)` : "";
   return `Learning the elbow's axis: flex and extend the elbow fully a few times${moved}. Grey values are provisional.`;
 }
@@ -134,6 +146,12 @@ function showStatus(s) {
   status = s;
   methodStatus = s.method_status || null;
   renderDevices(s.devices);
+  // The calibration state at a glance: the reference pose (each board's
+  // gyroscopes are in the devices table).
+  $("reference-state").textContent = s.reference_deg != null
+    ? "Reference pose: set. Angles are measured from it."
+    : "Reference pose: not set. Run the relative calibration with the arm still and fully extended.";
+  $("reference-state").classList.toggle("warn", s.reference_deg == null);
   const problems = s.devices.filter((d) => !OK_STATES.includes(d.state)).map(deviceProblem);
   const r = s.recording;
   if (r && r.error) {
@@ -335,12 +353,12 @@ async function stopRecording() {
 }
 $("btn-stop").onclick = async () => {
   const id = await stopRecording();
-  if (id !== null) { openSession(id); loadProgress(); }
+  if (id !== null) { showSession(id); loadProgress(); }
 };
 setupGuidedAssessment({
   start: (over) => startRecording(over),
   stop: () => stopRecording(),
-  done: (id) => { openSession(id); loadProgress(); },
+  done: (id) => { showSession(id); loadProgress(); },
 });
 $("algorithm").onchange = (e) => post("/api/acquisition/algorithm", { algorithm: e.target.value });
 $("joint-method").onchange = (e) => post("/api/acquisition/method", { method: e.target.value });
@@ -457,7 +475,7 @@ async function loadSessions() {
   });
   $("sessions").innerHTML = rows.join("") || `<tr><td colspan="8" class="sub">No sessions yet.</td></tr>`;
 }
-$("sessions").onclick = (e) => { if (e.target.dataset.open) openSession(Number(e.target.dataset.open)); };
+$("sessions").onclick = (e) => { if (e.target.dataset.open) showSession(Number(e.target.dataset.open)); };
 
 /// Joins two (t, v) series on one sorted time axis (uPlot's columns).
 // Stored times are UTC (RFC 3339); people read their own clock's.
@@ -482,6 +500,23 @@ function join(a, b) {
 }
 
 let sessionPlot = null, openId = null, openVersion = null;
+/// A session's page at its own address (`#/sessions/ID`, web/views.js):
+/// the router opens it; already there, it is opened again (fresh figures).
+function showSession(id) {
+  if (location.hash === `#/sessions/${id}`) openSession(id);
+  else go(`#/sessions/${id}`);
+}
+
+/// What an address asks for beyond its view (see web/views.js).
+function onRoute(route) {
+  if (route.session && route.session !== openId) openSession(route.session).catch(() => {});
+  if (route.patient && String(route.patient) !== $("patient").value &&
+      patients.some((p) => p.id === route.patient)) {
+    $("patient").value = String(route.patient);
+    $("patient").onchange();
+  }
+}
+
 async function openSession(id) {
   openId = id;
   const [s, sum, res] = await Promise.all([
@@ -566,7 +601,7 @@ async function showAssessment(id) {
   norms.textContent = "Maximum flexion against normal: " +
     v.flexion_vs_normal.map((c) => `${fmt(c.percent_of_normal, 0)} % of ${fmt(c.normal_deg, 0)}° (${c.source})`).join("; ") + ".";
 }
-$("sv-close").onclick = () => { $("session-view").hidden = true; };
+$("sv-close").onclick = () => { $("session-view").hidden = true; openId = null; go("#/records"); };
 $("sv-save").onclick = async () => {
   if (openId === null) return;
   const notes = $("sv-notes").value;
@@ -703,6 +738,11 @@ $("btn-audit").onclick = loadAudit;
 // ---- login -------------------------------------------------------------
 
 let me = null, setupNeeded = false;
+// The view is shown from the first moment; what the address asks for
+// (a session, a patient) once logged in and the patients are known.
+let route = { view: "live" };
+startRouter((r) => { route = r; if (me) onRoute(r); requestAnimationFrame(resizePlots); });
+labelTableCells();
 async function showGate(why) {
   me = null;
   if (socket) { const ws = socket; socket = null; ws.close(); }
@@ -757,6 +797,7 @@ function start(user) {
     if (kept && patients.some((p) => String(p.id) === kept)) $("patient").value = kept;
     loadSessions();
     loadProgress();
+    onRoute(route);
   }).catch(() => {});
   loadTokens().catch(() => {});
   if (user.role === "admin") { loadUsers().catch(() => {}); loadAudit().catch(() => {}); }

@@ -10,9 +10,19 @@ use gonio::sim::record::{record, HostSetup, Recording};
 use gonio::validation::Replug;
 use gonio_firmware::fusion::Algorithm;
 
+/// One replug's outcome: when, the worst trusted error after it, how soon
+/// trusted again, and the method's status at the end.
+struct Outcome {
+    at: f64,
+    worst: f64,
+    again: Option<f64>,
+    status: serde_json::Value,
+}
+
 /// Replugs the forearm board for 1.5 s at each of `at`: the worst trusted
-/// error after each, the worst without a replug, and when trusted again.
-fn sweep(rec: &Recording, at: &[f64]) -> (Vec<(f64, f64, Option<f64>)>, f64) {
+/// error after each, when trusted again, and what the method said of
+/// itself at the end; and the worst without a replug.
+fn sweep(rec: &Recording, at: &[f64]) -> (Vec<Outcome>, f64) {
     let plain = recording_run_replugged(rec, Algorithm::Gonio, "flexion", None).unwrap();
     let plain_worst = worst_trusted_after(rec, &plain.samples, at[0]);
     let out = at
@@ -22,7 +32,7 @@ fn sweep(rec: &Recording, at: &[f64]) -> (Vec<(f64, f64, Option<f64>)>, f64) {
             let run = recording_run_replugged(rec, Algorithm::Gonio, "flexion", Some(r)).unwrap();
             let back = at + r.gap_s;
             let again = run.samples.iter().find(|j| j.t >= back && j.trusted()).map(|j| j.t - back);
-            (at, worst_trusted_after(rec, &run.samples, back), again)
+            Outcome { at, worst: worst_trusted_after(rec, &run.samples, back), again, status: run.status }
         })
         .collect();
     (out, plain_worst)
@@ -36,10 +46,11 @@ fn after_a_replug_a_horizontal_axis_is_trusted_again_and_right() {
     // had to serve its probation untrusted, one rejoin was trusted 35° off.
     let rec = record(1, Scenario::default(), HostSetup::default()).unwrap();
     let (runs, plain) = sweep(&rec, &[40.0, 70.0, 94.0, 100.0]);
-    for (at, worst, again) in runs {
+    for Outcome { at, worst, again, status } in runs {
         assert!(worst <= plain.max(2.0) + 1.0, "replug at {at} s: trusted {worst:.1}° off (without: {plain:.1}°)");
         let again = again.unwrap_or_else(|| panic!("replug at {at} s: never trusted again"));
         assert!(again < 40.0, "replug at {at} s: trusted again only after {again:.1} s");
+        assert!(status["after_restart"].is_null(), "replug at {at} s: the restart is behind it: {status}");
     }
 }
 
@@ -54,7 +65,9 @@ fn after_a_replug_that_hid_movement_a_vertical_axis_is_not_trusted() {
     let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
     let rec = record(seed, wide_scenario(seed), host).unwrap();
     let (runs, plain) = sweep(&rec, &[26.0, 35.0, 50.0]);
-    for (at, worst, _) in runs {
+    for Outcome { at, worst, status, .. } in runs {
         assert!(worst <= plain.max(2.0) + 1.0, "replug at {at} s: trusted {worst:.1}° off (without: {plain:.1}°)");
+        // And it says so: the dashboard asks for a new reference pose.
+        assert_eq!(status["after_restart"], "unrecoverable", "replug at {at} s: {status}");
     }
 }

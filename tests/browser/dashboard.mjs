@@ -13,7 +13,8 @@ import { spawn, spawnSync } from "node:child_process";
 import { mkdtempSync, mkdirSync, readFileSync, rmSync } from "node:fs";
 import { createServer } from "node:net";
 import { tmpdir } from "node:os";
-import { join, resolve } from "node:path";
+import { dirname, join, resolve } from "node:path";
+import { fileURLToPath } from "node:url";
 import { chromium } from "playwright-core";
 
 const bin = resolve(process.env.GONIO_BIN || "target/debug/gonio");
@@ -44,6 +45,20 @@ server.stdout.on("data", (d) => (serverLog += d));
 server.stderr.on("data", (d) => (serverLog += d));
 
 let browser, page;
+// axe-core (npm, MPL-2.0) run inside the page: no serious or critical
+// accessibility violation in any view the test passes through.
+const axeSource = readFileSync(join(dirname(fileURLToPath(import.meta.url)), "node_modules/axe-core/axe.min.js"), "utf8");
+async function accessible(p, where) {
+  // Evaluated through the debugging protocol, which the page's Content-
+  // Security-Policy does not govern (a script tag would be refused, rightly).
+  if (!(await p.evaluate(() => typeof window.axe !== "undefined"))) await p.evaluate(axeSource);
+  const found = await p.evaluate(async () => {
+    const r = await window.axe.run(document, { resultTypes: ["violations"] });
+    return r.violations.filter((v) => v.impact === "serious" || v.impact === "critical")
+      .map((v) => `${v.id} (${v.impact}): ${v.nodes.slice(0, 3).map((n) => n.target.join(" ")).join(", ")}`);
+  });
+  check(found.length === 0, `no serious or critical accessibility violations (axe-core) in ${where}${found.length ? `: ${found.join("; ")}` : ""}`);
+}
 const shotNames = [];
 async function shot(page, name, what) {
   const file = join(shots, `${name}.png`);
@@ -85,6 +100,7 @@ try {
   check(true, "a too-short password is refused with the reason");
   await page.fill("#gate-password", "clinic-admin-pass-1");
   await shot(page, "00-first-run-setup", "first run: the one-time setup secret from the console creates the admin account");
+  await accessible(page, "the first-run setup");
   await page.click("#gate-submit");
   await page.waitForSelector("#gate", { state: "hidden" });
   check((await page.textContent("#who")) === "admin (admin)", "logged in as the new admin");
@@ -97,6 +113,7 @@ try {
   check(JSON.stringify(roles) === JSON.stringify(["encoder", "forearm", "upper_arm"]), `roles assigned: ${roles}`);
   check((await page.textContent("#conn")) === "live", "the live connection is up");
   await shot(page, "01-devices-streaming", "the three virtual devices streaming, roles assigned, live preview running");
+  await accessible(page, "the live view");
 
   // Gyroscope calibration of both boards, at rest (the simulated subject
   // rests for the first 40 s).
@@ -107,14 +124,17 @@ try {
     [...document.querySelectorAll("#devices tr")].filter((r) => r.textContent.includes("ok, noise")).length === 2, null, { timeout: 20000 });
   check(true, "both gyroscope calibrations report ok with their noise");
 
-  // Relative calibration with its countdown.
+  // Relative calibration with its countdown; the calibration state says
+  // whether the reference pose is set, before and after.
+  check((await page.textContent("#reference-state")).startsWith("Reference pose: not set"), "before it the page says the reference pose is not set");
   await page.selectOption("#reference-seconds", "10");
   await page.click("#btn-reference");
   await page.waitForFunction(() => /Keep the arm still and fully extended… \d+ s/.test(document.querySelector("#guidance").textContent), null, { timeout: 5000 });
   await page.waitForFunction(() => Number(document.querySelector("#reference-progress").value) > 2, null, { timeout: 8000 });
   await shot(page, "02-relative-calibration", "relative calibration: the 'keep still' countdown and its progress bar");
   await page.waitForFunction(() => document.querySelector("#message").textContent.includes("Reference pose set"), null, { timeout: 20000 });
-  check(true, "the reference pose is set");
+  await page.waitForFunction(() => document.querySelector("#reference-state").textContent.startsWith("Reference pose: set"), null, { timeout: 5000 });
+  check(true, "the reference pose is set, and the calibration state says so");
 
   // Start with no patient chosen asks first; declining records nothing.
   let asked = "";
@@ -207,6 +227,14 @@ try {
   check(true, "the board reconnects by itself and the alert clears");
   await page.waitForFunction(() => [...document.querySelectorAll("#devices tr")].every((r) => r.textContent.includes("streaming") && r.textContent.includes("Hz")), null, { timeout: 15000 });
   check(true, "all three devices stream again, with their rates");
+  // The replugged board's filter started afresh: the angle is untrusted
+  // until the new fit is checked against what the gyroscopes carried, and
+  // the page says so (not "learning the axis" as at the start).
+  const restartText = await (await page.waitForFunction(() => {
+    const t = document.querySelector("#trust");
+    return !t.hidden && t.textContent.startsWith("A board restarted") && t.textContent;
+  }, null, { timeout: 10000 })).jsonValue();
+  check(restartText.includes("keep flexing"), `after the replug the page says why the angle is grey: "${restartText.slice(0, 70)}…"`);
   // Until the angle is trusted again after the replug, and then a couple of
   // repetitions more, for the session's assessment to have whole ones.
   await page.waitForFunction(() => !document.querySelector("#angle").classList.contains("provisional"), null, { timeout: 60000 });
@@ -218,6 +246,13 @@ try {
   await page.waitForFunction(() => document.querySelector("#sv-info").textContent.includes("range of motion"), null, { timeout: 15000 });
   const info = await page.textContent("#sv-info");
   check(/range of motion \d+°/.test(info), `the session page shows its range of motion: ${info}`);
+  // The session has its own address, in the records view: the live view's
+  // readout is not on the page meanwhile.
+  const address = await page.evaluate(() => location.hash);
+  const svId = (await page.textContent("#sv-id")).slice(1);
+  check(address === `#/sessions/${svId}` && !(await page.isVisible("#readout")) &&
+    (await page.getAttribute('nav [data-nav="records"]', "aria-current")) === "page",
+    `the saved session opens at its own address (${address}), in the records view`);
   // The assessment: the repetitions the simulated subject made while the
   // angle was trusted, each with a peak, and the norms with their source.
   await page.waitForFunction(() => document.querySelector("#sv-assessment").textContent !== "", null, { timeout: 15000 });
@@ -238,6 +273,7 @@ try {
   // angles trusted after it must still follow the encoder.
   check(rmse < 5, `validation against the encoder: session RMSE ${rmse}° (< 5°, through the replug)`);
   await shot(page, "05-session-view", "the saved session: its angle and encoder over the whole recording, range of motion, validation figures, exports");
+  await accessible(page, "the records view with a session open");
 
   check((await page.textContent("#sv-info")).includes("left elbow, flexion–extension"), "the session says which side and movement it measured");
   const exText = await page.textContent("#sv-exercise");
@@ -258,6 +294,7 @@ try {
   check(figures.length === 5 && /^\d+°$/.test(figures[0][1]) && figures[0][2].startsWith("150°") && figures[1][2].startsWith("146°"),
     `the report lists maximum flexion, extension and arc against both norms: ${JSON.stringify(figures[0])}`);
   await reportPage.setViewportSize({ width: 900, height: 1200 });
+  await accessible(reportPage, "the session report");
   await shot(reportPage, "10-session-report", "the session's printable report: patient, side and movement, figures against the norms with sources, repetitions, the plot, validation, signature line");
   const pdf = join(shots, "session-report.pdf");
   await reportPage.emulateMedia({ media: "print" });
@@ -295,6 +332,7 @@ try {
     `the progress report lists the session with its side and maximum flexion: ${JSON.stringify(rows[0])}`);
   check((await progressReport.textContent("#r-asymmetry")).includes("Both sides need"), "with one side measured it says what a comparison needs");
   await progressReport.setViewportSize({ width: 900, height: 1200 });
+  await accessible(progressReport, "the progress report");
   await shot(progressReport, "11-progress-report", "the patient's printable progress report: record, progress chart, sessions with their figures");
   await progressReport.close();
 
@@ -302,6 +340,7 @@ try {
   // admin adds a therapist account; the therapist logs in in a second
   // browser and opens the same session.
   const sessionId = (await page.textContent("#sv-id")).slice(1);
+  await page.click('nav [data-nav="account"]');
   await page.fill("#nu-name", "therapist2");
   await page.fill("#nu-password", "therapist-pass-22");
   await page.selectOption("#nu-role", "therapist");
@@ -319,9 +358,17 @@ try {
   await page2.click("#gate-submit");
   await page2.waitForSelector("#gate", { state: "hidden" });
   check(await page2.$eval("#admin-view", (e) => e.hidden), "a therapist does not see the administration");
+  check(await page2.isVisible("#btn-start") && !(await page2.isVisible("#sessions")), "after the login the live view shows, the records do not");
+  await page2.click('nav [data-nav="records"]');
   await page2.waitForSelector(`#sessions button[data-open="${sessionId}"]`);
   await page2.click(`#sessions button[data-open="${sessionId}"]`);
   await page2.waitForSelector("#session-view:not([hidden])");
+  // Browser A: a reload at the session's address opens it again, alone.
+  await page.goto(`${base}/#/sessions/${sessionId}`);
+  await page.reload();
+  await page.waitForSelector("#session-view:not([hidden])");
+  await page.waitForFunction((id) => document.querySelector("#sv-id").textContent === `#${id}`, sessionId);
+  check(true, `a reload at #/sessions/${sessionId} opens that session`);
   // Browser A saves first; browser B, which loaded the same version, is told.
   await page.fill("#sv-notes", "from browser A");
   await page.click("#sv-save");
@@ -370,10 +417,45 @@ try {
   await page.waitForTimeout(500);
   const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
   check(overflow <= 0, `no horizontal scrolling on a tablet (overflow ${overflow} px)`);
+  const startBottom = (await page.locator("#btn-start").boundingBox()).y + (await page.locator("#btn-start").boundingBox()).height;
+  check(startBottom <= 1180, `on a tablet in portrait Start is on the first screen (its bottom at ${Math.round(startBottom)} px of 1180)`);
   await shot(page, "07-tablet", "the dashboard on a tablet in portrait (820×1180)");
+
+  // Every view at a desktop's, a small laptop's and a tablet's width fits
+  // it; then a phone (390×844): tables become lists.
+  for (const width of [1440, 1024, 768]) {
+    await page.setViewportSize({ width, height: 900 });
+    for (const hash of ["#/live", `#/sessions/${sessionId}`, "#/account"]) {
+      await page.evaluate((h) => { location.hash = h; }, hash);
+      await page.waitForTimeout(300);
+      const wide = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
+      check(wide <= 0, `no horizontal scrolling at ${width} px wide at ${hash} (overflow ${wide} px)`);
+    }
+  }
+  await page.setViewportSize({ width: 390, height: 844 });
+  for (const [hash, name, what] of [
+    ["#/live", "15-phone-live", "the live view on a phone (390×844): the angle, then the patient and Start"],
+    [`#/sessions/${sessionId}`, "16-phone-session", "the records view on a phone: the sessions list as cards, the open session"],
+    ["#/account", "17-phone-account", "the account view on a phone: tokens, accounts and the audit log as lists"],
+  ]) {
+    await page.evaluate((h) => { location.hash = h; }, hash);
+    if (hash.startsWith("#/sessions")) await page.waitForSelector("#session-view:not([hidden])");
+    await page.waitForTimeout(500);
+    const [wide, culprits] = await page.evaluate(() => {
+      // What sticks out, innermost first, to say where to look.
+      const out = [...document.querySelectorAll("main *, header *")].filter((e) => e.getBoundingClientRect().right > window.innerWidth + 1)
+        .filter((e) => e.offsetParent !== null).slice(-4).map((e) => `${e.tagName.toLowerCase()}${e.id ? "#" + e.id : ""}.${[...e.classList].join(".")} (${Math.round(e.getBoundingClientRect().right)} px)`);
+      return [document.documentElement.scrollWidth - window.innerWidth, out];
+    });
+    check(wide <= 0, `no horizontal scrolling on a phone at ${hash} (overflow ${wide} px${wide > 0 ? `: ${culprits.join(", ")}` : ""})`);
+    await shot(page, name, what);
+  }
+  await page.evaluate(() => { location.hash = "#/live"; });
 
   // The audit log shows who did what to the patient.
   await page.setViewportSize({ width: 1366, height: 900 });
+  await page.click('nav [data-nav="account"]');
+  await accessible(page, "the account view (an admin's)");
   await page.click("#btn-audit");
   await page.waitForFunction(() => document.querySelector("#audit").textContent.includes("session.update"));
   const audit = await page.textContent("#audit");
@@ -383,6 +465,7 @@ try {
   // A guided assessment of the other (right) elbow: the page guides, lists
   // each repetition as the server finds it, stops by itself after the
   // repetitions asked for, and the patient's page compares the two sides.
+  await page.click('nav [data-nav="live"]');
   await page.selectOption("#ga-side", "right");
   await page.selectOption("#ga-mode", "active");
   await page.fill("#ga-reps", "2");

@@ -661,8 +661,19 @@ impl JointMethod for Flexion {
 
     fn status(&self) -> serde_json::Value {
         let fit = self.fit.as_ref();
+        // After a board's restart: the new fit is still being checked
+        // against the carried angle, or it took over with a heading no
+        // movement can confirm (the axis too upright, the gap hid movement:
+        // `Carry::bias_deg` above what is ever trusted) — then only a new
+        // reference pose can make the angle known again.
+        let restart = match self.carry {
+            Some(c) if c.bias_deg > MAX_TRUSTED_DEG => Some("unrecoverable"),
+            Some(_) if self.converged_after_s.is_none() || self.on_probation() => Some("checking"),
+            _ => None,
+        };
         serde_json::json!({
             "trusted": self.trusted(),
+            "after_restart": restart,
             "uncertainty_deg": self.carry.map(|c| c.uncertainty_deg()),
             "movement_s": self.moving_s,
             "converged_after_s": self.converged_after_s,
