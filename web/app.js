@@ -7,6 +7,8 @@ import { exerciseTarget, setupPatientView, showExercise, unlockAudio } from "./e
 import { exerciseCounts, extensionText, fmt, movementName } from "./words.js";
 import { guideJoint, guidedRecordingStopped, guideRepetition, setupGuidedAssessment } from "./assessment.js";
 import { go, labelTableCells, startRouter } from "./views.js";
+import { emptyRow, fill, h } from "./dom.js";
+import { defs, isReferenced, isTrusted, loadDefinitions } from "./definitions.js";
 
 const WINDOW_S = 20;
 const $ = (id) => document.getElementById(id);
@@ -14,9 +16,6 @@ const ROLE_NAMES = { upper_arm: "upper arm", forearm: "forearm", encoder: "encod
 const OK_STATES = ["streaming", "connected", "calibrating", "connecting"];
 const GYRO_CAL_SAMPLES = 1000;
 
-function escapeHtml(s) {
-  return String(s).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" })[c]);
-}
 
 // ---- live plots ----------------------------------------------------------
 
@@ -98,7 +97,7 @@ window.addEventListener("resize", resizePlots);
 let rom = null, methodStatus = null, status = null;
 
 function trustMessage(flags) {
-  if (!(flags & 1)) return "Not calibrated yet: run the relative calibration with the arm still and extended.";
+  if (!isReferenced(flags)) return "Not calibrated yet: run the relative calibration with the arm still and extended.";
   const st = methodStatus || {};
   // After a board was replugged (server/src/pipeline/flexion/mod.rs, status).
   if (st.after_restart === "unrecoverable") {
@@ -115,7 +114,7 @@ let lastFlags = 0;
 function onJoint(m) {
   now = m.t;
   lastFlags = m.flags;
-  const trusted = !(m.flags & 4);
+  const trusted = isTrusted(m.flags);
   const enc = lastEncoder && now - lastEncoder.t < 0.3 ? lastEncoder.deg : null;
   live.push(m.t, [enc, trusted ? null : m.angle_deg, trusted ? m.angle_deg : null]);
   euler.push(m.t, m.euler_deg);
@@ -124,7 +123,7 @@ function onJoint(m) {
   $("angle").classList.toggle("provisional", !trusted);
   // The method's own standard deviation, where it gives one.
   $("uncertainty").textContent = m.uncertainty_deg == null ? "" : ` ± ${fmt(m.uncertainty_deg)}°`;
-  if (trusted && m.flags & 1) {
+  if (trusted && isReferenced(m.flags)) {
     rom = rom ? [Math.min(rom[0], m.angle_deg), Math.max(rom[1], m.angle_deg)] : [m.angle_deg, m.angle_deg];
     $("rom").textContent = fmt(rom[1] - rom[0], 0);
     $("rom-span").textContent = `${fmt(rom[0], 0)}° to ${fmt(rom[1], 0)}°`;
@@ -188,15 +187,17 @@ function renderDevices(devices) {
       fresh.dataset.port = d.port;
       fresh.dataset.sig = sig;
       const roles = d.kind === "encoder" ? ["encoder"] : ["upper_arm", "forearm"];
-      const roleSel = `<select data-role="${escapeHtml(d.port)}" aria-label="Role of ${escapeHtml(d.port)}"><option value="">—</option>` +
-        roles.map((r) => `<option value="${r}" ${d.role === r ? "selected" : ""}>${ROLE_NAMES[r]}</option>`).join("") + `</select>`;
+      const roleSel = h("select", { dataset: { role: d.port }, "aria-label": `Role of ${d.port}` },
+        h("option", { value: "" }, "—"), roles.map((r) => h("option", { value: r }, ROLE_NAMES[r])));
+      roleSel.value = roles.includes(d.role) ? d.role : "";
       const calText = d.kind === "encoder" ? "–" : calibrating.has(d.port) ? "keep the board still (≈10 s)…"
         : cal ? `${cal.status}${cal.std_dps ? `, noise ${fmt(Math.max(...cal.std_dps), 3)} °/s` : ""}` : "not calibrated";
       const calBtn = d.kind === "imu"
-        ? ` <button data-cal="${escapeHtml(d.port)}" ${calibrating.has(d.port) ? "disabled" : ""} aria-label="Calibrate the gyroscope of ${escapeHtml(d.port)}">Calibrate</button>` : "";
-      fresh.innerHTML = `<td>${escapeHtml(d.port)}</td><td>${roleSel}</td><td data-f="state"></td><td data-f="rate"></td>` +
-        `<td data-f="errors" title="CRC and frame errors / lost samples"></td><td>${escapeHtml(calText)}${calBtn}</td>` +
-        `<td><button data-disconnect="${escapeHtml(d.port)}">Disconnect</button></td>`;
+        ? h("button", { dataset: { cal: d.port }, disabled: calibrating.has(d.port), "aria-label": `Calibrate the gyroscope of ${d.port}` }, "Calibrate")
+        : null;
+      fill(fresh, h("td", {}, d.port), h("td", {}, roleSel), h("td", { "data-f": "state" }), h("td", { "data-f": "rate" }),
+        h("td", { "data-f": "errors", title: "CRC and frame errors / lost samples" }), h("td", {}, calText, calBtn && " ", calBtn),
+        h("td", {}, h("button", { dataset: { disconnect: d.port } }, "Disconnect")));
       if (tr) {
         if (tr.contains(document.activeElement) && document.activeElement.tagName === "SELECT") return;
         tr.replaceWith(fresh);
@@ -316,7 +317,7 @@ async function startRecording(over = {}) {
   const pid = $("patient").value;
   // Guards: a recording nobody can find later, or angles with no reference.
   if (!pid && !confirm("No patient is chosen: record anyway? The session will belong to no patient.")) return null;
-  if (!(lastFlags & 1) && !confirm("The reference pose is not set (Relative calibration): the angles will be untrusted until it is. Record anyway?")) return null;
+  if (!isReferenced(lastFlags) && !confirm("The reference pose is not set (Relative calibration): the angles will be untrusted until it is. Record anyway?")) return null;
   unlockAudio();
   const exercise = exerciseTarget();
   const v = await post("/api/acquisition/start", {
@@ -369,7 +370,7 @@ $("btn-connect").onclick = async () => {
 $("btn-ports").onclick = async () => {
   const v = await getJson("/api/ports");
   const ports = v.ports || v.items || v;
-  $("ports").innerHTML = (Array.isArray(ports) ? ports : []).map((p) => `<option value="${escapeHtml(p.port || p)}">`).join("");
+  fill($("ports"), (Array.isArray(ports) ? ports : []).map((p) => h("option", { value: p.port || p })));
   showMessage(Array.isArray(ports) && ports.length ? `Found: ${ports.map((p) => p.port || p).join(", ")}` : "No serial ports found.");
 };
 $("devices").onclick = async (e) => {
@@ -399,8 +400,7 @@ async function loadPatients() {
   const v = await getJson("/api/patients?limit=500");
   patients = v.items;
   const keep = $("patient").value;
-  $("patient").innerHTML = `<option value="">— none —</option>` +
-    patients.map((p) => `<option value="${p.id}">${escapeHtml(p.name)}</option>`).join("");
+  fill($("patient"), h("option", { value: "" }, "— none —"), patients.map((p) => h("option", { value: String(p.id) }, p.name)));
   $("patient").value = keep;
 }
 $("btn-add-patient").onclick = async () => {
@@ -467,13 +467,12 @@ async function loadSessions() {
   $("sessions-filter").textContent = pid ? `of ${names[pid] || "this patient"}` : "(all patients)";
   const rows = v.items.map((s) => {
     const sess = s.validation[0];
-    return `<tr><td>${s.id}</td><td>${escapeHtml(names[s.patient_id] || "–")}</td>` +
-      `<td>${escapeHtml(localTime(s.started_at))}</td><td>${escapeHtml(s.status)}</td>` +
-      `<td>${escapeHtml(s.configuration)} ${s.inclination_deg}° · ${escapeHtml(s.method)}</td>` +
-      `<td>${s.range_of_motion ? `${fmt(s.range_of_motion.rom_deg, 0)}°` : "–"}</td><td>${sess ? `${fmt(sess.rmse_deg, 2)}°` : "–"}</td>` +
-      `<td><button data-open="${s.id}">View</button></td></tr>`;
+    return h("tr", {}, h("td", {}, s.id), h("td", {}, names[s.patient_id] || "–"), h("td", {}, localTime(s.started_at)),
+      h("td", {}, s.status), h("td", {}, `${s.configuration} ${s.inclination_deg}° · ${s.method}`),
+      h("td", {}, s.range_of_motion ? `${fmt(s.range_of_motion.rom_deg, 0)}°` : "–"), h("td", {}, sess ? `${fmt(sess.rmse_deg, 2)}°` : "–"),
+      h("td", {}, h("button", { dataset: { open: s.id } }, "View")));
   });
-  $("sessions").innerHTML = rows.join("") || `<tr><td colspan="8" class="sub">No sessions yet.</td></tr>`;
+  fill($("sessions"), rows.length ? rows : emptyRow(8, "No sessions yet."));
 }
 $("sessions").onclick = (e) => { if (e.target.dataset.open) showSession(Number(e.target.dataset.open)); };
 
@@ -535,13 +534,15 @@ async function openSession(id) {
     `${s.configuration} at ${s.inclination_deg}° · ` +
     `${s.algorithm} / ${s.method} · ${s.status}` + (r ? ` · range of motion ${fmt(r.rom_deg, 0)}° (${fmt(r.min_deg, 0)}° to ${fmt(r.max_deg, 0)}°)` : "") +
     (s.notes ? ` · ${s.notes}` : "");
-  $("sv-exports").innerHTML = ["joint", "upper", "forearm", "encoder"]
-    .map((st) => `<a href="/api/sessions/${id}/export?format=csv&stream=${st}" download="session-${id}-${st}.csv">${st}.csv</a>`)
-    .join(" ") + ` <a href="/api/sessions/${id}/export?format=json" download="session-${id}.json">all (JSON)</a>`;
-  $("sv-results").innerHTML = (res.items || []).filter((x) => !x.segment.startsWith("rep-")).map((x) =>
-    `<tr><td>${escapeHtml(x.segment)}</td><td>${escapeHtml(x.algorithm)}</td><td>${escapeHtml(x.method)}</td>` +
-    `<td>${fmt(x.rmse_deg, 2)}</td><td>${fmt(x.mean_error_deg, 2)}</td><td>${fmt(x.max_error_deg, 2)}</td><td>${fmt(x.correlation, 4)}</td></tr>`,
-  ).join("") || `<tr><td colspan="7" class="sub">Not validated yet.</td></tr>`;
+  // The streams as the server names them (GET /api/definitions), the
+  // joint angles first.
+  const streams = [...defs.streams].sort((a, b) => (b === "joint") - (a === "joint"));
+  fill($("sv-exports"), streams.map((st) => [h("a", { href: `/api/sessions/${id}/export?format=csv&stream=${st}`, download: `session-${id}-${st}.csv` }, `${st}.csv`), " "]),
+    h("a", { href: `/api/sessions/${id}/export?format=json`, download: `session-${id}.json` }, "all (JSON)"));
+  const results = (res.items || []).filter((x) => !x.segment.startsWith("rep-")).map((x) =>
+    h("tr", {}, [x.segment, x.algorithm, x.method, fmt(x.rmse_deg, 2), fmt(x.mean_error_deg, 2), fmt(x.max_error_deg, 2), fmt(x.correlation, 4)]
+      .map((c) => h("td", {}, c))));
+  fill($("sv-results"), results.length ? results : emptyRow(7, "Not validated yet."));
   // What the validation found besides the figures: how many trusted
   // samples it scored and how far apart the encoder and the angle were.
   const whole = (res.items || []).find((x) => x.segment === "session");
@@ -645,16 +646,17 @@ async function loadProgress() {
   $("pv-report").href = `report.html?patient=${pid}`;
   showSides(pid);
   const best = Math.max(1, ...v.items.map((x) => (x.range_of_motion ? x.range_of_motion.rom_deg : 0)));
-  $("progress").innerHTML = v.items.map((x) => {
+  const rows = v.items.map((x) => {
     const r = x.range_of_motion;
-    // The width is set below through the CSSOM: the page's Content-Security-
-    // Policy allows no inline style attributes.
-    const bar = r ? `<span class="bar" data-width="${(100 * r.rom_deg) / best}"></span>` : "";
-    return `<tr><td>${x.session_id}</td><td>${escapeHtml(localTime(x.started_at, false))}</td>` +
-      `<td>${escapeHtml(x.configuration)} ${x.inclination_deg}°</td><td>${r ? fmt(r.min_deg, 0) + "°" : "–"}</td>` +
-      `<td>${r ? fmt(r.max_deg, 0) + "°" : "–"}</td><td class="rom-cell">${r ? fmt(r.rom_deg, 0) + "°" : "–"} ${bar}</td></tr>`;
-  }).join("") || `<tr><td colspan="6" class="sub">No sessions yet.</td></tr>`;
-  for (const b of $("progress").querySelectorAll(".bar[data-width]")) b.style.width = `${b.dataset.width}%`;
+    // The width through the CSSOM: the page's Content-Security-Policy
+    // allows no inline style attributes.
+    const bar = r ? h("span", { class: "bar" }) : null;
+    if (bar) bar.style.width = `${(100 * r.rom_deg) / best}%`;
+    return h("tr", {}, h("td", {}, x.session_id), h("td", {}, localTime(x.started_at, false)),
+      h("td", {}, `${x.configuration} ${x.inclination_deg}°`), h("td", {}, r ? `${fmt(r.min_deg, 0)}°` : "–"),
+      h("td", {}, r ? `${fmt(r.max_deg, 0)}°` : "–"), h("td", { class: "rom-cell" }, r ? `${fmt(r.rom_deg, 0)}°` : "–", " ", bar));
+  });
+  fill($("progress"), rows.length ? rows : emptyRow(6, "No sessions yet."));
 }
 
 /// Left against right: each side's latest assessed flexion–extension, and
@@ -678,9 +680,9 @@ async function showSides(pid) {
 const day = (unix) => (unix ? new Date(unix * 1000).toISOString().slice(0, 10) : "never");
 async function loadTokens() {
   const v = await getJson("/api/tokens");
-  $("tokens").innerHTML = v.items.map((t) => `<tr><td>${escapeHtml(t.name)}</td><td>${escapeHtml(t.created_at.slice(0, 10))}</td>` +
-    `<td>${day(t.expires_at)}</td><td>${escapeHtml((t.last_used_at || "–").slice(0, 16).replace("T", " "))}</td>` +
-    `<td><button data-revoke="${t.id}">Revoke</button></td></tr>`).join("") || `<tr><td colspan="5" class="sub">No tokens.</td></tr>`;
+  const rows = v.items.map((t) => h("tr", {}, h("td", {}, t.name), h("td", {}, t.created_at.slice(0, 10)), h("td", {}, day(t.expires_at)),
+    h("td", {}, (t.last_used_at || "–").slice(0, 16).replace("T", " ")), h("td", {}, h("button", { dataset: { revoke: t.id } }, "Revoke"))));
+  fill($("tokens"), rows.length ? rows : emptyRow(5, "No tokens."));
 }
 $("btn-token").onclick = async () => {
   const name = $("token-name").value.trim();
@@ -704,10 +706,10 @@ $("btn-password").onclick = async () => {
 
 async function loadUsers() {
   const v = await getJson("/api/users");
-  $("users").innerHTML = v.items.map((u) => `<tr><td>${escapeHtml(u.username)}</td><td>${escapeHtml(u.role)}</td>` +
-    `<td>${u.disabled ? "disabled" : "active"}</td><td>${escapeHtml(u.created_at.slice(0, 10))}</td>` +
-    `<td><button data-user="${u.id}" data-disable="${!u.disabled}">${u.disabled ? "Enable" : "Disable"}</button> ` +
-    `<button data-unlock="${u.id}" title="Let every computer that had to wait after wrong passwords try this account again now">Unlock</button></td></tr>`).join("");
+  fill($("users"), v.items.map((u) => h("tr", {}, h("td", {}, u.username), h("td", {}, u.role), h("td", {}, u.disabled ? "disabled" : "active"),
+    h("td", {}, u.created_at.slice(0, 10)),
+    h("td", {}, h("button", { dataset: { user: u.id, disable: !u.disabled } }, u.disabled ? "Enable" : "Disable"), " ",
+      h("button", { dataset: { unlock: u.id }, title: "Let every computer that had to wait after wrong passwords try this account again now" }, "Unlock")))));
 }
 $("users").onclick = async (e) => {
   const unlock = e.target.dataset.unlock;
@@ -730,8 +732,8 @@ $("btn-add-user").onclick = async () => {
 async function loadAudit() {
   const pid = $("audit-patient").value.trim();
   const v = await getJson(`/api/audit?limit=100${pid ? `&patient_id=${encodeURIComponent(pid)}` : ""}`);
-  $("audit").innerHTML = v.items.map((a) => `<tr><td>${escapeHtml(localTime(a.at))}</td><td>${escapeHtml(a.username)}</td>` +
-    `<td>${escapeHtml(a.action)}</td><td>${a.patient_id ?? "–"}</td><td>${a.session_id ?? "–"}</td><td>${escapeHtml(a.detail)}</td></tr>`).join("");
+  fill($("audit"), v.items.map((a) => h("tr", {},
+    [localTime(a.at), a.username, a.action, a.patient_id ?? "–", a.session_id ?? "–", a.detail].map((c) => h("td", {}, c)))));
 }
 $("btn-audit").onclick = loadAudit;
 
@@ -782,13 +784,20 @@ $("btn-logout").onclick = async () => {
   showGate("Logged out.");
 };
 
-function start(user) {
+async function start(user) {
   me = user;
   $("gate").hidden = true;
   document.querySelector("main").inert = false;
   $("who").textContent = `${user.username} (${user.role})`;
   $("btn-logout").hidden = false;
   $("admin-view").hidden = user.role !== "admin";
+  // The flag bits and stream names, before any live message is read.
+  try {
+    await loadDefinitions(getJson);
+  } catch (e) {
+    showMessage(`The server's definitions could not be loaded (${e.message}): reload the page.`, true);
+    return;
+  }
   // A reload mid-session: the server has kept recording; show where it is.
   getJson("/api/acquisition").then((a) => { if (a && a.devices) showStatus(a); }).catch(() => {});
   if (!socket) connect();

@@ -622,3 +622,22 @@ async fn clinical_fields_and_the_reports() {
     let (st, _) = call(&r, "GET", "/api/sessions/999/report", None).await;
     assert_eq!(st, StatusCode::NOT_FOUND);
 }
+
+#[tokio::test]
+async fn the_definitions_a_client_needs_are_the_servers_own() {
+    // The dashboard reads the flag bits and stream names from here instead
+    // of copying them (web/definitions.js): they must be the code's.
+    use gonio::pipeline::joint_flags as f;
+    let (r, _store, _t) = setup().await;
+    let (st, v) = call(&r, "GET", "/api/definitions", None).await;
+    assert_eq!(st, StatusCode::OK, "{v}");
+    let flag = |k: &str| v["joint_flags"][k].as_u64().map(|b| b as u8);
+    assert_eq!(
+        [flag("referenced"), flag("dedrifted"), flag("untrusted"), flag("still")],
+        [Some(f::REFERENCED), Some(f::DEDRIFTED), Some(f::UNTRUSTED), Some(f::STILL)]
+    );
+    assert_eq!(v["streams"], json!(gonio::export::STREAMS));
+    assert_eq!(v["sides"], json!(["left", "right"]));
+    assert_eq!(v["methods"], json!(gonio::pipeline::METHODS));
+    assert_eq!(v["trust_deg"]["stays_trusted_up_to"], json!(gonio::pipeline::flexion::LOSE_TRUST_DEG));
+}

@@ -119,6 +119,7 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(accounts::list_tokens, accounts::create_token))
         .routes(routes!(accounts::delete_token))
         .routes(routes!(audit::list))
+        .routes(routes!(definitions))
         .routes(routes!(ports))
         .routes(routes!(devices, connect))
         .routes(routes!(disconnect))
@@ -293,6 +294,30 @@ async fn health(State(s): State<AppState>) -> (StatusCode, Json<Value>) {
     };
     let word = if status == StatusCode::OK { "ok" } else { "unavailable" };
     (status, Json(json!({ "status": word, "version": env!("CARGO_PKG_VERSION"), "database": db })))
+}
+
+/// The server's own definitions a client needs and must not copy: the
+/// joint samples' flag bits, the streams a session stores, the vocabularies
+/// of the clinical fields, the methods and algorithms, the trust limits.
+#[utoipa::path(get, path = "/definitions", tag = "records", responses((status = 200, description = "Flag bits, streams, vocabularies, methods, algorithms, trust limits", body = serde_json::Value)))]
+async fn definitions() -> Json<Value> {
+    use crate::pipeline::joint_flags as f;
+    use crate::store::clinical::{Movement, Sex, Side};
+    Json(json!({
+        "joint_flags": {
+            "referenced": f::REFERENCED, "dedrifted": f::DEDRIFTED, "untrusted": f::UNTRUSTED, "still": f::STILL,
+        },
+        "streams": crate::export::STREAMS,
+        "sides": Side::ALL.iter().map(|v| v.as_str()).collect::<Vec<_>>(),
+        "sexes": Sex::ALL.iter().map(|v| v.as_str()).collect::<Vec<_>>(),
+        "movements": Movement::ALL.iter().map(|v| v.as_str()).collect::<Vec<_>>(),
+        "methods": crate::pipeline::METHODS,
+        "algorithms": gonio_firmware::fusion::Algorithm::ALL.iter().map(|a| a.name()).collect::<Vec<_>>(),
+        "trust_deg": {
+            "becomes_trusted_at_most": crate::pipeline::flexion::MAX_TRUSTED_DEG,
+            "stays_trusted_up_to": crate::pipeline::flexion::LOSE_TRUST_DEG,
+        },
+    }))
 }
 
 #[utoipa::path(get, path = "/ports", tag = "devices", responses((status = 200, description = "Candidate serial ports", body = serde_json::Value)))]
