@@ -4,7 +4,7 @@
 // data rate however often samples arrive. Nothing here holds state the
 // server does not: a reload picks the session up where it is.
 import { exerciseTarget, setupPatientView, showExercise, unlockAudio } from "./exercise.js";
-import { exerciseCounts, extensionText, fmt, movementName } from "./words.js";
+import { count, exerciseCounts, extensionText, fmt, movementName } from "./words.js";
 import { guideJoint, guidedRecordingStopped, guideRepetition, setupGuidedAssessment } from "./assessment.js";
 import { go, labelTableCells, startRouter } from "./views.js";
 import { emptyRow, fill, h } from "./dom.js";
@@ -294,6 +294,15 @@ $("btn-frequency").onclick = async () => {
   showMessage("Measuring the sampling frequency for 5 s…");
   const v = await post("/api/acquisition/frequency", { seconds: 5 });
   showMessage(v.boards.map((b) => `${ROLE_NAMES[b.role] || b.port}: ${b.rate_hz ? b.rate_hz.toFixed(2) : "–"} Hz`).join(", "));
+};
+$("btn-reset-calibration").onclick = async () => {
+  if (!confirm("Forget the reference pose and both boards' gyroscope calibrations? Calibrate again before recording.")) return;
+  try {
+    await post("/api/acquisition/reset-calibration");
+    showMessage("Calibration reset: calibrate each board's gyroscope and take the reference pose again.");
+  } catch (e) {
+    showMessage(`Not reset: ${e.message}`, true);
+  }
 };
 $("btn-reference").onclick = async () => {
   const seconds = Number($("reference-seconds").value);
@@ -588,7 +597,7 @@ async function showAssessment(id) {
     return;
   }
   const ext = extensionText(v);
-  out.textContent = `${v.repetitions.length} repetitions · maximum flexion ${fmt(v.max_flexion_deg, 0)}° · ${ext} · arc ${fmt(v.arc_deg, 0)}°` +
+  out.textContent = `${count(v.repetitions.length, "repetition")} · maximum flexion ${fmt(v.max_flexion_deg, 0)}° · ${ext} · arc ${fmt(v.arc_deg, 0)}°` +
     (v.untrusted_share > 0 ? ` · ${fmt(100 * v.untrusted_share, 0)} % of the session untrusted, not counted` : "");
   v.repetitions.forEach((x, i) => {
     const tr = document.createElement("tr");

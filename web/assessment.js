@@ -5,7 +5,7 @@
 // the session's assessment runs, so the live list and the saved figures
 // agree), and stops by itself after the repetitions asked for. The prompts
 // follow the live angle; only the server counts.
-import { fmt } from "./words.js";
+import { count, fmt } from "./words.js";
 
 const $ = (id) => document.getElementById(id);
 const TURN_DEG = 10; // the prompt turns to "back" once the angle has come down this far from its top
@@ -70,7 +70,7 @@ export function guideRepetition(m) {
   const row = document.createElement("li");
   row.textContent = `Repetition ${m.number}: from ${fmt(rep.start_deg, 0)}° to ${fmt(rep.peak_deg, 0)}° and back to ${fmt(rep.end_deg, 0)}° (arc ${fmt(arc, 0)}°)`;
   $("ga-list").append(row);
-  if (running.found >= running.goal) finish(`Done: ${running.found} repetitions of the ${running.side} elbow.`);
+  if (running.found >= running.goal) finish(`Done: ${count(running.found, "repetition")} of the ${running.side} elbow.`);
 }
 
 async function finish(text) {

@@ -10,7 +10,7 @@
 // The DOM is built with textContent only: nothing from the server is
 // parsed as HTML.
 
-import { exerciseCounts, extensionText, fmt as fmtDecimals, movementName } from "./words.js";
+import { count, exerciseCounts, extensionText, fmt as fmtDecimals, movementName } from "./words.js";
 
 const params = new URLSearchParams(location.search);
 const ZONE = Intl.DateTimeFormat().resolvedOptions().timeZone || "local time";
@@ -180,7 +180,7 @@ async function sessionReport(id) {
   const a = s.assessment;
   const assessed = el("section", { id: "r-assessment" }, el("h2", {}, "Assessment"));
   if (a) {
-    assessed.append(el("p", { id: "r-summary" }, `${a.repetitions.length} repetitions · maximum flexion ${fmt(a.max_flexion_deg)}° · ` +
+    assessed.append(el("p", { id: "r-summary" }, `${count(a.repetitions.length, "repetition")} · maximum flexion ${fmt(a.max_flexion_deg)}° · ` +
       `${extensionText(a)} · arc ${fmt(a.arc_deg)}°` +
       (a.untrusted_share > 0.005 ? ` · ${fmt(100 * a.untrusted_share)} % of the recording untrusted, not counted` : "")));
     assessed.append(figuresTable(a, sources), repetitionsTable(a));

@@ -18,10 +18,13 @@ export function extensionText(a) {
   return a.hyperextension_deg > 0 ? `hyperextension ${fmt(a.hyperextension_deg, 0)}°` : `extension deficit ${fmt(a.extension_deficit_deg, 0)}°`;
 }
 
+/// "1 repetition", "3 repetitions".
+export const count = (n, word) => `${n} ${word}${n === 1 ? "" : "s"}`;
+
 /// A stored exercise's counts (they exist once the recording stopped).
 export function exerciseCounts(x) {
   if (x.repetitions === undefined) return "not counted (the recording did not stop normally)";
-  return `${x.repetitions} repetitions held (goal ${x.target.goal_reps})` +
+  return `${count(x.repetitions, "repetition")} held (goal ${x.target.goal_reps})` +
     (x.attempts_not_held ? `, ${x.attempts_not_held} not held long enough` : "") +
     (x.best_deg != null ? `; highest ${fmt(x.best_deg, 0)}°` : "");
 }

@@ -97,6 +97,12 @@ pub enum HubCmd {
     StopRecording {
         reply: Reply<Value>,
     },
+    /// Forget every calibration: the reference pose (the method starts
+    /// afresh) and each board's gyroscope calibration (the boards' and the
+    /// kept copies). Refused during a recording or a calibration.
+    ResetCalibration {
+        reply: Reply<()>,
+    },
     Shutdown {
         reply: oneshot::Sender<()>,
     },
@@ -475,6 +481,34 @@ impl Hub {
                         reply.send(Err(format!("unknown method `{method}` ({})", crate::pipeline::METHODS.join(", "))));
                 }
             },
+            HubCmd::ResetCalibration { reply } => {
+                if let Some(r) = &self.recording {
+                    let _ = reply.send(Err(format!("session {} is recording: stop it first", r.session_id)));
+                    return;
+                }
+                if self.reference.is_some() || self.devices.values().any(|d| d.gyro_waiter.is_some()) {
+                    let _ = reply.send(Err("a calibration is running: wait for it to end".into()));
+                    return;
+                }
+                self.reference_pairs.clear();
+                if let Some(m) = method_by_name(&self.method) {
+                    self.pipeline.method = m;
+                }
+                for d in self.devices.values_mut().filter(|d| d.kind == Some(DeviceKind::Imu)) {
+                    d.kept_calibration = None;
+                    d.status.gyro_calibration = None;
+                    let link = d.link.clone();
+                    // The board streams on with none (its Config at Start
+                    // tells the hub).
+                    tokio::spawn(async move {
+                        let _ = link.ack(|seq| Command::Stop { seq }).await;
+                        let calibration = Default::default();
+                        let _ = link.ack(|seq| Command::SetCalibration { seq, calibration }).await;
+                        let _ = link.ack(|seq| Command::Start { seq }).await;
+                    });
+                }
+                let _ = reply.send(Ok(()));
+            }
             HubCmd::MeasureFrequency { seconds, reply } => {
                 if self.frequency.is_some() {
                     let _ = reply.send(Err("a frequency measurement is already running".into()));

@@ -140,6 +140,10 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
     assert!(cal["bias_rad_s"].as_array().unwrap().iter().any(|b| b.as_f64().unwrap() != 0.0), "{cal}");
     wait_streaming(&s, 3).await;
     let session = start_recording(&s, json!({})).await;
+    // Calibration cannot be reset under a recording.
+    let (code, v) = call(&s, "POST", "/api/acquisition/reset-calibration", None).await;
+    assert_eq!(code.as_u16(), 409, "{v}");
+    assert!(v["error"].as_str().unwrap().contains("stop it first"), "{v}");
     tokio::time::sleep(Duration::from_secs(1)).await;
 
     // Unplugged for a second, then back: the server reconnects by itself.
@@ -165,6 +169,21 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
 
     let (_, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
     assert_eq!(v["status"], "completed", "a fault marks the session, it does not end it: {v}");
+    // After it, a reset forgets the gyroscope calibration (the reference
+    // pose's reset is in the browser test, which sets one).
+    let (code, v) = call(&s, "POST", "/api/acquisition/reset-calibration", None).await;
+    assert_eq!(code.as_u16(), 200, "{v}");
+    // (The status the API reads is the hub's, refreshed twice a second.)
+    let mut fore = Value::Null;
+    for _ in 0..30 {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let (_, v) = call(&s, "GET", "/api/devices", None).await;
+        fore = v["devices"].as_array().unwrap().iter().find(|d| d["role"] == "forearm").cloned().unwrap();
+        if fore["gyro_calibration"].is_null() {
+            break;
+        }
+    }
+    assert!(fore["gyro_calibration"].is_null(), "{fore}");
     let row = sqlx::query_as::<_, (String,)>("SELECT faults FROM sessions WHERE id = $1")
         .bind(session)
         .fetch_one(s.store.pool())

@@ -238,7 +238,17 @@ try {
   // Until the angle is trusted again after the replug, and then a couple of
   // repetitions more, for the session's assessment to have whole ones.
   await page.waitForFunction(() => !document.querySelector("#angle").classList.contains("provisional"), null, { timeout: 60000 });
-  await page.waitForTimeout(15000);
+  // One whole repetition trusted from end to end (above 90° and back below
+  // 15°, never grey between), for the assessment to have one after it.
+  await page.waitForFunction(() => {
+    const a = document.querySelector("#angle"), v = Number(a.textContent);
+    const w = (window.__rep ||= { peak: false });
+    if (a.classList.contains("provisional")) { w.peak = false; return false; }
+    if (v > 90) w.peak = true;
+    return w.peak && v < 15;
+  }, null, { timeout: 90000, polling: 100 });
+  check(true, "after the replug a whole repetition was trusted from end to end");
+  await page.waitForTimeout(2000);
 
   // Stop and save: the session opens with its plot.
   await page.click("#btn-stop");
@@ -258,7 +268,7 @@ try {
   await page.waitForFunction(() => document.querySelector("#sv-assessment").textContent !== "", null, { timeout: 15000 });
   const assessed = await page.textContent("#sv-assessment");
   const repRows = await page.$$eval("#sv-reps tr", (rows) => rows.map((r) => Number(r.cells[2].textContent)));
-  check(/^\d+ repetitions · maximum flexion \d+°/.test(assessed) && repRows.length >= 1 && repRows.every((p) => p > 40),
+  check(/^\d+ repetitions? · maximum flexion \d+°/.test(assessed) && repRows.length >= 1 && repRows.every((p) => p > 40),
     `the session's assessment: "${assessed}", peaks ${repRows.join(", ")}°`);
   check((await page.textContent("#sv-norms")).includes("American Academy of Orthopaedic Surgeons"), "the norms name their source");
   const listed = await page.textContent("#sessions tr:first-child td:nth-child(6)");
@@ -277,8 +287,8 @@ try {
 
   check((await page.textContent("#sv-info")).includes("left elbow, flexion–extension"), "the session says which side and movement it measured");
   const exText = await page.textContent("#sv-exercise");
-  const exMatch = exText.match(/: (\d+) repetitions held \(goal 3\)/);
-  check(exMatch && Number(exMatch[1]) >= 1, `the session keeps its exercise's counts: "${exText}"`);
+  const exMatch = exText.match(/: (\d+ repetitions?) held \(goal 3\)/);
+  check(exMatch && parseInt(exMatch[1], 10) >= 1, `the session keeps its exercise's counts: "${exText}"`);
 
   // The session's report: a page of its own, printed to PDF by the
   // browser (what "Print or save as PDF" gives), read back as text.
@@ -303,7 +313,7 @@ try {
   check(text.status === 0, `pdftotext reads the report's PDF (${text.stderr || "ok"})`);
   const maxFlex = figures[0][1];
   for (const want of ["Test patient 001", "MRN-7781", "female", "radial head fracture", "left", "flexion–extension",
-    "Maximum flexion", maxFlex, "150°", "146°", `${exMatch[1]} repetitions held (goal 3)`, "American Academy of Orthopaedic Surgeons", "Zwerus", "Therapist", "Validation against the encoder", "RMSE"]) {
+    "Maximum flexion", maxFlex, "150°", "146°", `${exMatch[1]} held (goal 3)`, "American Academy of Orthopaedic Surgeons", "Zwerus", "Therapist", "Validation against the encoder", "RMSE"]) {
     check(text.stdout.includes(want), `the PDF's text holds "${want}"`);
   }
   const pages = (spawnSync("pdfinfo", [pdf], { encoding: "utf8" }).stdout.match(/Pages:\s+(\d+)/) || [])[1];
@@ -489,6 +499,15 @@ try {
   check(/left \d+°.*right \d+°.*asymmetry \d+ % in flexion/.test(sides), `left and right compared: "${sides}"`);
   await page.locator("#progress-view").scrollIntoViewIfNeeded();
   await shot(page, "14-left-right", "the patient's page after both elbows were assessed: left and right maximum flexion and their asymmetry");
+
+  // Reset the calibration: the page says the reference pose is not set and
+  // the boards' gyroscopes are not calibrated.
+  await page.click('nav [data-nav="live"]');
+  page.once("dialog", (d) => d.accept());
+  await page.click("#btn-reset-calibration");
+  await page.waitForFunction(() => document.querySelector("#reference-state").textContent.startsWith("Reference pose: not set") &&
+    [...document.querySelectorAll("#devices tr")].filter((r) => r.textContent.includes("not calibrated")).length === 2, null, { timeout: 10000 });
+  check((await page.textContent("#message")).startsWith("Calibration reset"), "a calibration reset forgets the reference pose and both gyroscope calibrations, and says so");
 
   // Logout ends the login; a wrong password is refused with a reason.
   await page.click("#btn-logout");

@@ -130,6 +130,7 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(method))
         .routes(routes!(frequency))
         .routes(routes!(relative_calibration))
+        .routes(routes!(reset_calibration))
         .routes(routes!(start))
         .routes(routes!(stop))
         .routes(routes!(live::live))
@@ -509,6 +510,12 @@ async fn start(
     let v = s.hub.call(|reply| HubCmd::StartRecording { session: r, reply }).await.map_err(ApiError::conflict)?;
     audit::record(&s, &who, "session.record", patient, v["session_id"].as_i64(), "start").await?;
     Ok((StatusCode::CREATED, Json(v)))
+}
+
+#[utoipa::path(post, path = "/acquisition/reset-calibration", tag = "acquisition", responses((status = 200, description = "Every calibration forgotten: the reference pose and each board's gyroscope calibration", body = serde_json::Value), (status = 409, description = "A recording or a calibration is running", body = error::ErrorBody)))]
+async fn reset_calibration(State(s): State<AppState>) -> ApiResult<Json<Value>> {
+    s.hub.call(|reply| HubCmd::ResetCalibration { reply }).await.map_err(ApiError::conflict)?;
+    Ok(Json(json!({ "reset": true })))
 }
 
 #[utoipa::path(post, path = "/acquisition/stop", tag = "acquisition", responses((status = 200, description = "The session, flushed and closed", body = serde_json::Value), (status = 409, description = "Not recording", body = error::ErrorBody)))]
