@@ -262,32 +262,54 @@ function showMessage(text, bad = false) {
   $("message").textContent = text;
   $("message").classList.toggle("bad", bad);
 }
+/// What concerns no one form and must be seen in any view (the server not
+/// answering; an error of an action outside the live view that has no line
+/// of its own); cleared by the next request that gets an answer.
+function showNotice(text) {
+  $("notice").textContent = text;
+  $("notice").hidden = !text;
+}
 
 class HttpError extends Error {
   constructor(status, message) { super(message); this.status = status; }
 }
 /// Every request goes through here: errors are shown, a 401 brings the
 /// login back (the page stays as it is behind it).
-async function call(method, path, body) {
+/// A request; a refusal is shown at `saidAt` (the id of the line under the
+/// form it concerns) or, without one, in the page's message line.
+async function call(method, path, body, saidAt) {
   let r;
   try {
     r = await fetch(path, {
       method, headers: { "content-type": "application/json" }, body: body === undefined ? undefined : JSON.stringify(body),
     });
   } catch {
-    showMessage("The Gonio server does not answer: check that it is running on this computer (the recording, if any, goes on there).", true);
+    showNotice("The Gonio server does not answer: check that it is running on this computer (the recording, if any, goes on there).");
     throw new HttpError(0, "no answer");
   }
   const v = await r.json().catch(() => ({}));
+  if (!$("notice").hidden) showNotice("");
   if (r.status === 401) { showGate("Your login has ended; log in again."); throw new HttpError(401, v.error); }
-  if (!r.ok) { showMessage(v.error || `error ${r.status}`, true); throw new HttpError(r.status, v.error || String(r.status)); }
+  if (!r.ok) {
+    const why = v.error || `the server refused (${r.status})`;
+    if (saidAt) say(saidAt, why, true);
+    else if (route.view === "live") showMessage(why, true);
+    else showNotice(why);
+    throw new HttpError(r.status, why);
+  }
   return v;
 }
 // An error a request met is shown where it happened (above); a handler
 // that does not catch it has nothing more to do, and the page no longer
 // reports it as an uncaught error.
 window.addEventListener("unhandledrejection", (e) => { if (e.reason instanceof HttpError) e.preventDefault(); });
-const post = (path, body) => call("POST", path, body || {});
+const post = (path, body, saidAt) => call("POST", path, body || {}, saidAt);
+/// What a form's action did, on the line under it: an error in red, and
+/// gone (or replaced) once the action succeeds.
+function say(id, text, bad = false) {
+  $(id).textContent = text;
+  $(id).classList.toggle("bad", bad);
+}
 const getJson = (path) => call("GET", path);
 
 $("btn-frequency").onclick = async () => {
@@ -526,6 +548,7 @@ function onRoute(route) {
 }
 
 async function openSession(id) {
+  if (id !== openId) say("sv-said", "");
   openId = id;
   const [s, sum, res] = await Promise.all([
     getJson(`/api/sessions/${id}`), getJson(`/api/sessions/${id}/summary`), getJson(`/api/sessions/${id}/results`),
@@ -618,22 +641,22 @@ $("sv-save").onclick = async () => {
   try {
     // The version this page loaded: if someone saved in between, the
     // server refuses and we show theirs instead of overwriting it.
-    const s = await call("PUT", `/api/sessions/${openId}`, { notes, version: openVersion });
+    const s = await call("PUT", `/api/sessions/${openId}`, { notes, version: openVersion }, "sv-said");
     openVersion = s.version;
-    showMessage(`Notes of session ${openId} saved.`);
+    say("sv-said", `Notes of session ${openId} saved.`);
   } catch (e) {
     if (e.status !== 409) return;
     const s = await getJson(`/api/sessions/${openId}`);
     openVersion = s.version;
     $("sv-notes").value = s.notes;
-    showMessage(`Someone else changed session ${openId} meanwhile; their notes are shown now. Yours were: “${notes}”. Edit and save again.`, true);
+    say("sv-said", `Someone else changed session ${openId} meanwhile; their notes are shown now. Yours were: “${notes}”. Edit and save again.`, true);
   }
 };
 $("sv-validate").onclick = async () => {
   if (openId === null) return;
   const id = openId;
   try {
-    await post(`/api/sessions/${id}/validate`);
+    await post(`/api/sessions/${id}/validate`, {}, "sv-validation");
   } catch (e) {
     // A refusal says why (no trusted samples, streams not aligned): next
     // to the results it is about, not a score of zero.
@@ -695,8 +718,9 @@ async function loadTokens() {
 }
 $("btn-token").onclick = async () => {
   const name = $("token-name").value.trim();
-  if (!name) { showMessage("Give the token a name (what it is for).", true); return; }
-  const t = await post("/api/tokens", { name });
+  if (!name) { say("token-said", "Give the token a name (what it is for) first.", true); return; }
+  const t = await post("/api/tokens", { name }, "token-said");
+  say("token-said", `Token “${name}” created.`);
   $("token-secret").textContent = t.token;
   $("token-new").hidden = false;
   $("token-name").value = "";
@@ -708,9 +732,9 @@ $("tokens").onclick = async (e) => {
   loadTokens();
 };
 $("btn-password").onclick = async () => {
-  await call("PUT", "/api/me/password", { current: $("pw-current").value, new: $("pw-new").value });
+  await call("PUT", "/api/me/password", { current: $("pw-current").value, new: $("pw-new").value }, "pw-said");
   $("pw-current").value = $("pw-new").value = "";
-  showMessage("Password changed; your other logins have ended.");
+  say("pw-said", "Password changed; your other logins have ended.");
 };
 
 async function loadUsers() {
@@ -723,24 +747,26 @@ async function loadUsers() {
 $("users").onclick = async (e) => {
   const unlock = e.target.dataset.unlock;
   if (unlock) {
-    const v = await post(`/api/users/${unlock}/unlock`);
-    showMessage(v.addresses ? `Unlocked: ${v.addresses} computer(s) may try again now.` : "Nothing was waiting for this account.");
+    const v = await post(`/api/users/${unlock}/unlock`, {}, "nu-said");
+    say("nu-said", v.addresses ? `Unlocked: ${v.addresses} computer(s) may try again now.` : "Nothing was waiting for this account.");
     return;
   }
   const id = e.target.dataset.user;
   if (!id) return;
-  await call("PUT", `/api/users/${id}`, { disabled: e.target.dataset.disable === "true" });
+  await call("PUT", `/api/users/${id}`, { disabled: e.target.dataset.disable === "true" }, "nu-said");
   loadUsers();
 };
 $("btn-add-user").onclick = async () => {
-  const u = await post("/api/users", { username: $("nu-name").value.trim(), password: $("nu-password").value, role: $("nu-role").value });
+  const u = await post("/api/users", { username: $("nu-name").value.trim(), password: $("nu-password").value, role: $("nu-role").value }, "nu-said");
   $("nu-name").value = $("nu-password").value = "";
-  showMessage(`Account ${u.username} (${u.role}) created.`);
+  say("nu-said", `Account ${u.username} (${u.role}) created.`);
   loadUsers();
 };
 async function loadAudit() {
   const pid = $("audit-patient").value.trim();
-  const v = await getJson(`/api/audit?limit=100${pid ? `&patient_id=${encodeURIComponent(pid)}` : ""}`);
+  if (pid && !/^\d+$/.test(pid)) { say("audit-said", "A patient id is a number (see the sessions list).", true); return; }
+  const v = await call("GET", `/api/audit?limit=100${pid ? `&patient_id=${pid}` : ""}`, undefined, "audit-said");
+  say("audit-said", "");
   fill($("audit"), v.items.map((a) => h("tr", {},
     [localTime(a.at), a.username, a.action, a.patient_id ?? "–", a.session_id ?? "–", a.detail].map((c) => h("td", {}, c)))));
 }

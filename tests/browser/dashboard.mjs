@@ -382,10 +382,10 @@ try {
   // Browser A saves first; browser B, which loaded the same version, is told.
   await page.fill("#sv-notes", "from browser A");
   await page.click("#sv-save");
-  await page.waitForFunction(() => document.querySelector("#message").textContent.includes("saved"));
+  await page.waitForFunction(() => document.querySelector("#sv-said").textContent.includes("saved"));
   await page2.fill("#sv-notes", "from browser B");
   await page2.click("#sv-save");
-  await page2.waitForFunction(() => document.querySelector("#message").textContent.includes("Someone else changed"));
+  await page2.waitForFunction(() => document.querySelector("#sv-said").textContent.includes("Someone else changed"));
   check((await page2.inputValue("#sv-notes")) === "from browser A", "browser B is refused and shown browser A's notes, nothing overwritten");
   // A script edits through the API at the same time as browser B saves again.
   const apiLogin = await fetch(`${base}/api/login`, {
@@ -399,10 +399,10 @@ try {
     }),
     (async () => { await page2.fill("#sv-notes", "from browser B, again"); await page2.click("#sv-save"); })(),
   ]);
-  await page2.waitForFunction(() => /saved|Someone else changed/.test(document.querySelector("#message").textContent) &&
-    !document.querySelector("#message").textContent.includes("their notes are shown now. Yours were: “from browser B”"));
+  await page2.waitForFunction(() => /saved|Someone else changed/.test(document.querySelector("#sv-said").textContent) &&
+    !document.querySelector("#sv-said").textContent.includes("their notes are shown now. Yours were: “from browser B”"));
   const finalNotes = (await (await fetch(`${base}/api/sessions/${sessionId}`, { headers: { cookie: apiCookie } })).json()).notes;
-  const bMessage = await page2.textContent("#message");
+  const bMessage = await page2.textContent("#sv-said");
   const bWon = bMessage.includes("saved");
   check((apiPut.status === 200) !== bWon && finalNotes === (bWon ? "from browser B, again" : "from the API"),
     `browser B and the API saved at once: exactly one won (API ${apiPut.status}, browser B "${bMessage.slice(0, 40)}…", stored "${finalNotes}")`);
@@ -466,8 +466,42 @@ try {
   await page.setViewportSize({ width: 1366, height: 900 });
   await page.click('nav [data-nav="account"]');
   await accessible(page, "the account view (an admin's)");
+  // The account view's errors show under the form they concern, in words,
+  // not in the page's message line; a success replaces them.
+  const messageBefore = await page.textContent("#message");
+  await page.fill("#token-name", "");
+  await page.click("#btn-token");
+  check((await page.textContent("#token-said")).startsWith("Give the token a name"), "a token without a name says so under the token form");
+  await page.fill("#token-name", "nightly export");
+  await page.click("#btn-token");
+  await page.waitForFunction(() => document.querySelector("#token-said").textContent.startsWith("Token “nightly export” created"));
+  check(!(await page.getAttribute("#token-said", "class")).includes("bad"), "and the error is replaced once a token is created");
+  await page.fill("#pw-current", "not my password");
+  await page.fill("#pw-new", "another-long-pass-1");
+  await page.click("#btn-password");
+  await page.waitForFunction(() => document.querySelector("#pw-said").textContent !== "");
+  const pwSaid = await page.textContent("#pw-said");
+  check(/password/i.test(pwSaid) && !/^error \d/.test(pwSaid), `a wrong current password is refused under the password form: "${pwSaid}"`);
+  await page.fill("#nu-name", "short-pass");
+  await page.fill("#nu-password", "short");
+  await page.click("#btn-add-user");
+  await page.waitForFunction(() => document.querySelector("#nu-said").textContent !== "");
+  check(/characters|password/i.test(await page.textContent("#nu-said")), `a too-short password for a new account is refused under that form: "${await page.textContent("#nu-said")}"`);
+  await page.fill("#audit-patient", "twelve");
+  await page.click("#btn-audit");
+  check((await page.textContent("#audit-said")).includes("is a number"), "an audit filter that is not a patient id says so under it");
+  await page.fill("#audit-patient", "");
+  check((await page.textContent("#message")) === messageBefore, "none of them went to the page's message line");
+  // A request the server never answers (the connection refused): said at
+  // the top of whatever view is shown, and gone once the server answers.
+  await page.route("**/api/audit**", (r) => r.abort("connectionrefused"));
+  await page.click("#btn-audit");
+  await page.waitForSelector("#notice:not([hidden])");
+  check((await page.textContent("#notice")).includes("does not answer"), `a server that does not answer is said so in the account view: "${(await page.textContent("#notice")).slice(0, 50)}…"`);
+  await page.unroute("**/api/audit**");
   await page.click("#btn-audit");
   await page.waitForFunction(() => document.querySelector("#audit").textContent.includes("session.update"));
+  check(await page.$eval("#notice", (e) => e.hidden), "the notice is gone once the server answers again");
   const audit = await page.textContent("#audit");
   check(audit.includes("therapist2") && audit.includes("session.export") && audit.includes("patient.create"),
     "the audit log lists the views, exports and edits with who made them");
