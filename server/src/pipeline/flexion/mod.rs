@@ -664,10 +664,10 @@ impl JointMethod for Flexion {
         // After a board's restart: the new fit is still being checked
         // against the carried angle, or it took over with a heading no
         // movement can confirm (the axis too upright, the gap hid movement:
-        // `Carry::bias_deg` above what is ever trusted) — then only a new
+        // `Carry::bias_deg` with the floor above what is ever trusted) — then only a new
         // reference pose can make the angle known again.
         let restart = match self.carry {
-            Some(c) if c.bias_deg > MAX_TRUSTED_DEG => Some("unrecoverable"),
+            Some(c) if c.bias_deg.hypot(carry::FLOOR_DEG) > MAX_TRUSTED_DEG => Some("unrecoverable"),
             Some(_) if self.converged_after_s.is_none() || self.on_probation() => Some("checking"),
             _ => None,
         };
