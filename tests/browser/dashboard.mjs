@@ -238,17 +238,23 @@ try {
   // Until the angle is trusted again after the replug, and then a couple of
   // repetitions more, for the session's assessment to have whole ones.
   await page.waitForFunction(() => !document.querySelector("#angle").classList.contains("provisional"), null, { timeout: 60000 });
-  // One whole repetition trusted from end to end (above 90° and back below
-  // 15°, never grey between), for the assessment to have one after it.
+  // One whole repetition trusted from end to end, for the assessment to
+  // have one after it: from below 15° up past 90°, back below 15°, and on
+  // into the next (which confirms the return: the repetition finder takes a
+  // turning point only once the angle has left it by 10°), never grey
+  // between. (Trust that began half way up, or a stop at the bottom, left
+  // a CI run with no whole repetition to assess.)
   await page.waitForFunction(() => {
     const a = document.querySelector("#angle"), v = Number(a.textContent);
-    const w = (window.__rep ||= { peak: false });
-    if (a.classList.contains("provisional")) { w.peak = false; return false; }
-    if (v > 90) w.peak = true;
-    return w.peak && v < 15;
-  }, null, { timeout: 90000, polling: 100 });
+    const w = (window.__rep ||= { stage: 0 });
+    if (a.classList.contains("provisional")) { w.stage = 0; return false; }
+    if (w.stage === 0 && v < 15) w.stage = 1;
+    else if (w.stage === 1 && v > 90) w.stage = 2;
+    else if (w.stage === 2 && v < 15) w.stage = 3;
+    else if (w.stage === 3 && v > 35) return true;
+    return false;
+  }, null, { timeout: 120000, polling: 100 });
   check(true, "after the replug a whole repetition was trusted from end to end");
-  await page.waitForTimeout(2000);
 
   // Stop and save: the session opens with its plot.
   await page.click("#btn-stop");
