@@ -49,19 +49,21 @@ export function go(hash) {
 
 /// On a phone a table becomes a list of cards (web/style.css); each cell
 /// then says which column it is, from the table's own header — kept as the
-/// rows are rebuilt.
+/// rows are rebuilt. Each table body is watched for its rows alone: the
+/// whole page would wake the labelling on every live angle's text.
 export function labelTableCells(root = document.querySelector("main")) {
-  const label = () => {
-    for (const table of root.querySelectorAll("table")) {
-      const heads = [...table.querySelectorAll("thead th")].map((th) => th.textContent.trim());
-      for (const tr of table.querySelectorAll("tbody tr")) {
+  for (const table of root.querySelectorAll("table")) {
+    const heads = [...table.querySelectorAll("thead th")].map((th) => th.textContent.trim());
+    const body = table.tBodies[0];
+    if (!body || !heads.some(Boolean)) continue;
+    const label = () => {
+      for (const tr of body.rows) {
         [...tr.cells].forEach((td, i) => {
-          const h = heads[i];
-          if (h && td.dataset.label !== h) td.dataset.label = h;
+          if (heads[i] && td.dataset.label !== heads[i]) td.dataset.label = heads[i];
         });
       }
-    }
-  };
-  new MutationObserver(label).observe(root, { childList: true, subtree: true });
-  label();
+    };
+    new MutationObserver(label).observe(body, { childList: true });
+    label();
+  }
 }

@@ -14,7 +14,7 @@ use gonio_firmware::fusion::Algorithm;
 
 use crate::pipeline::flexion::wrap_deg;
 use crate::pipeline::JointSample;
-use crate::validation::{joint_angles, read_angle_csv, read_imu_csv};
+use crate::validation::{read_angle_csv, read_imu_csv};
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Score {
@@ -128,12 +128,22 @@ pub fn reference_glitches(reference: &[(f64, f64)]) -> Vec<bool> {
 /// reference pose; the optical reference, relative to its mean there, with
 /// the sign that fits (its sign is arbitrary, see the data's README).
 pub fn score_hinge(dir: &Path, algorithm: Algorithm) -> Result<Score, String> {
+    score_hinge_replugged(dir, algorithm, None)
+}
+
+/// [`score_hinge`] with the forearm board replugged once.
+pub fn score_hinge_replugged(
+    dir: &Path,
+    algorithm: Algorithm,
+    replug: Option<crate::validation::Replug>,
+) -> Result<Score, String> {
     const REST_S: f64 = 0.8;
     let name = dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let upper = read_imu_csv(&dir.join("upper.csv"))?;
     let forearm = read_imu_csv(&dir.join("forearm.csv"))?;
     let reference = read_angle_csv(&dir.join("reference.csv"))?;
-    let run = joint_angles(&upper, &forearm, algorithm, "flexion", REST_S).map_err(|e| format!("{name}: {e}"))?;
+    let run = crate::validation::joint_angles_replugged(&upper, &forearm, algorithm, "flexion", REST_S, replug)
+        .map_err(|e| format!("{name}: {e}"))?;
     let glitch = reference_glitches(&reference);
     let at_rest: Vec<f64> = reference.iter().filter(|r| r.0 < REST_S).map(|r| r.1).collect();
     if at_rest.is_empty() {

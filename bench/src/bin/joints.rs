@@ -116,11 +116,21 @@ fn trace(seed: u64, method: &str) {
     println!("{sc:?}");
     let rec = record(seed, sc, host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
     let run = gonio::joint_accuracy::recording_run(&rec, options().algorithm, method).unwrap_or_else(|e| panic!("{e}"));
-    let mut next = 0.0;
-    for j in &run.samples {
+    print_trace(&rec, run.samples.iter(), 0.5);
+    println!("{}", run.status);
+}
+
+/// One line per `every` seconds: truth, angle, uncertainty, trust, Euler.
+fn print_trace<'a>(
+    rec: &gonio::sim::record::Recording,
+    samples: impl Iterator<Item = &'a gonio::pipeline::JointSample>,
+    every: f64,
+) {
+    let mut next = f64::MIN;
+    for j in samples {
         if j.t >= next {
-            next += 0.5;
-            let truth = gonio::joint_accuracy::recording_truth(&rec, j.t);
+            next = j.t + every;
+            let truth = gonio::joint_accuracy::recording_truth(rec, j.t);
             println!(
                 "{:7.2} truth {:>7} angle {:7.2} ± {:5.2} {} euler [{:6.1} {:6.1}]",
                 j.t,
@@ -133,7 +143,6 @@ fn trace(seed: u64, method: &str) {
             );
         }
     }
-    println!("{}", run.status);
 }
 
 fn split(label: &str, first_seed: u64, n: usize, method: &str) {
@@ -191,7 +200,7 @@ fn split(label: &str, first_seed: u64, n: usize, method: &str) {
 /// worst trusted error after it. Seed 0 is `gonio serve --simulate`'s
 /// subject (seed 1, the thesis' protocol); others are the widened cohort's.
 fn replug(seeds: &[u64]) {
-    use gonio::joint_accuracy::{recording_run_replugged, recording_truth, worst_trusted_after};
+    use gonio::joint_accuracy::{recording_run_replugged, worst_trusted_after};
     println!(
         "| session | replug at s | trusted again after s | trusted in the minute after | worst trusted error after ° |"
     );
@@ -230,21 +239,7 @@ fn replug(seeds: &[u64]) {
                 .and_then(|v| v.parse::<f64>().ok())
                 .is_some_and(|v| (v - at).abs() < 0.5)
             {
-                let mut next = at - 5.0;
-                for j in run.samples.iter().filter(|j| j.t >= at - 5.0 && j.t < back + 60.0) {
-                    if j.t >= next {
-                        next += 0.25;
-                        let truth = recording_truth(&rec, j.t);
-                        println!(
-                            "{:7.2} truth {:>7} angle {:7.2} ± {:5.2} {}",
-                            j.t,
-                            truth.map_or("–".into(), |v| format!("{v:.2}")),
-                            j.angle_deg,
-                            j.uncertainty_deg.unwrap_or(f64::NAN),
-                            if j.trusted() { "trusted" } else { "-------" }
-                        );
-                    }
-                }
+                print_trace(&rec, run.samples.iter().filter(|j| j.t >= at - 5.0 && j.t < back + 60.0), 0.25);
             }
             match first {
                 Some(f) => firsts.push(f),
@@ -267,6 +262,37 @@ fn replug(seeds: &[u64]) {
         q(0.9),
         firsts.last().copied().unwrap_or(f64::NAN)
     );
+}
+
+/// The real hinge recordings with the forearm board replugged (1.5 s)
+/// at every 5 s from 10 s to 45 s: each run's trusted RMSE and untrusted
+/// share against the same recording without a replug. The recordings
+/// have no replug of their own; this is the real sensors' data under the
+/// replug the simulated sweep models.
+fn replug_hinge(dir: &std::path::Path) {
+    use gonio::joint_accuracy::score_hinge_replugged;
+    println!("| recording | replug at s | trusted RMSE ° | untrusted | without a replug: trusted RMSE °, untrusted |");
+    println!("|---|---|---|---|---|");
+    let mut worst = 0.0f64;
+    for d in hinge_trials(dir).unwrap_or_else(|e| panic!("{e}")) {
+        let plain = score_hinge_replugged(&d, options().algorithm, None).unwrap_or_else(|e| panic!("{e}"));
+        let mut at = 10.0;
+        while at <= 45.0 {
+            let r = gonio::validation::Replug { at_s: at, gap_s: 1.5 };
+            let s = score_hinge_replugged(&d, options().algorithm, Some(r)).unwrap_or_else(|e| panic!("{e}"));
+            let t = s.rmse_trusted_deg.unwrap_or(f64::NAN);
+            worst = worst.max(t);
+            println!(
+                "| {} | {at:.0} | {t:.2} | {:.0} % | {:.2}, {:.0} % |",
+                s.name,
+                100.0 * s.untrusted_share,
+                plain.rmse_trusted_deg.unwrap_or(f64::NAN),
+                100.0 * plain.untrusted_share
+            );
+            at += 5.0;
+        }
+    }
+    println!("\nworst trusted RMSE of a replugged recording: {worst:.2}°");
 }
 
 fn main() {
@@ -292,6 +318,9 @@ fn main() {
     if part == "trace" {
         let method = args.get(2).map_or("flexion", String::as_str);
         return trace(args.get(1).and_then(|a| a.parse().ok()).expect("trace SEED [METHOD]"), method);
+    }
+    if part == "replug-hinge" {
+        return replug_hinge(&args.get(1).map(Into::into).unwrap_or_else(hinge_dir));
     }
     if part == "replug" {
         let seeds: Vec<u64> = args[1..].iter().map(|a| a.parse().expect("replug SEED…")).collect();
