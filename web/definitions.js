@@ -13,3 +13,17 @@ export async function loadDefinitions(getJson) {
 export const isTrusted = (flags) => !(flags & defs.joint_flags.untrusted);
 /// A joint sample measured from a reference pose.
 export const isReferenced = (flags) => !!(flags & defs.joint_flags.referenced);
+
+/// A select's options from one of the server's vocabularies (its
+/// `definitions` list), each shown by `text(value)`; the choice made is
+/// kept when it is still one of them.
+export function fillOptions(select, values, text) {
+  const keep = select.value;
+  select.replaceChildren(...values.map((v) => {
+    const o = document.createElement("option");
+    o.value = v;
+    o.textContent = text(v);
+    return o;
+  }));
+  if (values.includes(keep)) select.value = keep;
+}

@@ -32,3 +32,6 @@ export function emptyRow(columns, text) {
 function nodes(children) {
   return children.flat(Infinity).filter((c) => c != null && c !== false).map((c) => (c instanceof Node ? c : String(c)));
 }
+
+/// The page's element of this id.
+export const $ = (id) => document.getElementById(id);

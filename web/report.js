@@ -10,23 +10,11 @@
 // The DOM is built with textContent only: nothing from the server is
 // parsed as HTML.
 
-import { count, exerciseCounts, extensionText, fmt as fmtDecimals, movementName } from "./words.js";
+import { count, exerciseCounts, extensionText, fmt as fmtDecimals, localTime, movementName, TIME_ZONE as ZONE } from "./words.js";
+import { h as el } from "./dom.js";
 
 const params = new URLSearchParams(location.search);
-const ZONE = Intl.DateTimeFormat().resolvedOptions().timeZone || "local time";
 const SVG_NS = "http://www.w3.org/2000/svg";
-
-function el(tag, attrs = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (v !== undefined && v !== null) e.setAttribute(k, v);
-  }
-  for (const c of children.flat(Infinity)) {
-    if (c === null || c === undefined || c === false) continue;
-    e.append(typeof c === "string" ? document.createTextNode(c) : c);
-  }
-  return e;
-}
 
 function svg(tag, attrs = {}, ...children) {
   const e = document.createElementNS(SVG_NS, tag);
@@ -38,11 +26,7 @@ function svg(tag, attrs = {}, ...children) {
 /// Whole degrees unless said otherwise.
 const fmt = (v, d = 0) => fmtDecimals(v, d);
 
-const local = (iso, time = true) => {
-  const d = new Date(iso);
-  if (Number.isNaN(d.getTime())) return iso || "–";
-  return time ? d.toLocaleString([], { dateStyle: "long", timeStyle: "short" }) : d.toLocaleDateString([], { dateStyle: "medium" });
-};
+const local = (iso, time = true) => localTime(iso, time, "long");
 
 async function getJson(path) {
   const r = await fetch(path);

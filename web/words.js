@@ -28,3 +28,28 @@ export function exerciseCounts(x) {
     (x.attempts_not_held ? `, ${x.attempts_not_held} not held long enough` : "") +
     (x.best_deg != null ? `; highest ${fmt(x.best_deg, 0)}°` : "");
 }
+
+/// The zone the browser shows times in, said beside them: stored times are
+/// UTC (RFC 3339), people read their own clock's.
+export const TIME_ZONE = Intl.DateTimeFormat().resolvedOptions().timeZone || "local time";
+
+/// A stored time in the browser's zone ("–" for none); `dateStyle` "long"
+/// on paper, "medium" on screen.
+export function localTime(iso, withTime = true, dateStyle = "medium") {
+  if (!iso) return "–";
+  const d = new Date(iso);
+  if (Number.isNaN(d.getTime())) return iso;
+  return withTime ? d.toLocaleString([], { dateStyle, timeStyle: "short" }) : d.toLocaleDateString([], { dateStyle: "medium" });
+}
+
+// The labels of the server's vocabularies (GET /api/definitions gives the
+// values; a value with no label here is shown as it is).
+const LABELS = {
+  sexes: { unspecified: "not recorded" },
+  algorithms: { gonio: "Gonio (default)", madgwick: "Madgwick", complementary: "Complementary", ekf: "EKF" },
+  methods: { flexion: "Flexion (anatomical, drift-free)", total: "Total (thesis)" },
+  movements: MOVEMENT,
+};
+/// How one value of a vocabulary (`sexes`, `sides`, `movements`,
+/// `methods`, `algorithms`) is shown.
+export const label = (vocabulary, value) => (LABELS[vocabulary] || {})[value] || value;

@@ -533,6 +533,15 @@ impl Hub {
                     let _ = reply.send(Err(format!("session {} is already recording", r.session_id)));
                     return;
                 }
+                // A recording begun while the reference pose is being taken
+                // would start with angles from no reference, and the pose
+                // itself may be spoiled by the patient starting to move.
+                if self.reference.is_some() {
+                    let _ = reply.send(Err(
+                        "a relative calibration is running: wait until it ends, then start the recording".into(),
+                    ));
+                    return;
+                }
                 // A recording is labelled with what actually runs, whatever
                 // the request said.
                 session.algorithm = self.algorithm.name().into();

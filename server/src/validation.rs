@@ -423,6 +423,8 @@ pub fn validate_folder(dir: &Path, algorithm: Algorithm, method: &str, rest_s: f
     Ok(f)
 }
 
+const NO_REPETITION: &str = "the encoder shows no repetition of at least 30° (did the elbow move?): nothing to score";
+
 /// The analysis of joint angles `(t, degrees, trusted)` against the
 /// encoder `(t, degrees)`. All samples decide the encoder's lag; only
 /// trusted ones count in the figures. Refused, with the reason, when the
@@ -434,6 +436,12 @@ pub fn analyse(
     method: &str,
     time_base: TimeBase,
 ) -> Result<SessionFigures, String> {
+    // With no movement there is nothing to score, and nothing to measure a
+    // lag on (cross-correlating two flat lines finds any lag at all): say
+    // that, not that the streams are misaligned.
+    if segment(encoder, 30.0, 2.5).is_empty() {
+        return Err(NO_REPETITION.into());
+    }
     // The lag is measured on the values the method stands by: an untrusted
     // stretch (a board's restart being relearned) is off by degrees, and
     // the cross-correlation would read that as a lag.
@@ -463,7 +471,7 @@ pub fn analyse(
     let shifted: Vec<(f64, f64)> = encoder.iter().map(|&(t, a)| (t + shift, a)).collect();
     let reps = segment(&shifted, 30.0, 2.5);
     if reps.is_empty() {
-        return Err("the encoder shows no repetition of at least 30°: nothing to score".into());
+        return Err(NO_REPETITION.into());
     }
     let (mut total, mut untrusted) = (0usize, 0usize);
     // imu is in time order: a repetition's samples are one slice of it.
@@ -689,6 +697,18 @@ mod tests {
         assert_eq!(f.max_error_deg, 3.0);
         // Correlation of (1,2,3) with (0,0,6): 6/(√2·√24) = 0.866…
         assert!((f.correlation - 0.866_025_403_784).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_session_without_movement_is_refused_as_such_not_as_misaligned() {
+        // The encoder and the angle at rest, with a little noise each: any
+        // lag fits them equally badly.
+        let still: Vec<(f64, f64)> =
+            (0..1000).map(|i| (i as f64 / 104.0, 0.3 * ((i * 7919) % 13) as f64 / 13.0)).collect();
+        let imu: Vec<(f64, f64, bool)> = still.iter().map(|&(t, a)| (t, a * 0.5, true)).collect();
+        let e =
+            analyse(&imu, &still, "gonio", "flexion", TimeBase::Shared { max_lag_s: MAX_SESSION_LAG_S }).unwrap_err();
+        assert!(e.contains("no repetition") && !e.contains("aligned"), "{e}");
     }
 
     #[test]

@@ -1,18 +1,26 @@
-//! The dashboard in a real browser: runs `tests/browser/dashboard.mjs`
+//! The dashboard in a real browser: runs the scripts in `tests/browser/`
 //! (Playwright driving Debian's Chromium) against this build's
-//! `gonio serve --simulate`. It needs `node`, `tests/browser/node_modules`
-//! (`npm ci` there), `/usr/bin/chromium` and `pdftotext` (Debian's
-//! poppler-utils, to read the printed report back); without them it says so and
-//! passes locally, but fails under CI (`CI=true`), where `.ci/run` installs
-//! them. Screenshots go to `$SCREENSHOTS` (default `target/screenshots`).
+//! `gonio serve --simulate`: `dashboard.mjs`, a therapist's whole day at a
+//! desktop's width, and `widths.mjs`, setup to export at 390, 768, 1024 and
+//! 1440 px with every error case next to its field. They need `node`,
+//! `tests/browser/node_modules` (`npm ci` there), `/usr/bin/chromium` and
+//! `pdftotext` (Debian's poppler-utils, to read the printed report back);
+//! without them they say so and pass locally, but fail under CI
+//! (`CI=true`), where `.ci/run` installs them. Screenshots go to
+//! `$SCREENSHOTS` (default `target/screenshots`).
 
 use std::path::Path;
 use std::process::Command;
+use std::sync::Mutex;
 
-#[test]
-fn the_dashboard_end_to_end_in_chromium() {
+/// One script at a time: each runs a simulated server and a browser, and
+/// two at once on a 2-core machine slow the live angle's convergence past
+/// the scripts' waits.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn run(script: &str) {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let script = root.join("tests/browser/dashboard.mjs");
     let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
     let missing: Vec<&str> = [
         (Command::new("node").arg("--version").output().is_err(), "node"),
@@ -30,11 +38,21 @@ fn the_dashboard_end_to_end_in_chromium() {
     }
     let shots = std::env::var("SCREENSHOTS").unwrap_or_else(|_| root.join("target/screenshots").display().to_string());
     let status = Command::new("node")
-        .arg(&script)
+        .arg(root.join("tests/browser").join(script))
         .env("GONIO_BIN", env!("CARGO_BIN_EXE_gonio"))
         .env("SCREENSHOTS", &shots)
         .env("CHROMIUM", &chromium)
         .status()
         .expect("node runs");
-    assert!(status.success(), "the browser tests failed (output above; screenshots in {shots})");
+    assert!(status.success(), "{script} failed (output above; screenshots in {shots})");
+}
+
+#[test]
+fn the_dashboard_end_to_end_in_chromium() {
+    run("dashboard.mjs");
+}
+
+#[test]
+fn setup_to_export_at_a_phones_a_tablets_a_laptops_and_a_desktops_width() {
+    run("widths.mjs");
 }

@@ -48,9 +48,16 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
         assert!((r / 104.0 - 1.0).abs() < 0.016, "{b}");
     }
 
-    // Relative calibration over a still period.
-    let (st, v) = call(&s, "POST", "/api/acquisition/relative-calibration", Some(json!({ "seconds": 3 }))).await;
+    // Relative calibration over a still period; a recording asked for
+    // meanwhile is refused, and says why.
+    let ((st, v), (start_st, start_v)) =
+        tokio::join!(call(&s, "POST", "/api/acquisition/relative-calibration", Some(json!({ "seconds": 3 }))), async {
+            tokio::time::sleep(Duration::from_millis(500)).await;
+            call(&s, "POST", "/api/acquisition/start", Some(json!({}))).await
+        });
     assert_eq!(st, StatusCode::OK, "{v}");
+    assert_eq!(start_st, StatusCode::CONFLICT, "{start_v}");
+    assert!(start_v["error"].as_str().unwrap().contains("relative calibration is running"), "{start_v}");
     assert!(v["offset_deg"].as_f64().is_some());
 
     // A real WebSocket client watches while we record.

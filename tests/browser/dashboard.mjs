@@ -9,90 +9,35 @@
 // and a wrong password. Screenshots go to $SCREENSHOTS (printed at the end).
 //
 //   GONIO_BIN=target/debug/gonio node tests/browser/dashboard.mjs
-import { spawn, spawnSync } from "node:child_process";
-import { mkdtempSync, mkdirSync, readFileSync, rmSync } from "node:fs";
-import { createServer } from "node:net";
+import { spawnSync } from "node:child_process";
+import { mkdtempSync, readFileSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
-import { dirname, join, resolve } from "node:path";
-import { fileURLToPath } from "node:url";
-import { chromium } from "playwright-core";
+import { join } from "node:path";
+import { accessible, check, fitsWidth, launchBrowser, shot, shotNames, shots, startServer, step } from "./lib.mjs";
 
-const bin = resolve(process.env.GONIO_BIN || "target/debug/gonio");
-const shots = resolve(process.env.SCREENSHOTS || "target/screenshots");
-const browserPath = process.env.CHROMIUM || "/usr/bin/chromium";
-mkdirSync(shots, { recursive: true });
 const work = mkdtempSync(join(tmpdir(), "gonio-browser-"));
-
-const step = (s) => console.log(`[browser] ${new Date().toISOString().slice(11, 19)} ${s}`);
-function check(cond, what) {
-  if (!cond) throw new Error(`check failed: ${what}`);
-  step(`ok: ${what}`);
-}
-
-const freePort = () => new Promise((res) => {
-  const s = createServer();
-  s.listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => res(p)); });
-});
-
-const port = await freePort();
-const base = `http://127.0.0.1:${port}`;
-step(`starting ${bin} serve --simulate on ${base}`);
-const server = spawn(bin, ["serve", "--simulate", "--bind", `127.0.0.1:${port}`, "--db", join(work, "gonio.db")], {
-  stdio: ["ignore", "pipe", "pipe"],
-});
-let serverLog = "";
-server.stdout.on("data", (d) => (serverLog += d));
-server.stderr.on("data", (d) => (serverLog += d));
+const srv = await startServer(work);
+const { base, proc: server } = srv;
 
 let browser, page;
-// axe-core (npm, MPL-2.0) run inside the page: no serious or critical
-// accessibility violation in any view the test passes through.
-const axeSource = readFileSync(join(dirname(fileURLToPath(import.meta.url)), "node_modules/axe-core/axe.min.js"), "utf8");
-async function accessible(p, where) {
-  // Evaluated through the debugging protocol, which the page's Content-
-  // Security-Policy does not govern (a script tag would be refused, rightly).
-  if (!(await p.evaluate(() => typeof window.axe !== "undefined"))) await p.evaluate(axeSource);
-  const found = await p.evaluate(async () => {
-    const r = await window.axe.run(document, { resultTypes: ["violations"] });
-    return r.violations.filter((v) => v.impact === "serious" || v.impact === "critical")
-      .map((v) => `${v.id} (${v.impact}): ${v.nodes.slice(0, 3).map((n) => n.target.join(" ")).join(", ")}`);
-  });
-  check(found.length === 0, `no serious or critical accessibility violations (axe-core) in ${where}${found.length ? `: ${found.join("; ")}` : ""}`);
-}
-const shotNames = [];
-async function shot(page, name, what) {
-  const file = join(shots, `${name}.png`);
-  await page.screenshot({ path: file, fullPage: true });
-  shotNames.push(`${name}.png — ${what}`);
-  step(`screenshot ${name}.png`);
-}
-
 try {
-  for (let i = 0; ; i++) {
-    try { if ((await fetch(`${base}/api/health`)).ok) break; } catch {}
-    if (i > 100) throw new Error(`server did not come up:\n${serverLog}`);
-    await new Promise((r) => setTimeout(r, 200));
-  }
-  browser = await chromium.launch({
-    executablePath: browserPath,
-    args: ["--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--disable-background-networking", "--no-first-run"],
-  });
+  browser = await launchBrowser();
   const context = await browser.newContext({ viewport: { width: 1366, height: 900 }, acceptDownloads: true });
   page = await context.newPage();
   const errors = [];
   page.on("pageerror", (e) => errors.push(String(e)));
 
   // First run: no account exists; the server printed a one-time link.
-  const link = serverLog.match(/http:\/\/\S+\/#setup=([0-9a-f]{64})/);
-  check(link, "the server printed the first-run setup link on its console");
+  const secret = srv.setupSecret();
+  check(secret, "the server printed the first-run setup link on its console");
   const fav = await fetch(`${base}/favicon.ico`);
   check(fav.ok && (fav.headers.get("content-type") || "").includes("svg"), `/favicon.ico answers with the icon (${fav.status})`);
   const plain = await fetch(`${base}/api/patients`);
   check(plain.status === 401, `no data without a login (GET /api/patients: ${plain.status})`);
-  await page.goto(`${base}/#setup=${link[1]}`);
+  await page.goto(`${base}/#setup=${secret}`);
   await page.waitForSelector("#gate:not([hidden])");
   check((await page.textContent("#gate-title")) === "Set up Gonio", "the dashboard asks for the first (admin) account");
-  check((await page.inputValue("#gate-token")) === link[1], "the setup secret is taken from the link");
+  check((await page.inputValue("#gate-token")) === secret, "the setup secret is taken from the link");
   await page.fill("#gate-user", "admin");
   await page.fill("#gate-password", "short");
   await page.click("#gate-submit");
@@ -444,8 +389,7 @@ try {
     for (const hash of ["#/live", `#/sessions/${sessionId}`, "#/account"]) {
       await page.evaluate((h) => { location.hash = h; }, hash);
       await page.waitForTimeout(300);
-      const wide = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
-      check(wide <= 0, `no horizontal scrolling at ${width} px wide at ${hash} (overflow ${wide} px)`);
+      await fitsWidth(page, `at ${width} px wide at ${hash}`);
     }
   }
   await page.setViewportSize({ width: 390, height: 844 });
@@ -457,13 +401,7 @@ try {
     await page.evaluate((h) => { location.hash = h; }, hash);
     if (hash.startsWith("#/sessions")) await page.waitForSelector("#session-view:not([hidden])");
     await page.waitForTimeout(500);
-    const [wide, culprits] = await page.evaluate(() => {
-      // What sticks out, innermost first, to say where to look.
-      const out = [...document.querySelectorAll("main *, header *")].filter((e) => e.getBoundingClientRect().right > window.innerWidth + 1)
-        .filter((e) => e.offsetParent !== null).slice(-4).map((e) => `${e.tagName.toLowerCase()}${e.id ? "#" + e.id : ""}.${[...e.classList].join(".")} (${Math.round(e.getBoundingClientRect().right)} px)`);
-      return [document.documentElement.scrollWidth - window.innerWidth, out];
-    });
-    check(wide <= 0, `no horizontal scrolling on a phone at ${hash} (overflow ${wide} px${wide > 0 ? `: ${culprits.join(", ")}` : ""})`);
+    await fitsWidth(page, `on a phone at ${hash}`);
     await shot(page, name, what);
   }
   await page.evaluate(() => { location.hash = "#/live"; });
@@ -571,7 +509,7 @@ try {
   console.error(`[browser] FAILED: ${e.stack || e}`);
   if (page) await page.screenshot({ path: join(shots, "failure.png"), fullPage: true }).catch(() => {});
   if (page) console.error(`[browser] failure screenshot: ${join(shots, "failure.png")}`);
-  console.error(`[browser] server output:\n${serverLog.slice(-4000)}`);
+  console.error(`[browser] server output:\n${srv.log().slice(-4000)}`);
   process.exitCode = 1;
 } finally {
   if (browser) await browser.close();
