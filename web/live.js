@@ -157,7 +157,8 @@ export function showStatus(s) {
   const problems = s.devices.filter((d) => !OK_STATES.includes(d.state)).map((d) => deviceProblem(d, !!r));
   if (r && r.error) {
     const why = r.error.includes("disk full") ? "the disk is full: free space (delete old sessions, or files on this computer)"
-      : r.error.includes("locked") ? "another program holds the database: close it" : r.error;
+      : r.error.includes("locked") ? "another program holds the database: close it"
+      : r.error.includes("unavailable") ? "the database server does not answer (restarting, or the network to it is down)" : r.error;
     problems.push(`The database is not taking the recording now, ${why}. ${r.rows_pending} rows are kept in memory and will be written as soon as it works again.`);
   }
   $("alert").hidden = problems.length === 0;

@@ -72,7 +72,7 @@ enum Command {
         #[arg(long = "session", value_name = "ID")]
         sessions: Vec<i64>,
         #[arg(long)]
-        db: Option<PathBuf>,
+        db: Option<String>,
     },
     /// Online backup of the database into a new file (safe while the server
     /// records). Restore: stop the server, copy the backup over the database.
@@ -80,7 +80,7 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         out: PathBuf,
         #[arg(long)]
-        db: Option<PathBuf>,
+        db: Option<String>,
     },
     /// Accounts, straight in the database (the server need not run).
     #[command(subcommand)]
@@ -95,7 +95,7 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
         #[arg(long)]
-        db: Option<PathBuf>,
+        db: Option<String>,
     },
 }
 
@@ -108,13 +108,13 @@ enum UserCommand {
         #[arg(long, value_parser = ["admin", "therapist"])]
         role: String,
         #[arg(long)]
-        db: Option<PathBuf>,
+        db: Option<String>,
     },
     /// A new password (from standard input); the account's logins end.
     Passwd {
         name: String,
         #[arg(long)]
-        db: Option<PathBuf>,
+        db: Option<String>,
     },
     /// Disables (or with --enable, enables again) an account.
     Disable {
@@ -122,12 +122,12 @@ enum UserCommand {
         #[arg(long)]
         enable: bool,
         #[arg(long)]
-        db: Option<PathBuf>,
+        db: Option<String>,
     },
     /// Every account.
     List {
         #[arg(long)]
-        db: Option<PathBuf>,
+        db: Option<String>,
     },
 }
 
@@ -168,10 +168,7 @@ async fn console_audit(
 fn user(cmd: UserCommand) -> Result<(), String> {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;
     rt.block_on(async {
-        let open = |db: Option<PathBuf>| async move {
-            let db = db.unwrap_or_else(default_db);
-            gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))
-        };
+        let open = |db: Option<String>| async move { open_db(db).await.map(|(store, _)| store) };
         let find = |store: gonio::store::Store, name: String| async move {
             match store.user_with_hash(&name).await.map_err(|e| e.to_string())? {
                 Some((u, _)) => Ok(u),
@@ -225,9 +222,12 @@ struct ServeArgs {
     /// Address to listen on. Anything but loopback needs --behind-tls-proxy.
     #[arg(long, default_value = "127.0.0.1:8080")]
     bind: std::net::SocketAddr,
-    /// SQLite database file (created and migrated if missing).
+    /// The database: a SQLite file (created and migrated if missing), or a
+    /// PostgreSQL database shared by several servers,
+    /// `postgres://USER:PASSWORD@HOST/NAME` (created if missing when the
+    /// account may; migrated).
     #[arg(long)]
-    db: Option<PathBuf>,
+    db: Option<String>,
     /// Serial ports to open at start (repeatable), e.g. /dev/ttyACM0.
     #[arg(long = "port", value_name = "PATH")]
     ports: Vec<String>,
@@ -339,6 +339,21 @@ fn run_live_sim(args: &SimArgs) -> Result<(), String> {
     drop(rig);
     let _ = std::fs::remove_dir(&dir);
     Ok(())
+}
+
+/// The database a `--db` names (the default file without one).
+fn db_target(db: Option<String>) -> gonio::store::Target {
+    match db {
+        Some(text) => gonio::store::Target::parse(&text),
+        None => gonio::store::Target::Sqlite(default_db()),
+    }
+}
+
+/// Opens the database a `--db` names; an error says which.
+async fn open_db(db: Option<String>) -> Result<(gonio::store::Store, gonio::store::Target), String> {
+    let target = db_target(db);
+    let store = gonio::store::Store::connect(&target).await.map_err(|e| format!("{target}: {e}"))?;
+    Ok((store, target))
 }
 
 /// The default database: $XDG_DATA_HOME/gonio/gonio.db (~/.local/share/…).
@@ -467,12 +482,11 @@ fn validate(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: O
     Ok(())
 }
 
-fn export(id: i64, out: &std::path::Path, db: Option<PathBuf>) -> Result<(), String> {
+fn export(id: i64, out: &std::path::Path, db: Option<String>) -> Result<(), String> {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;
     rt.block_on(async {
-        let db = db.unwrap_or_else(default_db);
-        let store = gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))?;
-        let session = store.session(id).await.map_err(|_| format!("session {id} not found in {}", db.display()))?;
+        let (store, db) = open_db(db).await?;
+        let session = store.session(id).await.map_err(|_| format!("session {id} not found in {db}"))?;
         // Health data leaving the database by the console is on the audit
         // trail too.
         console_audit(&store, "session.export", session.patient_id, Some(id), format!("csv to {}", out.display()))
@@ -505,10 +519,18 @@ fn serve(args: ServeArgs) -> Result<(), String> {
     }
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| e.to_string())?;
     rt.block_on(async move {
-        let db = args.db.clone().unwrap_or_else(default_db);
+        let db = db_target(args.db.clone());
         let quota = args.max_db_mib.map(|m| m * 1024 * 1024);
-        let store =
-            gonio::store::Store::open_with_quota(&db, quota).await.map_err(|e| format!("{}: {e}", db.display()))?;
+        let store = match (&db, quota) {
+            (gonio::store::Target::Sqlite(path), quota) => gonio::store::Store::open_with_quota(path, quota).await,
+            (gonio::store::Target::Postgres(_), Some(_)) => {
+                return Err(
+                    "--max-db-mib caps a SQLite file; a PostgreSQL database's size is its server's to limit".into()
+                )
+            }
+            (target, None) => gonio::store::Store::connect(target).await,
+        }
+        .map_err(|e| format!("{db}: {e}"))?;
         let cut = store.mark_interrupted().await.map_err(|e| e.to_string())?;
         if cut > 0 {
             println!("gonio serve: {cut} session(s) were cut short by a crash; their data up to it is kept");
@@ -584,7 +606,7 @@ fn serve(args: ServeArgs) -> Result<(), String> {
         let mut state = gonio::api::AppState::new(hub.clone(), store, port_dirs, shutdown);
         state.auth = auth;
         state.hosts = std::sync::Arc::new(hosts);
-        println!("gonio serve: http://{} (database {}, dashboard {})", args.bind, db.display(), web.display());
+        println!("gonio serve: http://{} (database {db}, dashboard {})", args.bind, web.display());
         if args.simulate {
             println!("  virtual devices connected (a simulated subject repeats the validation protocol)");
         }
@@ -662,10 +684,9 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Backup { out, db } => {
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;
             rt.block_on(async {
-                let db = db.unwrap_or_else(default_db);
-                let store = gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))?;
+                let (store, db) = open_db(db).await?;
                 store.backup(&out).await.map_err(|e| e.to_string())?;
-                println!("backed up {} into {}", db.display(), out.display());
+                println!("backed up {db} into {}", out.display());
                 Ok(())
             })
         }
@@ -703,8 +724,7 @@ fn run(cli: Cli) -> Result<(), String> {
         Command::Validate { sessions, db, .. } if !sessions.is_empty() => {
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().map_err(|e| e.to_string())?;
             rt.block_on(async {
-                let db = db.unwrap_or_else(default_db);
-                let store = gonio::store::Store::open(&db).await.map_err(|e| format!("{}: {e}", db.display()))?;
+                let (store, _) = open_db(db).await?;
                 println!("| session | algorithm | method | repetitions | RMSE (°) | mean error (°) | correlation |");
                 println!("|---|---|---|---|---|---|---|");
                 for id in sessions {

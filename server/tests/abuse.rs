@@ -81,7 +81,7 @@ async fn as_(a: &Api, cookie: &str, method: &str, uri: &str, body: Option<Value>
 }
 
 async fn count(a: &Api, sql: &str) -> i64 {
-    sqlx::query_as::<_, (i64,)>(sql).fetch_one(a.store.pool()).await.unwrap().0
+    common::query_i64(&a.store, sql, None).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -305,14 +305,13 @@ async fn the_audit_trail_tells_tokens_from_logins_and_cuts_long_input() {
     let uri = format!("/api/patients/{}", p["id"]);
     assert_eq!(send(&a, HERE, "GET", &uri, &[("authorization", &bearer)], None).await.0, StatusCode::OK);
     assert_eq!(as_(&a, &ana, "GET", &uri, None).await.0, StatusCode::OK);
-    let vias: Vec<(String,)> = sqlx::query_as("SELECT via FROM audit_log WHERE action = 'patient.view' ORDER BY id")
-        .fetch_all(a.store.pool())
-        .await
-        .unwrap();
-    assert_eq!(vias, [("token".to_string(),), ("session".to_string(),)]);
+    let vias =
+        common::query_strings(&a.store, "SELECT via FROM audit_log WHERE action = 'patient.view' ORDER BY id", None)
+            .await;
+    assert_eq!(vias, ["token", "session"]);
     let long = "x".repeat(60_000);
     assert_eq!(login(&a, HERE, &long, "wrong password!").await.unwrap_err(), StatusCode::UNAUTHORIZED);
-    let stored = count(&a, "SELECT MAX(LENGTH(username)) FROM audit_log").await;
+    let stored = count(&a, "SELECT CAST(MAX(LENGTH(username)) AS BIGINT) FROM audit_log").await;
     assert!(stored < 300, "{stored} characters stored");
 }
 

@@ -93,7 +93,7 @@ async fn every_route_but_the_open_ones_needs_a_login() {
     assert_eq!(send(&r, "GET", "/api/live", &ws, None).await.0, StatusCode::UNAUTHORIZED);
     // Nothing was stored in the clear: the hash is argon2id.
     login_as(&r, &store, "ana", "therapist").await;
-    let (hash,): (String,) = sqlx::query_as("SELECT password_hash FROM users").fetch_one(store.pool()).await.unwrap();
+    let hash = common::query_strings(&store, "SELECT password_hash FROM users", None).await.remove(0);
     assert!(hash.starts_with("$argon2id$") && !hash.contains(PASSWORD), "{hash}");
 }
 
@@ -138,11 +138,7 @@ async fn login_cookie_logout_and_expiry() {
     assert_eq!(as_(&r, &cookie, "GET", "/api/patients", None).await.0, StatusCode::OK);
     // The database holds only the token's digest.
     let secret = cookie.split_once('=').unwrap().1;
-    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM login_sessions WHERE token_hash = $1")
-        .bind(secret)
-        .fetch_one(store.pool())
-        .await
-        .unwrap();
+    let n = common::query_i64(&store, "SELECT COUNT(*) FROM login_sessions WHERE token_hash = $1", Some(secret)).await;
     assert_eq!(n, 0);
 
     let (st, h, _) = send(&r, "POST", "/api/logout", &[("cookie", &cookie)], None).await;
@@ -187,10 +183,7 @@ async fn failed_logins_are_limited_and_audited() {
     assert_eq!(login(&r, "ana", "wrong password!").await, Err(StatusCode::UNAUTHORIZED));
     // An unknown username gets the same answer as a wrong password.
     assert_eq!(login(&r, "nobody", PASSWORD).await, Err(StatusCode::UNAUTHORIZED));
-    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM audit_log WHERE action = 'login.failed'")
-        .fetch_one(store.pool())
-        .await
-        .unwrap();
+    let n = common::query_i64(&store, "SELECT COUNT(*) FROM audit_log WHERE action = 'login.failed'", None).await;
     assert_eq!(n, i64::from(free) + 2);
 }
 
@@ -306,11 +299,8 @@ async fn api_tokens_read_and_only_read() {
     let (_, list) = as_(&r, &c, "GET", "/api/tokens", None).await;
     assert_eq!(list["items"][0]["name"], "nightly export");
     assert!(!list.to_string().contains(&token[6..]), "{list}");
-    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM api_tokens WHERE token_hash = $1")
-        .bind(&token)
-        .fetch_one(store.pool())
-        .await
-        .unwrap();
+    let n =
+        common::query_i64(&store, "SELECT COUNT(*) FROM api_tokens WHERE token_hash = $1", Some(token.as_str())).await;
     assert_eq!(n, 0, "stored as a digest only");
     let id = t["id"].as_i64().unwrap();
     assert_eq!(as_(&r, &c, "DELETE", &format!("/api/tokens/{id}"), None).await.0, StatusCode::OK);
@@ -418,7 +408,7 @@ async fn two_people_editing_one_session_at_once() {
 async fn logging_out_ends_an_open_live_view() {
     use futures_util::StreamExt;
     let tmp = tempfile::tempdir().unwrap();
-    let store = Store::open(&tmp.path().join("g.db")).await.unwrap();
+    let store = common::fresh_store(&tmp.path().join("g.db")).await;
     let s = common::server_with(store, Auth::new(Lifetimes { live_recheck_s: 1, ..Default::default() }, false)).await;
     let mut ws = common::live(&s).await;
     let first = ws.next().await.unwrap().unwrap();

@@ -22,7 +22,7 @@ struct Api {
 
 async fn setup() -> (Api, Store, tempfile::TempDir) {
     let tmp = tempfile::tempdir().unwrap();
-    let store = Store::open(&tmp.path().join("g.db")).await.unwrap();
+    let store = common::fresh_store(&tmp.path().join("g.db")).await;
     let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
     let (_tx, shutdown) = tokio::sync::watch::channel(false);
     std::mem::forget(_tx);
@@ -507,7 +507,7 @@ async fn health_says_503_when_the_database_does_not_answer() {
     let (r, store, _t) = setup().await;
     let (st, v) = call(&r, "GET", "/api/health", None).await;
     assert_eq!((st, v["database"].as_str()), (StatusCode::OK, Some("ok")), "{v}");
-    store.pool().close().await;
+    store.close().await;
     let (st, v) = call(&r, "GET", "/api/health", None).await;
     assert_eq!(st, StatusCode::SERVICE_UNAVAILABLE, "{v}");
     assert_eq!(v["status"], "unavailable");

@@ -191,12 +191,9 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
         }
     }
     assert!(fore["gyro_calibration"].is_null(), "{fore}");
-    let row = sqlx::query_as::<_, (String,)>("SELECT faults FROM sessions WHERE id = $1")
-        .bind(session)
-        .fetch_one(s.store.pool())
-        .await
-        .unwrap();
-    assert!(row.0.contains("unplugged"), "{}", row.0);
+    let faults =
+        common::query_strings(&s.store, "SELECT faults FROM sessions WHERE id = $1", Some(session)).await.remove(0);
+    assert!(faults.contains("unplugged"), "{faults}");
     // Samples from before the unplug and after the replug are stored.
     let fore = s.store.read_stream(session, "forearm").await.unwrap();
     let t: Vec<f64> = fore.iter().map(|r| r.t()).collect();

@@ -13,7 +13,7 @@ use serde_json::{json, Value};
 use sqlx::Connection;
 
 mod common;
-use common::{call, connect_rig, live, server, server_on, start_recording, Server};
+use common::{call, connect_rig, live, server_on, start_recording, Server};
 
 /// Joint messages on the live feed within `secs`.
 async fn joints_within(
@@ -57,7 +57,9 @@ async fn a_locked_database_delays_the_recording_and_loses_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let db = tmp.path().join("gonio.db");
     let rig = VirtualRig::start(&tmp.path().join("dev"), 31, Scenario::default()).unwrap();
-    let s = std::sync::Arc::new(server(&db).await);
+    // A SQLite file on either pass of the suite: the lock is SQLite's (on
+    // PostgreSQL, the server restarting is shared_store.rs's test).
+    let s = std::sync::Arc::new(server_on(Store::open(&db).await.unwrap()).await);
     connect_rig(&s, &rig).await;
     let mut ws = live(&s).await;
     let session = start_recording(&s, json!({})).await;

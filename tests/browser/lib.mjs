@@ -24,13 +24,24 @@ const freePort = () => new Promise((res) => {
   s.listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => res(p)); });
 });
 
-/// `gonio serve --simulate` on a fresh database in `dir`, up and answering;
-/// `log()` is what it printed so far.
+let databases = 0;
+/// A fresh database: a SQLite file in `dir`, or a new database on the test
+/// PostgreSQL server when GONIO_TEST_DATABASE_URL names one (as the Rust
+/// tests do, server/tests/common).
+export function freshDatabase(dir) {
+  const pg = process.env.GONIO_TEST_DATABASE_URL;
+  if (!pg) return join(dir, "gonio.db");
+  return `${pg.replace(/\/$/, "")}/gonio_browser_${process.pid}_${databases++}_${Date.now()}`;
+}
+
+/// `gonio serve --simulate` on a fresh database (see `freshDatabase`), up
+/// and answering; `log()` is what it printed so far.
 export async function startServer(dir) {
   const port = await freePort();
   const base = `http://127.0.0.1:${port}`;
-  step(`starting ${bin} serve --simulate on ${base}`);
-  const proc = spawn(bin, ["serve", "--simulate", "--bind", `127.0.0.1:${port}`, "--db", join(dir, "gonio.db")], {
+  const db = freshDatabase(dir);
+  step(`starting ${bin} serve --simulate on ${base}, database ${db.replace(/:[^:@/]*@/, ":***@")}`);
+  const proc = spawn(bin, ["serve", "--simulate", "--bind", `127.0.0.1:${port}`, "--db", db], {
     stdio: ["ignore", "pipe", "pipe"],
   });
   let log = "";

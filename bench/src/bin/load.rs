@@ -10,14 +10,19 @@
 //! After each run every recorded stream is checked sample by sample.
 //!
 //!   cargo run --release -p gonio-bench --bin load [-- PAIRS SECONDS]
-//!   (default 50 pairs, 60 s)
+//!   (default 50 pairs, 60 s; GONIO_LOAD_DATABASE_URL=postgres://… to store
+//!   in PostgreSQL instead of a SQLite file)
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use gonio::acquisition::{BoardSetup, HubCmd, HubHandle};
-use gonio::store::{NewSession, Record, Store};
+use gonio::store::{NewSession, Record, Store, Target};
+
+fn wall_nanos() -> u32 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().subsec_nanos()
+}
 
 fn cpu_seconds() -> f64 {
     // SAFETY: getrusage fills the struct it is given.
@@ -66,6 +71,8 @@ struct RunFigures {
     cpu_fraction: f64,
     samples_stored: usize,
     samples_expected: usize,
+    /// Samples stamped within the measured window (each station's clock).
+    in_window: usize,
     sequence_gaps: u64,
     line_drops: u64,
     frame_errors: u64,
@@ -88,7 +95,15 @@ async fn run(pairs: usize, seconds: f64) -> RunFigures {
     let dev: PathBuf = tmp.path().join("dev");
     std::fs::create_dir_all(&dev).unwrap();
     let mut child = spawn_rigs(pairs, &dev);
-    let store = Store::open(&tmp.path().join("load.sqlite")).await.unwrap();
+    // SQLite by default; a PostgreSQL server with GONIO_LOAD_DATABASE_URL
+    // (`postgres://USER:PASSWORD@HOST:PORT`: a new database per run).
+    let store = match std::env::var("GONIO_LOAD_DATABASE_URL") {
+        Ok(base) => {
+            let name = format!("gonio_load_{}_{pairs}_{}", std::process::id(), wall_nanos());
+            Store::connect(&Target::Postgres(format!("{}/{name}", base.trim_end_matches('/')))).await.unwrap()
+        }
+        Err(_) => Store::open(&tmp.path().join("load.sqlite")).await.unwrap(),
+    };
     let mut hubs = Vec::new();
     for k in 0..pairs {
         hubs.push(station(&store, &dev, k).await);
@@ -106,23 +121,29 @@ async fn run(pairs: usize, seconds: f64) -> RunFigures {
         assert!(t0.elapsed() < Duration::from_secs(60), "only {streaming} of {} boards streaming", 2 * pairs);
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
-    let mut sessions = Vec::new();
-    for h in &hubs {
-        let v = h
-            .call(|reply| HubCmd::StartRecording { session: NewSession::default(), reply })
-            .await
-            .expect("start recording");
-        sessions.push(v["session_id"].as_i64().unwrap());
-    }
+    // All stations start (and later stop) at once: one after the other, the
+    // last of 50 recorded for minutes longer than the window measured, and
+    // the samples counted were not those of the window (a 20 s run once
+    // "stored 1 631 912 samples", 790 per board per second).
+    let started = futures_util::future::join_all(
+        hubs.iter().map(|h| h.call(|reply| HubCmd::StartRecording { session: NewSession::default(), reply })),
+    )
+    .await;
+    let sessions: Vec<i64> =
+        started.into_iter().map(|v| v.expect("start recording")["session_id"].as_i64().unwrap()).collect();
+    // The window on each station's own clock (the samples' time base).
+    let window: Vec<(f64, f64)> = hubs.iter().map(|h| (h.clock.now(), 0.0)).collect();
     let (cpu0, wall0) = (cpu_seconds(), Instant::now());
     tokio::time::sleep(Duration::from_secs_f64(seconds)).await;
     let (cpu, wall) = (cpu_seconds() - cpu0, wall0.elapsed().as_secs_f64());
+    let window: Vec<(f64, f64)> = window.iter().zip(&hubs).map(|(w, h)| (w.0, h.clock.now())).collect();
     let mut figures = RunFigures {
         pairs,
         seconds: wall,
         cpu_fraction: cpu / wall,
         samples_stored: 0,
         samples_expected: 0,
+        in_window: 0,
         sequence_gaps: 0,
         line_drops: 0,
         frame_errors: 0,
@@ -133,13 +154,18 @@ async fn run(pairs: usize, seconds: f64) -> RunFigures {
             figures.line_drops += d.dropped_samples;
             figures.frame_errors += d.frame_errors + d.crc_errors;
         }
-        h.call(|reply| HubCmd::StopRecording { reply }).await.expect("stop");
+    }
+    for stopped in
+        futures_util::future::join_all(hubs.iter().map(|h| h.call(|reply| HubCmd::StopRecording { reply }))).await
+    {
+        stopped.expect("stop");
     }
     let _ = child.kill();
     let _ = child.wait();
-    for &id in &sessions {
+    for (&id, &(w0, w1)) in sessions.iter().zip(&window) {
         for stream in ["upper", "forearm"] {
             let recs = store.read_stream(id, stream).await.unwrap();
+            figures.in_window += recs.iter().filter(|r| (w0..w1).contains(&r.t())).count();
             let seqs: Vec<u32> =
                 recs.iter().filter_map(|r| if let Record::Imu(x) = r { Some(x.seq) } else { None }).collect();
             figures.samples_stored += seqs.len();
@@ -164,20 +190,25 @@ async fn main() {
     }
     let pairs: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(50);
     let seconds: f64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(60.0);
-    println!("| pairs | seconds | server CPU (cores) | per pair | samples stored / expected | sequence gaps | line drops | frame errors | joint angles stored |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!(
+        "Samples: stored / expected over the whole recordings (from each board's sequence numbers, Start to Stop);"
+    );
+    println!("per board per second: those stamped within the measured window, over its length (the boards run at ~104 Hz).\n");
+    println!("| pairs | seconds | server CPU (cores) | per pair | samples stored / expected | per board per second | sequence gaps | line drops | frame errors | joint angles stored |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut per_pair = Vec::new();
     for (p, s) in [(1, seconds.min(20.0)), (pairs, seconds)] {
         let f = run(p, s).await;
         per_pair.push(f.cpu_fraction / f.pairs as f64);
         println!(
-            "| {} | {:.1} | {:.3} | {:.4} | {} / {} | {} | {} | {} | {} |",
+            "| {} | {:.1} | {:.3} | {:.4} | {} / {} | {:.1} | {} | {} | {} | {} |",
             f.pairs,
             f.seconds,
             f.cpu_fraction,
             f.cpu_fraction / f.pairs as f64,
             f.samples_stored,
             f.samples_expected,
+            f.in_window as f64 / (2 * f.pairs) as f64 / f.seconds,
             f.sequence_gaps,
             f.line_drops,
             f.frame_errors,

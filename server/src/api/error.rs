@@ -57,6 +57,9 @@ impl From<crate::store::StoreError> for ApiError {
             Conflict(m) => ApiError::conflict(m),
             DiskFull(m) => ApiError::new(StatusCode::INSUFFICIENT_STORAGE, format!("database disk full: {m}")),
             Locked(m) => ApiError::new(StatusCode::SERVICE_UNAVAILABLE, format!("database busy, retry: {m}")),
+            Unavailable(m) => {
+                ApiError::new(StatusCode::SERVICE_UNAVAILABLE, format!("database unavailable, retry: {m}"))
+            }
             Other(m) => ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, m),
         }
     }

@@ -289,7 +289,7 @@ async fn health(State(s): State<AppState>) -> (StatusCode, Json<Value>) {
     // A server whose database does not answer is not healthy: a monitor
     // (or a proxy's health check) must see it in the status, not only in
     // the body.
-    let (status, db) = match sqlx::query("SELECT 1").execute(s.store.pool()).await {
+    let (status, db) = match s.store.ping().await {
         Ok(_) => (StatusCode::OK, "ok".to_string()),
         Err(e) => (StatusCode::SERVICE_UNAVAILABLE, e.to_string()),
     };

@@ -18,6 +18,63 @@ use tower::ServiceExt;
 
 pub const PASSWORD: &str = "elbow-flexion-42";
 
+/// The PostgreSQL server the tests use instead of SQLite files, when set
+/// (`postgres://USER:PASSWORD@HOST:PORT`, no database: each test gets a new
+/// one). `.ci/run` runs the whole suite once without it and once with it,
+/// on a server it starts (`scripts/pg-test.sh`).
+pub const DATABASE_URL_VAR: &str = "GONIO_TEST_DATABASE_URL";
+
+/// A new, empty database for one test's store: on the test PostgreSQL
+/// server when [`DATABASE_URL_VAR`] is set, else a SQLite file at `path`.
+pub fn fresh_target(path: &std::path::Path) -> gonio::store::Target {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    match std::env::var(DATABASE_URL_VAR) {
+        Ok(base) => {
+            let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
+            let name = format!("gonio_test_{}_{}_{nanos}", std::process::id(), N.fetch_add(1, Ordering::Relaxed));
+            gonio::store::Target::Postgres(format!("{}/{name}", base.trim_end_matches('/')))
+        }
+        Err(_) => gonio::store::Target::Sqlite(path.to_path_buf()),
+    }
+}
+
+/// A store on [`fresh_target`].
+pub async fn fresh_store(path: &std::path::Path) -> Store {
+    let target = fresh_target(path);
+    Store::connect(&target).await.unwrap_or_else(|e| panic!("{target}: {e}"))
+}
+
+/// Whether the tests run on PostgreSQL.
+pub fn on_postgres() -> bool {
+    std::env::var(DATABASE_URL_VAR).is_ok()
+}
+
+/// One integer a test reads straight from the database (`$1` bound to
+/// `bind` when given).
+pub async fn query_i64(store: &Store, sql: &str, bind: Option<&str>) -> i64 {
+    use gonio::store::Pool;
+    // A parameter the statement does not name is an error on PostgreSQL.
+    match (store.pool(), bind) {
+        (Pool::Sqlite(p), Some(b)) => sqlx::query_as::<_, (i64,)>(sql).bind(b).fetch_one(p).await.unwrap().0,
+        (Pool::Sqlite(p), None) => sqlx::query_as::<_, (i64,)>(sql).fetch_one(p).await.unwrap().0,
+        (Pool::Postgres(p), Some(b)) => sqlx::query_as::<_, (i64,)>(sql).bind(b).fetch_one(p).await.unwrap().0,
+        (Pool::Postgres(p), None) => sqlx::query_as::<_, (i64,)>(sql).fetch_one(p).await.unwrap().0,
+    }
+}
+
+/// A column of text a test reads straight from the database.
+pub async fn query_strings(store: &Store, sql: &str, bind: Option<i64>) -> Vec<String> {
+    use gonio::store::Pool;
+    let rows: Vec<(String,)> = match (store.pool(), bind) {
+        (Pool::Sqlite(p), Some(b)) => sqlx::query_as(sql).bind(b).fetch_all(p).await.unwrap(),
+        (Pool::Sqlite(p), None) => sqlx::query_as(sql).fetch_all(p).await.unwrap(),
+        (Pool::Postgres(p), Some(b)) => sqlx::query_as(sql).bind(b).fetch_all(p).await.unwrap(),
+        (Pool::Postgres(p), None) => sqlx::query_as(sql).fetch_all(p).await.unwrap(),
+    };
+    rows.into_iter().map(|r| r.0).collect()
+}
+
 /// Creates the account and logs it in; returns the `Cookie` header value.
 pub async fn login_as(router: &axum::Router, store: &Store, name: &str, role: &str) -> String {
     gonio::auth::create_user(store, name, PASSWORD, role).await.unwrap();
@@ -41,7 +98,7 @@ pub async fn login(router: &axum::Router, name: &str, password: &str) -> Result<
 /// login settings and `Host` names (empty: any).
 pub async fn router_with(auth: gonio::auth::Auth, hosts: Vec<String>) -> (axum::Router, Store, tempfile::TempDir) {
     let tmp = tempfile::tempdir().unwrap();
-    let store = Store::open(&tmp.path().join("g.db")).await.unwrap();
+    let store = fresh_store(&tmp.path().join("g.db")).await;
     let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
     let (tx, shutdown) = tokio::sync::watch::channel(false);
     std::mem::forget(tx);
@@ -62,8 +119,9 @@ pub struct Server {
     _shutdown: tokio::sync::watch::Sender<bool>,
 }
 
+/// A server on a fresh store (see [`fresh_store`]; `db` is the SQLite file).
 pub async fn server(db: &std::path::Path) -> Server {
-    server_on(Store::open(db).await.unwrap()).await
+    server_on(fresh_store(db).await).await
 }
 
 pub async fn server_on(store: Store) -> Server {
@@ -71,13 +129,27 @@ pub async fn server_on(store: Store) -> Server {
 }
 
 pub async fn server_with(store: Store, auth: gonio::auth::Auth) -> Server {
+    start(store, auth, true).await
+}
+
+/// A second server on a store another test server already made its
+/// therapist in (a shared database): it logs that account in.
+pub async fn server_joining(store: Store) -> Server {
+    start(store, gonio::auth::Auth::default(), false).await
+}
+
+async fn start(store: Store, auth: gonio::auth::Auth, make_account: bool) -> Server {
     let clock = gonio::clock::Clock::default();
     let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), clock);
     let (tx, shutdown) = tokio::sync::watch::channel(false);
     let mut state = AppState::new(hub, store.clone(), vec![], shutdown);
     state.auth = auth;
     let router = app(state, None);
-    let cookie = login_as(&router, &store, "therapist", "therapist").await;
+    let cookie = if make_account {
+        login_as(&router, &store, "therapist", "therapist").await
+    } else {
+        login(&router, "therapist", PASSWORD).await.expect("the shared account logs in")
+    };
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let r = router.clone();
@@ -91,10 +163,21 @@ pub async fn call(s: &Server, method: &str, uri: &str, body: Option<Value>) -> (
 
 /// [`call`] with another login's cookie.
 pub async fn call_as(s: &Server, cookie: &str, method: &str, uri: &str, body: Option<Value>) -> (StatusCode, Value) {
+    call_router(&s.router, cookie, method, uri, body).await
+}
+
+/// A request to a router with a login's cookie: `(status, JSON body)`.
+pub async fn call_router(
+    router: &axum::Router,
+    cookie: &str,
+    method: &str,
+    uri: &str,
+    body: Option<Value>,
+) -> (StatusCode, Value) {
     let req =
         Request::builder().method(method).uri(uri).header("content-type", "application/json").header("cookie", cookie);
     let req = req.body(HttpBody::from(body.map(|b| b.to_string()).unwrap_or_default())).unwrap();
-    let resp = s.router.clone().oneshot(req).await.unwrap();
+    let resp = router.clone().oneshot(req).await.unwrap();
     let status = resp.status();
     let bytes = resp.into_body().collect().await.unwrap().to_bytes();
     (status, serde_json::from_slice(&bytes).unwrap_or(Value::Null))
