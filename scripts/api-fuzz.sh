@@ -12,7 +12,7 @@
 #   /api/logout, /api/me/password, /api/users/{id}: would end or lock the
 #     fuzzer's own login (tests/accounts.rs covers them);
 #   /api/login, /api/setup: the failed-login limit answers 429 by design;
-#   /api/live: a WebSocket (tests/server_live.rs);
+#   /api/stations/{station}/live: a WebSocket (tests/server_live.rs);
 #   frequency, relative and gyroscope calibration: they take up to 300 s of
 #     wall-clock time each by design (their inputs' bounds are tested in
 #     tests/server_live.rs).
@@ -60,9 +60,10 @@ fuzz() {
   "$venv/bin/schemathesis" --config-file "$work/schemathesis.toml" run "$base/api/openapi.json" \
     --checks all --max-examples "$examples" --request-timeout 20 --workers 2 \
     --exclude-path /api/logout --exclude-path /api/me/password --exclude-path '/api/users/{id}' \
-    --exclude-path /api/login --exclude-path /api/setup --exclude-path /api/live \
-    --exclude-path /api/acquisition/frequency --exclude-path /api/acquisition/relative-calibration \
-    --exclude-path /api/devices/gyro-calibration \
+    --exclude-path /api/login --exclude-path /api/setup --exclude-path '/api/stations/{station}/live' \
+    --exclude-path '/api/stations/{station}/acquisition/frequency' \
+    --exclude-path '/api/stations/{station}/acquisition/relative-calibration' \
+    --exclude-path '/api/stations/{station}/devices/gyro-calibration' \
     --suppress-health-check all "${seed[@]}" --baseline tests/api-fuzz-baseline.json ${ST_EXTRA:-} 2>&1 | tee target/api-fuzz-report.txt | grep -vE '^\s*$' | tail -40
   return "${PIPESTATUS[0]}"
 }

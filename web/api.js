@@ -10,6 +10,13 @@ import { $ } from "./dom.js";
 /// login to show when it ended, and whether the live view is the one shown.
 export const hooks = { loggedOut: (_why) => {}, inLiveView: () => true };
 
+/// The station this page drives: a server may have several (treatment
+/// rooms, GET /api/stations), each with its own devices, calibration, live
+/// feed and recording. Chosen in the header (web/app.js).
+export const station = { id: 1, name: "" };
+/// A path of the chosen station's API (`/devices` → `/api/stations/2/devices`).
+export const at = (path) => `/api/stations/${station.id}${path}`;
+
 export class HttpError extends Error {
   constructor(status, message) { super(message); this.status = status; }
 }

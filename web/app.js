@@ -12,11 +12,11 @@
 //   records.js    patients, sessions, a session's page, progress
 //   account.js    password, API tokens, accounts, the audit log
 //   exercise.js, assessment.js   biofeedback and the guided assessment
-import { $ } from "./dom.js";
-import { getJson, hooks, post, showMessage } from "./api.js";
+import { $, fill, h } from "./dom.js";
+import { at, getJson, hooks, post, showMessage, station } from "./api.js";
 import { loadDefinitions } from "./definitions.js";
 import { labelTableCells, startRouter } from "./views.js";
-import { onEncoder, onJoint, resizeLivePlots, showStatus } from "./live.js";
+import { clearLive, onEncoder, onJoint, resizeLivePlots, showStatus } from "./live.js";
 import { fillRecordingOptions } from "./recording.js";
 import { fillPatientOptions, loadPatients, loadProgress, loadSessions, onRecordsRoute, resizeSessionPlot } from "./records.js";
 import { loadAudit, loadTokens, loadUsers } from "./account.js";
@@ -42,7 +42,7 @@ labelTableCells();
 let socket = null;
 function connect() {
   if (!me) return;
-  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/api/live`);
+  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}${at("/live")}`);
   socket = ws;
   ws.onopen = () => { $("conn").textContent = "live"; $("conn").className = "pill ok"; };
   ws.onclose = async () => {
@@ -79,6 +79,41 @@ function connect() {
     }
   };
 }
+
+// ---- stations -------------------------------------------------------------------
+
+const STATION_KEY = "gonio.station";
+let stations = [];
+/// The header's station menu: this server's stations, those recording
+/// marked; refreshed every few seconds (another room may start or stop).
+async function loadStations() {
+  const v = await getJson("/api/stations");
+  stations = v.items;
+  const menu = $("station");
+  if (document.activeElement !== menu) {
+    fill(menu, stations.map((st) => h("option", { value: String(st.id) },
+      `${st.name}${st.recording ? ` — recording (session ${st.recording.session_id})` : ""}`)));
+    menu.value = String(station.id);
+  }
+  $("station-pick").hidden = stations.length < 2;
+  const mine = stations.find((st) => st.id === station.id);
+  station.name = mine ? mine.name : "";
+  $("station-name").textContent = stations.length < 2 && mine ? mine.name : "";
+}
+/// Drives another station: its live feed, devices and recording.
+function useStation(id) {
+  if (!stations.some((st) => st.id === id)) id = stations.length ? stations[0].id : 1;
+  if (id === station.id && socket) return;
+  station.id = id;
+  localStorage.setItem(STATION_KEY, String(id));
+  clearLive();
+  if (socket) { const ws = socket; socket = null; ws.close(); }
+  getJson(at("/acquisition")).then((a) => { if (a && a.devices) showStatus(a); }).catch(() => {});
+  connect();
+  loadStations().catch(() => {});
+}
+$("station").onchange = (e) => useStation(Number(e.target.value));
+setInterval(() => { if (me) loadStations().catch(() => {}); }, 3000);
 
 // ---- login -------------------------------------------------------------------
 
@@ -139,9 +174,15 @@ async function start(user) {
   }
   fillPatientOptions();
   fillRecordingOptions();
-  // A reload mid-session: the server has kept recording; show where it is.
-  getJson("/api/acquisition").then((a) => { if (a && a.devices) showStatus(a); }).catch(() => {});
-  if (!socket) connect();
+  // The station this browser drove last (a tablet stays in its room), and
+  // a reload mid-session shows where its recording is.
+  try {
+    await loadStations();
+  } catch (e) {
+    showMessage(`The server's stations could not be loaded (${e.message}): reload the page.`, true);
+    return;
+  }
+  useStation(Number(localStorage.getItem(STATION_KEY)) || stations[0].id);
   loadPatients().then(() => {
     const kept = sessionStorage.getItem("gonio.patient");
     if (kept) $("patient").value = kept;

@@ -2,7 +2,7 @@
 // state, rate, errors and gyroscope calibration; connecting a port by hand,
 // and what to say when a device drops out.
 import { $, fill, h } from "./dom.js";
-import { call, post, say } from "./api.js";
+import { at, call, post, say } from "./api.js";
 import { fmt } from "./words.js";
 
 const ROLE_NAMES = { upper_arm: "upper arm", forearm: "forearm", encoder: "encoder" };
@@ -96,25 +96,25 @@ $("devices").onclick = async (e) => {
     calibrating.add(cal);
     renderDevices(shown);
     try {
-      const v = await post("/api/devices/gyro-calibration", { port: cal, samples: GYRO_CAL_SAMPLES }, "devices-said");
+      const v = await post(at("/devices/gyro-calibration"), { port: cal, samples: GYRO_CAL_SAMPLES }, "devices-said");
       say("devices-said", `${cal}: gyroscope calibration ${gyroOutcome(v.status || "ok")}.`, v.status && v.status !== "ok");
     } finally {
       calibrating.delete(cal);
       renderDevices(shown);
     }
   } else if (disc) {
-    await post("/api/devices/disconnect", { port: disc }, "devices-said");
+    await post(at("/devices/disconnect"), { port: disc }, "devices-said");
     say("devices-said", `${disc} disconnected.`);
   }
 };
 $("devices").onchange = (e) => {
   const port = e.target.dataset.role;
-  if (port && e.target.value) call("PUT", "/api/devices/role", { port, role: e.target.value }, "devices-said");
+  if (port && e.target.value) call("PUT", at("/devices/role"), { port, role: e.target.value }, "devices-said");
 };
 $("btn-connect").onclick = async () => {
   const port = $("port").value.trim();
   if (!port) { say("devices-said", "Type the board's port first (Find ports lists them).", true); return; }
-  await post("/api/devices", { port }, "devices-said");
+  await post(at("/devices"), { port }, "devices-said");
   say("devices-said", `Connecting ${port}…`);
 };
 $("btn-ports").onclick = async () => {
@@ -126,6 +126,6 @@ $("btn-ports").onclick = async () => {
 
 /// The sampling frequency measured over 5 s, per board.
 export async function measureFrequency() {
-  const v = await post("/api/acquisition/frequency", { seconds: 5 });
+  const v = await post(at("/acquisition/frequency"), { seconds: 5 });
   return v.boards.map((b) => `${roleName(b.role) || b.port}: ${b.rate_hz ? b.rate_hz.toFixed(2) : "–"} Hz`).join(", ");
 }

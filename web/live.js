@@ -76,6 +76,17 @@ function frame() {
 }
 requestAnimationFrame(frame);
 
+/// Another station's feed begins: nothing of the last one's is shown (its
+/// clock is another time base).
+export function clearLive() {
+  for (const c of [live, euler]) c.cols.forEach((col) => col.splice(0));
+  lastEncoder = null;
+  dirty = true;
+  $("angle").textContent = "–";
+  $("uncertainty").textContent = "";
+  resetRom();
+}
+
 /// The live plots to their boxes' sizes (a hidden box has no size: a resize
 /// while the view was hidden left them wrong).
 export function resizeLivePlots() {

@@ -2,7 +2,7 @@
 // pose, a reset), the algorithm and method, Start and Stop with their
 // guards, and the guided assessment's start and stop.
 import { $ } from "./dom.js";
-import { HttpError, post, say, showMessage } from "./api.js";
+import { at, HttpError, post, say, showMessage } from "./api.js";
 import { defs, fillOptions } from "./definitions.js";
 import { label } from "./words.js";
 import { exerciseTarget, setupPatientView, unlockAudio } from "./exercise.js";
@@ -24,7 +24,7 @@ $("btn-frequency").onclick = async () => {
 $("btn-reset-calibration").onclick = async () => {
   if (!confirm("Forget the reference pose and both boards' gyroscope calibrations? Calibrate again before recording.")) return;
   try {
-    await post("/api/acquisition/reset-calibration");
+    await post(at("/acquisition/reset-calibration"));
     showMessage("Calibration reset: calibrate each board's gyroscope and take the reference pose again.");
   } catch (e) {
     if (e.status) showMessage(`Not reset: ${e.message}`, true);
@@ -40,7 +40,7 @@ $("btn-reference").onclick = async () => {
   $("guidance").textContent = `Keep the arm still and fully extended… ${seconds} s`;
   referenceUntil = Date.now() + seconds * 1000;
   try {
-    await post("/api/acquisition/relative-calibration", { seconds });
+    await post(at("/acquisition/relative-calibration"), { seconds });
     showMessage("Reference pose set: 0° is the pose just held.");
   } finally {
     referenceUntil = 0;
@@ -66,7 +66,7 @@ async function startRecording(over = {}, saidAt = "start-said") {
   if (!referencedNow() && !confirm("The reference pose is not set (Relative calibration): the angles will be untrusted until it is. Record anyway?")) return null;
   unlockAudio();
   const exercise = exerciseTarget();
-  const v = await post("/api/acquisition/start", {
+  const v = await post(at("/acquisition/start"), {
     ...(exercise ? { exercise } : {}),
     patient_id: pid ? Number(pid) : null,
     side: $("side").value,
@@ -93,7 +93,7 @@ async function stopRecording() {
   stopping = true;
   $("btn-stop").disabled = true;
   try {
-    const v = await post("/api/acquisition/stop", {}, "start-said");
+    const v = await post(at("/acquisition/stop"), {}, "start-said");
     saved = `Session ${v.session_id} saved (${v.rows_written} rows).`;
     say("start-said", saved);
     await loadSessions();
@@ -116,5 +116,5 @@ setupGuidedAssessment({
   stop: () => stopRecording(),
   done: (id) => { showSession(id); loadProgress(); },
 });
-$("algorithm").onchange = (e) => post("/api/acquisition/algorithm", { algorithm: e.target.value });
-$("joint-method").onchange = (e) => post("/api/acquisition/method", { method: e.target.value });
+$("algorithm").onchange = (e) => post(at("/acquisition/algorithm"), { algorithm: e.target.value });
+$("joint-method").onchange = (e) => post(at("/acquisition/method"), { method: e.target.value });

@@ -107,7 +107,7 @@ export async function loadSessions() {
   const rows = v.items.map((s) => {
     const sess = s.validation[0];
     return h("tr", {}, h("td", {}, s.id), h("td", {}, names[s.patient_id] || "–"), h("td", {}, localTime(s.started_at)),
-      h("td", {}, s.status), h("td", {}, `${s.configuration} ${s.inclination_deg}° · ${s.method}`),
+      h("td", {}, s.status), h("td", {}, `${s.station ? `${s.station} · ` : ""}${s.configuration} ${s.inclination_deg}° · ${s.method}`),
       h("td", {}, s.range_of_motion ? `${fmt(s.range_of_motion.rom_deg, 0)}°` : "–"), h("td", {}, sess ? `${fmt(sess.rmse_deg, 2)}°` : "–"),
       h("td", {}, h("button", { dataset: { open: s.id } }, "View")));
   });
@@ -163,7 +163,7 @@ async function openSession(id) {
   $("sv-exercise").hidden = !s.exercise;
   if (s.exercise) $("sv-exercise").textContent = exerciseText(s.exercise);
   const movement = movementName(s.movement);
-  $("sv-info").textContent = `${localTime(s.started_at)} (${TIME_ZONE}) · ${s.side ? `${s.side} elbow` : "side not recorded"}, ${movement} · ` +
+  $("sv-info").textContent = `${localTime(s.started_at)} (${TIME_ZONE})${s.station ? ` at ${s.station}` : ""} · ${s.side ? `${s.side} elbow` : "side not recorded"}, ${movement} · ` +
     `${s.configuration} at ${s.inclination_deg}° · ` +
     `${s.algorithm} / ${s.method} · ${s.status}` + (r ? ` · range of motion ${fmt(r.rom_deg, 0)}° (${fmt(r.min_deg, 0)}° to ${fmt(r.max_deg, 0)}°)` : "") +
     (s.notes ? ` · ${s.notes}` : "");

@@ -91,7 +91,8 @@ pub enum HubCmd {
         reply: Reply<Value>,
     },
     StartRecording {
-        session: NewSession,
+        // Boxed: the largest command by far, and the rarest.
+        session: Box<NewSession>,
         reply: Reply<Value>,
     },
     StopRecording {

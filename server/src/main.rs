@@ -231,9 +231,15 @@ struct ServeArgs {
     /// Serial ports to open at start (repeatable), e.g. /dev/ttyACM0.
     #[arg(long = "port", value_name = "PATH")]
     ports: Vec<String>,
-    /// Also start virtual devices (a simulated subject) and connect them.
-    #[arg(long)]
-    simulate: bool,
+    /// Also start virtual devices (a simulated subject) and connect them:
+    /// on each of N stations (`--simulate` alone: one).
+    #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "1")]
+    simulate: Option<usize>,
+    /// A station's name ("Room 2"), once per station, in order (ids from
+    /// 1). Default: as many as --simulate asks for, or one, named
+    /// "Station 1", "Station 2", …
+    #[arg(long = "station", value_name = "NAME")]
+    stations: Vec<String>,
     /// Dashboard files to serve.
     #[arg(long)]
     web: Option<PathBuf>,
@@ -531,43 +537,50 @@ fn serve(args: ServeArgs) -> Result<(), String> {
             (target, None) => gonio::store::Store::connect(target).await,
         }
         .map_err(|e| format!("{db}: {e}"))?;
-        let cut = store.mark_interrupted().await.map_err(|e| e.to_string())?;
-        if cut > 0 {
-            println!("gonio serve: {cut} session(s) were cut short by a crash; their data up to it is kept");
-        }
-        let clock = gonio::clock::Clock::default();
-        let setup = gonio::acquisition::BoardSetup { watermark: args.watermark, ..Default::default() };
-        let hub = gonio::acquisition::start(store.clone(), setup, clock);
+        let simulated = args.simulate.unwrap_or(0);
+        let count = args.stations.len().max(simulated).max(1);
+        let mut stations = Vec::new();
         let mut port_dirs = Vec::new();
-        let mut ports = args.ports.clone();
-        let _rig = if args.simulate {
-            let dir = std::env::temp_dir().join(format!("gonio-sim-{}", std::process::id()));
-            // A long rest first, so a 30 s relative calibration fits in it.
-            let scenario = gonio::sim::arm::Scenario { rest_start_s: 40.0, ..Default::default() };
-            let rig = gonio::sim::pty::VirtualRig::start(&dir, 1, scenario).map_err(|e| e.to_string())?;
-            for d in [&rig.upper, &rig.forearm, &rig.encoder] {
-                ports.push(d.link.to_string_lossy().into_owned());
+        let mut rigs = Vec::new();
+        for k in 0..count {
+            let name = args.stations.get(k).cloned().unwrap_or_else(|| format!("Station {}", k + 1));
+            if name.trim().is_empty() || name.chars().count() > 200 {
+                return Err(format!("--station {name:?}: a station's name has 1 to 200 characters"));
             }
-            port_dirs.push(dir);
-            Some(rig)
-        } else {
-            None
-        };
-        for p in &ports {
-            let port = p.clone();
-            hub.call(|reply| gonio::acquisition::HubCmd::Connect { port, reply }).await?;
-        }
-        if args.simulate {
-            // The virtual boards' roles are known by their links' names.
-            for (p, role) in ports.iter().rev().take(3).zip(["encoder", "forearm", "upper_arm"]) {
-                let (port, role) = (p.clone(), role.to_string());
-                hub.call(|reply| gonio::acquisition::HubCmd::SetRole { port, role, reply }).await?;
+            // Each station its own clock: its samples' time base, as a
+            // station on its own server would have.
+            let setup = gonio::acquisition::BoardSetup { watermark: args.watermark, ..Default::default() };
+            let hub = gonio::acquisition::start(store.clone(), setup, gonio::clock::Clock::default());
+            // The ports named on the command line are the first station's.
+            let mut ports = if k == 0 { args.ports.clone() } else { Vec::new() };
+            if k < simulated {
+                let dir = std::env::temp_dir().join(format!("gonio-sim-{}-{}", std::process::id(), k + 1));
+                // A long rest first, so a 30 s relative calibration fits in it.
+                let scenario = gonio::sim::arm::Scenario { rest_start_s: 40.0, ..Default::default() };
+                let rig = gonio::sim::pty::VirtualRig::start(&dir, 1 + k as u64, scenario).map_err(|e| e.to_string())?;
+                for d in [&rig.upper, &rig.forearm, &rig.encoder] {
+                    ports.push(d.link.to_string_lossy().into_owned());
+                }
+                port_dirs.push(dir);
+                rigs.push(std::sync::Arc::new(rig));
             }
+            for p in &ports {
+                let port = p.clone();
+                hub.call(|reply| gonio::acquisition::HubCmd::Connect { port, reply }).await?;
+            }
+            if k < simulated {
+                // The virtual boards' roles are known by their links' names.
+                for (p, role) in ports.iter().rev().take(3).zip(["encoder", "forearm", "upper_arm"]) {
+                    let (port, role) = (p.clone(), role.to_string());
+                    hub.call(|reply| gonio::acquisition::HubCmd::SetRole { port, role, reply }).await?;
+                }
+            }
+            stations.push(gonio::api::station::Station { id: k as u32 + 1, name, hub });
         }
         // Practising a dropped board (training, the browser tests): SIGUSR1
-        // unplugs the simulated forearm board, the next one plugs it back.
-        let rig = _rig.map(std::sync::Arc::new);
-        if let Some(rig) = rig.clone() {
+        // unplugs the first station's simulated forearm board, the next one
+        // plugs it back.
+        if let Some(rig) = rigs.first().cloned() {
             tokio::spawn(async move {
                 use tokio::signal::unix::{signal, SignalKind};
                 let Ok(mut usr1) = signal(SignalKind::user_defined1()) else { return };
@@ -603,12 +616,23 @@ fn serve(args: ServeArgs) -> Result<(), String> {
         } else {
             gonio::api::guard::hosts_for(bound, &args.public_hosts)
         };
-        let mut state = gonio::api::AppState::new(hub.clone(), store, port_dirs, shutdown);
+        // Sessions left "recording" by a crash of this server (on a shared
+        // database, of its own stations only: the others may be recording).
+        let own: Vec<String> = stations.iter().map(|st| st.name.clone()).collect();
+        let shared = matches!(db, gonio::store::Target::Postgres(_));
+        let cut = store.mark_interrupted(shared.then_some(own.as_slice())).await.map_err(|e| e.to_string())?;
+        if cut > 0 {
+            println!("gonio serve: {cut} session(s) were cut short by a crash; their data up to it is kept");
+        }
+        let hubs: Vec<_> = stations.iter().map(|st| st.hub.clone()).collect();
+        let names: Vec<String> = stations.iter().map(|st| format!("{} ({})", st.name, st.id)).collect();
+        let mut state = gonio::api::AppState::with_stations(stations, store, port_dirs, shutdown);
         state.auth = auth;
         state.hosts = std::sync::Arc::new(hosts);
         println!("gonio serve: http://{} (database {db}, dashboard {})", args.bind, web.display());
-        if args.simulate {
-            println!("  virtual devices connected (a simulated subject repeats the validation protocol)");
+        println!("  stations: {}", names.join(", "));
+        if simulated > 0 {
+            println!("  virtual devices connected on {simulated} station(s) (a simulated subject repeats the validation protocol)");
         }
         if let Some(secret) = setup {
             // The one way in on a fresh database: whoever can read this
@@ -627,8 +651,11 @@ fn serve(args: ServeArgs) -> Result<(), String> {
             let _ = shutdown_tx.send(true);
         })
         .await;
-        // The recording (if any) is flushed and closed before we exit.
-        hub.shutdown().await;
+        // The recordings (if any) are flushed and closed before we exit.
+        for hub in hubs {
+            hub.shutdown().await;
+        }
+        drop(rigs);
         println!("gonio serve: stopped");
         Ok(())
     })

@@ -262,7 +262,7 @@ async fn only_serial_ports_are_opened_and_only_so_many() {
     let ana = user(&a, "ana", "therapist").await;
     let mut answers = Vec::new();
     for port in ["/etc/shadow", "/etc/no-such-file", "/dev/null", "/tmp", "relative/path"] {
-        let (st, v) = as_(&a, &ana, "POST", "/api/devices", Some(json!({ "port": port }))).await;
+        let (st, v) = as_(&a, &ana, "POST", "/api/stations/1/devices", Some(json!({ "port": port }))).await;
         assert_eq!(st, StatusCode::UNPROCESSABLE_ENTITY, "{port}: {v}");
         answers.push(v["error"].as_str().unwrap().replace(port, "PORT"));
     }
@@ -270,7 +270,7 @@ async fn only_serial_ports_are_opened_and_only_so_many() {
     assert_eq!(answers.len(), 1, "one answer for every non-port, existing or not: {answers:?}");
     let ptys: Vec<_> = (0..=gonio::acquisition::MAX_DEVICES).map(|_| pty()).collect();
     for (k, (_, _, path)) in ptys.iter().enumerate() {
-        let (st, v) = as_(&a, &ana, "POST", "/api/devices", Some(json!({ "port": path }))).await;
+        let (st, v) = as_(&a, &ana, "POST", "/api/stations/1/devices", Some(json!({ "port": path }))).await;
         let expected = if k < gonio::acquisition::MAX_DEVICES { StatusCode::CREATED } else { StatusCode::CONFLICT };
         assert_eq!(st, expected, "device {k} ({path}): {v}");
     }
@@ -433,7 +433,7 @@ async fn one_account_opens_so_many_live_views_and_no_more() {
         open.push(common::live(&s).await);
     }
     use tokio_tungstenite::tungstenite::client::IntoClientRequest;
-    let mut req = format!("ws://{}/api/live", s.addr).into_client_request().unwrap();
+    let mut req = format!("ws://{}/api/stations/1/live", s.addr).into_client_request().unwrap();
     req.headers_mut().insert("cookie", s.cookie.parse().unwrap());
     match tokio_tungstenite::connect_async(req).await {
         Err(tokio_tungstenite::tungstenite::Error::Http(r)) => assert_eq!(r.status(), StatusCode::TOO_MANY_REQUESTS),

@@ -90,7 +90,7 @@ async fn every_route_but_the_open_ones_needs_a_login() {
         ("sec-websocket-version", "13"),
         ("sec-websocket-key", "dGhlIHNhbXBsZSBub25jZQ=="),
     ];
-    assert_eq!(send(&r, "GET", "/api/live", &ws, None).await.0, StatusCode::UNAUTHORIZED);
+    assert_eq!(send(&r, "GET", "/api/stations/1/live", &ws, None).await.0, StatusCode::UNAUTHORIZED);
     // Nothing was stored in the clear: the hash is argon2id.
     login_as(&r, &store, "ana", "therapist").await;
     let hash = common::query_strings(&store, "SELECT password_hash FROM users", None).await.remove(0);
@@ -269,7 +269,7 @@ async fn cross_site_requests_are_refused() {
         ("sec-websocket-version", "13"),
         ("sec-websocket-key", "dGhlIHNhbXBsZSBub25jZQ=="),
     ];
-    assert_eq!(send(&r, "GET", "/api/live", &ws, None).await.0, StatusCode::FORBIDDEN);
+    assert_eq!(send(&r, "GET", "/api/stations/1/live", &ws, None).await.0, StatusCode::FORBIDDEN);
     // Reading is not state-changing: a plain GET is not refused for lack of an Origin.
     assert_eq!(as_(&r, &c, "GET", "/api/patients", None).await.0, StatusCode::OK);
 }

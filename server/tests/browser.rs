@@ -2,7 +2,8 @@
 //! (Playwright driving Debian's Chromium) against this build's
 //! `gonio serve --simulate`: `dashboard.mjs`, a therapist's whole day at a
 //! desktop's width, and `widths.mjs`, setup to export at 390, 768, 1024 and
-//! 1440 px with every error case next to its field. They need `node`,
+//! 1440 px with every error case next to its field, and `stations.mjs`, two
+//! rooms of one server recording two patients at once. They need `node`,
 //! `tests/browser/node_modules` (`npm ci` there), `/usr/bin/chromium` and
 //! `pdftotext` (Debian's poppler-utils, to read the printed report back);
 //! without them they say so and pass locally, but fail under CI
@@ -55,4 +56,9 @@ fn the_dashboard_end_to_end_in_chromium() {
 #[test]
 fn setup_to_export_at_a_phones_a_tablets_a_laptops_and_a_desktops_width() {
     run("widths.mjs");
+}
+
+#[test]
+fn two_stations_of_one_server_record_two_patients_at_once() {
+    run("stations.mjs");
 }

@@ -82,7 +82,7 @@ async fn every_intact_sample_is_stored_through_every_fault() {
     rig.forearm.set_faults(LineFaults::default());
     tokio::time::sleep(Duration::from_secs(1)).await;
 
-    let (st, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    let (st, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
     let captures = [rig.upper.take_capture(), rig.forearm.take_capture()];
     assert_eq!((st.as_u16(), v["status"].as_str()), (200, Some("completed")), "the session survived: {v}");
     let x = s.store.session(session).await.unwrap();

@@ -66,7 +66,7 @@ fn spawn(db: &std::path::Path, port: u16) -> Child {
 fn wait_for_streaming(port: u16) {
     let t0 = Instant::now();
     while t0.elapsed() < Duration::from_secs(20) {
-        if let Some((200, body)) = http(port, "GET", "/api/devices", "") {
+        if let Some((200, body)) = http(port, "GET", "/api/stations/1/devices", "") {
             if body.matches("\"streaming\"").count() == 3 {
                 return;
             }
@@ -88,7 +88,7 @@ fn sigkill_mid_recording_loses_at_most_the_last_second() {
     }
     add_account_and_login(&db, port);
     wait_for_streaming(port);
-    let (status, body) = http(port, "POST", "/api/acquisition/start", "{}").expect("start");
+    let (status, body) = http(port, "POST", "/api/stations/1/acquisition/start", "{}").expect("start");
     assert_eq!(status, 201, "{body}");
     std::thread::sleep(Duration::from_millis(4300));
     let killed_after = 4.3;

@@ -296,12 +296,9 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
         "DELETE /api/patients/{id}",
         "DELETE /api/sessions/{id}",
         "DELETE /api/tokens/{id}",
-        "GET /api/acquisition",
         "GET /api/audit",
         "GET /api/definitions",
-        "GET /api/devices",
         "GET /api/health",
-        "GET /api/live",
         "GET /api/me",
         "GET /api/openapi.json",
         "GET /api/patients",
@@ -317,31 +314,35 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
         "GET /api/sessions/{id}/results",
         "GET /api/sessions/{id}/summary",
         "GET /api/setup",
+        "GET /api/stations",
+        "GET /api/stations/{station}/acquisition",
+        "GET /api/stations/{station}/devices",
+        "GET /api/stations/{station}/live",
         "GET /api/tokens",
         "GET /api/users",
-        "POST /api/acquisition/algorithm",
-        "POST /api/acquisition/frequency",
-        "POST /api/acquisition/method",
-        "POST /api/acquisition/relative-calibration",
-        "POST /api/acquisition/reset-calibration",
-        "POST /api/acquisition/start",
-        "POST /api/acquisition/stop",
-        "POST /api/devices",
-        "POST /api/devices/disconnect",
-        "POST /api/devices/gyro-calibration",
         "POST /api/login",
         "POST /api/logout",
         "POST /api/patients",
         "POST /api/sessions",
         "POST /api/sessions/{id}/validate",
         "POST /api/setup",
+        "POST /api/stations/{station}/acquisition/algorithm",
+        "POST /api/stations/{station}/acquisition/frequency",
+        "POST /api/stations/{station}/acquisition/method",
+        "POST /api/stations/{station}/acquisition/relative-calibration",
+        "POST /api/stations/{station}/acquisition/reset-calibration",
+        "POST /api/stations/{station}/acquisition/start",
+        "POST /api/stations/{station}/acquisition/stop",
+        "POST /api/stations/{station}/devices",
+        "POST /api/stations/{station}/devices/disconnect",
+        "POST /api/stations/{station}/devices/gyro-calibration",
         "POST /api/tokens",
         "POST /api/users",
         "POST /api/users/{id}/unlock",
-        "PUT /api/devices/role",
         "PUT /api/me/password",
         "PUT /api/patients/{id}",
         "PUT /api/sessions/{id}",
+        "PUT /api/stations/{station}/devices/role",
         "PUT /api/users/{id}",
     ];
     assert_eq!(documented, expected);
@@ -351,7 +352,11 @@ async fn openapi_documents_exactly_the_routes_that_exist() {
     // Every documented route is served: no 405, and no "no such route".
     for entry in &documented {
         let (method, path) = entry.split_once(' ').unwrap();
-        if path == "/api/live" || path == "/api/logout" || path.contains("acquisition/") || path.contains("devices/") {
+        if path == "/api/stations/1/live"
+            || path == "/api/logout"
+            || path.contains("acquisition/")
+            || path.contains("devices/")
+        {
             continue; // these need devices; their handlers are exercised elsewhere
         }
         let uri = path.replace("{id}", "1");

@@ -35,13 +35,14 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
 
     // Gyroscope calibration of one board, with its result.
     let (st, v) =
-        call(&s, "POST", "/api/devices/gyro-calibration", Some(json!({ "port": upper, "samples": 200 }))).await;
+        call(&s, "POST", "/api/stations/1/devices/gyro-calibration", Some(json!({ "port": upper, "samples": 200 })))
+            .await;
     assert_eq!(st, StatusCode::OK, "{v}");
     assert_eq!(v["status"], "ok", "{v}");
     wait_streaming(&s, 3).await;
 
     // Sampling frequency: 2 s of timestamps → real rate per board.
-    let (st, v) = call(&s, "POST", "/api/acquisition/frequency", Some(json!({ "seconds": 2 }))).await;
+    let (st, v) = call(&s, "POST", "/api/stations/1/acquisition/frequency", Some(json!({ "seconds": 2 }))).await;
     assert_eq!(st, StatusCode::OK, "{v}");
     for b in v["boards"].as_array().unwrap() {
         let r = b["rate_hz"].as_f64().unwrap();
@@ -50,11 +51,13 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
 
     // Relative calibration over a still period; a recording asked for
     // meanwhile is refused, and says why.
-    let ((st, v), (start_st, start_v)) =
-        tokio::join!(call(&s, "POST", "/api/acquisition/relative-calibration", Some(json!({ "seconds": 3 }))), async {
+    let ((st, v), (start_st, start_v)) = tokio::join!(
+        call(&s, "POST", "/api/stations/1/acquisition/relative-calibration", Some(json!({ "seconds": 3 }))),
+        async {
             tokio::time::sleep(Duration::from_millis(500)).await;
-            call(&s, "POST", "/api/acquisition/start", Some(json!({}))).await
-        });
+            call(&s, "POST", "/api/stations/1/acquisition/start", Some(json!({}))).await
+        }
+    );
     assert_eq!(st, StatusCode::OK, "{v}");
     assert_eq!(start_st, StatusCode::CONFLICT, "{start_v}");
     assert!(start_v["error"].as_str().unwrap().contains("relative calibration is running"), "{start_v}");
@@ -80,7 +83,7 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
             _ => {}
         }
     }
-    let (st, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    let (st, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
     assert_eq!(st, StatusCode::OK, "{v}");
     assert_eq!(v["status"], "completed");
     assert!(joints_recorded > 300, "{joints_recorded} joint messages while recording");
@@ -139,16 +142,17 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
     // gives it back — else the live angles after the replug would come from
     // uncalibrated gyroscopes and no longer equal their re-processing below
     // (which uses the calibration stored at Start).
-    let (_, v) = call(&s, "GET", "/api/devices", None).await;
+    let (_, v) = call(&s, "GET", "/api/stations/1/devices", None).await;
     let port = v["devices"].as_array().unwrap().iter().find(|d| d["role"] == "forearm").unwrap()["port"].clone();
     let (code, cal) =
-        call(&s, "POST", "/api/devices/gyro-calibration", Some(json!({ "port": port, "samples": 100 }))).await;
+        call(&s, "POST", "/api/stations/1/devices/gyro-calibration", Some(json!({ "port": port, "samples": 100 })))
+            .await;
     assert_eq!((code.as_u16(), cal["status"].as_str()), (200, Some("ok")), "{cal}");
     assert!(cal["bias_rad_s"].as_array().unwrap().iter().any(|b| b.as_f64().unwrap() != 0.0), "{cal}");
     wait_streaming(&s, 3).await;
     let session = start_recording(&s, json!({})).await;
     // Calibration cannot be reset under a recording.
-    let (code, v) = call(&s, "POST", "/api/acquisition/reset-calibration", None).await;
+    let (code, v) = call(&s, "POST", "/api/stations/1/acquisition/reset-calibration", None).await;
     assert_eq!(code.as_u16(), 409, "{v}");
     assert!(v["error"].as_str().unwrap().contains("stop it first"), "{v}");
     tokio::time::sleep(Duration::from_secs(1)).await;
@@ -156,7 +160,7 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
     // Unplugged for a second, then back: the server reconnects by itself.
     rig.forearm.unplug();
     tokio::time::sleep(Duration::from_millis(1000)).await;
-    let (_, v) = call(&s, "GET", "/api/devices", None).await;
+    let (_, v) = call(&s, "GET", "/api/stations/1/devices", None).await;
     let fore = v["devices"].as_array().unwrap().iter().find(|d| d["role"] == "forearm").cloned().unwrap();
     assert_eq!(fore["state"], "unplugged", "{fore}");
     rig.forearm.replug();
@@ -170,21 +174,21 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
     rig.upper.set_faults(LineFaults::default());
     tokio::time::sleep(Duration::from_millis(500)).await;
     let flipped = rig.upper.counters().flipped.load(Ordering::Relaxed);
-    let (_, v) = call(&s, "GET", "/api/devices", None).await;
+    let (_, v) = call(&s, "GET", "/api/stations/1/devices", None).await;
     let up = v["devices"].as_array().unwrap().iter().find(|d| d["role"] == "upper_arm").cloned().unwrap();
     assert!(flipped > 0 && up["frame_errors"].as_u64().unwrap() > 0, "{flipped} flips, status {up}");
 
-    let (_, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    let (_, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
     assert_eq!(v["status"], "completed", "a fault marks the session, it does not end it: {v}");
     // After it, a reset forgets the gyroscope calibration (the reference
     // pose's reset is in the browser test, which sets one).
-    let (code, v) = call(&s, "POST", "/api/acquisition/reset-calibration", None).await;
+    let (code, v) = call(&s, "POST", "/api/stations/1/acquisition/reset-calibration", None).await;
     assert_eq!(code.as_u16(), 200, "{v}");
     // (The status the API reads is the hub's, refreshed twice a second.)
     let mut fore = Value::Null;
     for _ in 0..30 {
         tokio::time::sleep(Duration::from_millis(100)).await;
-        let (_, v) = call(&s, "GET", "/api/devices", None).await;
+        let (_, v) = call(&s, "GET", "/api/stations/1/devices", None).await;
         fore = v["devices"].as_array().unwrap().iter().find(|d| d["role"] == "forearm").cloned().unwrap();
         if fore["gyro_calibration"].is_null() {
             break;
@@ -240,13 +244,14 @@ async fn an_exercise_is_counted_live_and_stored_with_the_session() {
         VirtualRig::start(&tmp.path().join("dev"), 13, Scenario { rest_start_s: 5.0, ..Scenario::default() }).unwrap();
     let s = server(&tmp.path().join("gonio.db")).await;
     connect_rig(&s, &rig).await;
-    let (st, v) = call(&s, "POST", "/api/acquisition/relative-calibration", Some(json!({ "seconds": 2 }))).await;
+    let (st, v) =
+        call(&s, "POST", "/api/stations/1/acquisition/relative-calibration", Some(json!({ "seconds": 2 }))).await;
     assert_eq!(st, StatusCode::OK, "{v}");
     let target = json!({ "target_deg": 60.0, "band_deg": 5.0, "hold_s": 0.3, "goal_reps": 3 });
     let (st, e) = call(
         &s,
         "POST",
-        "/api/acquisition/start",
+        "/api/stations/1/acquisition/start",
         Some(json!({ "exercise": { "target_deg": 60.0, "band_deg": 0.0 } })),
     )
     .await;
@@ -275,7 +280,7 @@ async fn an_exercise_is_counted_live_and_stored_with_the_session() {
             events.push(e.to_string());
         }
     }
-    let (_, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    let (_, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
     assert_eq!(v["status"], "completed", "{v}");
     assert!(seen >= 2, "two repetitions above 55° within a minute of a 37 °/s exercise: {seen}, events {events:?}");
     assert!(events.iter().filter(|e| *e == "repetition").count() as u64 == seen, "one cue per repetition: {events:?}");

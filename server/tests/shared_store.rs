@@ -140,9 +140,9 @@ async fn the_database_restarting_under_a_recording_loses_no_sample() {
     assert!(most_pending > 0 && said.contains("unavailable"), "the rows waited, and the status said why");
     // Back: the rows went in, the error cleared.
     tokio::time::sleep(Duration::from_secs(2)).await;
-    let rec = call(&s, "GET", "/api/acquisition", None).await.1["recording"].clone();
+    let rec = call(&s, "GET", "/api/stations/1/acquisition", None).await.1["recording"].clone();
     assert!(rec["error"].is_null() && rec["rows_pending"] == 0, "caught up: {rec}");
-    let (st, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    let (st, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
     assert_eq!(st, StatusCode::OK, "{v}");
     assert_eq!(v["status"], "completed", "{v}");
     for stream in ["upper", "forearm"] {

@@ -48,7 +48,8 @@ async fn station(tag: &str, seed: u64, clocks: RigClocks) -> Vec<Vec<f64>> {
     let truth = rig.truth();
     let into_loop = truth.now().rem_euclid(truth.loop_s());
     tokio::time::sleep(Duration::from_secs_f64((16.0 - into_loop).rem_euclid(truth.loop_s()))).await;
-    let (st, v) = call(&s, "POST", "/api/acquisition/relative-calibration", Some(json!({ "seconds": 2 }))).await;
+    let (st, v) =
+        call(&s, "POST", "/api/stations/1/acquisition/relative-calibration", Some(json!({ "seconds": 2 }))).await;
     assert!(st.is_client_error(), "{st} {v}");
     assert!(v.to_string().contains("moved"), "{v}");
     let mut all = Vec::new();
@@ -73,7 +74,7 @@ async fn station(tag: &str, seed: u64, clocks: RigClocks) -> Vec<Vec<f64>> {
         tokio::time::sleep(Duration::from_secs(if k == 0 { 5 } else { 15 })).await;
         let id = start_recording(&s, json!({ "notes": format!("soak {tag} {k}") })).await;
         tokio::time::sleep(Duration::from_secs(25)).await;
-        let (st, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+        let (st, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
         assert!(st.is_success(), "{v}");
         let lags = session_lags(&s, &rig, id).await;
         if k == 0 {

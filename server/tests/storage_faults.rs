@@ -32,7 +32,7 @@ async fn joints_within(
 }
 
 async fn recorder(s: &Server) -> Value {
-    call(s, "GET", "/api/acquisition", None).await.1["recording"].clone()
+    call(s, "GET", "/api/stations/1/acquisition", None).await.1["recording"].clone()
 }
 
 /// Every sample of both boards, without a gap in their sequence numbers.
@@ -89,7 +89,7 @@ async fn a_locked_database_delays_the_recording_and_loses_nothing() {
     tokio::time::sleep(Duration::from_secs(3)).await;
     let rec = recorder(&s).await;
     assert!(rec["error"].is_null() && rec["rows_pending"] == 0, "caught up: {rec}");
-    let (_, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    let (_, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
     assert_eq!(v["status"], "completed", "{v}");
     assert_complete(&s, session).await;
 }
@@ -151,7 +151,7 @@ async fn a_full_disk_keeps_the_recording_in_memory_until_space_is_freed() {
     let rec = recorder(&s).await;
     assert!(rec["error"].is_null() && rec["rows_pending"] == 0, "caught up: {rec}");
     assert_eq!(rec["rows_dropped"], 0, "{rec}");
-    let (_, v) = call(&s, "POST", "/api/acquisition/stop", None).await;
+    let (_, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
     assert_eq!(v["status"], "completed", "{v}");
     assert_complete(&s, session).await;
 }

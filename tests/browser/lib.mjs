@@ -34,14 +34,14 @@ export function freshDatabase(dir) {
   return `${pg.replace(/\/$/, "")}/gonio_browser_${process.pid}_${databases++}_${Date.now()}`;
 }
 
-/// `gonio serve --simulate` on a fresh database (see `freshDatabase`), up
-/// and answering; `log()` is what it printed so far.
-export async function startServer(dir) {
+/// `gonio serve --simulate` (and `extra` arguments) on a fresh database
+/// (see `freshDatabase`), up and answering; `log()` is what it printed so far.
+export async function startServer(dir, extra = []) {
   const port = await freePort();
   const base = `http://127.0.0.1:${port}`;
   const db = freshDatabase(dir);
   step(`starting ${bin} serve --simulate on ${base}, database ${db.replace(/:[^:@/]*@/, ":***@")}`);
-  const proc = spawn(bin, ["serve", "--simulate", "--bind", `127.0.0.1:${port}`, "--db", db], {
+  const proc = spawn(bin, ["serve", "--simulate", ...extra, "--bind", `127.0.0.1:${port}`, "--db", db], {
     stdio: ["ignore", "pipe", "pipe"],
   });
   let log = "";

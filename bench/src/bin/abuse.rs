@@ -306,7 +306,7 @@ async fn main() {
         let Some(cookie) = cookie else { continue };
         for _ in 0..8 {
             use tokio_tungstenite::tungstenite::client::IntoClientRequest;
-            let mut req = format!("ws://127.0.0.1:{port}/api/live").into_client_request().unwrap();
+            let mut req = format!("ws://127.0.0.1:{port}/api/stations/1/live").into_client_request().unwrap();
             req.headers_mut().insert("cookie", cookie.parse().unwrap());
             if let Ok((ws, _)) = tokio_tungstenite::connect_async(req).await {
                 sockets.push(ws);

@@ -42,7 +42,7 @@ async fn run(watermark: u16, seconds: f64) -> Vec<f64> {
     let addr = listener.local_addr().unwrap();
     tokio::spawn(async move { axum::serve(listener, app).await.unwrap() });
     use tokio_tungstenite::tungstenite::client::IntoClientRequest;
-    let mut req = format!("ws://{addr}/api/live").into_client_request().unwrap();
+    let mut req = format!("ws://{addr}/api/stations/1/live").into_client_request().unwrap();
     req.headers_mut().insert("cookie", format!("{}={secret}", gonio::auth::COOKIE).parse().unwrap());
     let (mut ws, _) = tokio_tungstenite::connect_async(req).await.unwrap();
     // Read all along (a client that does not read falls behind), but count

@@ -18,7 +18,7 @@ use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use gonio::acquisition::{BoardSetup, HubCmd, HubHandle};
-use gonio::store::{NewSession, Record, Store, Target};
+use gonio::store::{Record, Store, Target};
 
 fn wall_nanos() -> u32 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().subsec_nanos()
@@ -126,7 +126,7 @@ async fn run(pairs: usize, seconds: f64) -> RunFigures {
     // the samples counted were not those of the window (a 20 s run once
     // "stored 1 631 912 samples", 790 per board per second).
     let started = futures_util::future::join_all(
-        hubs.iter().map(|h| h.call(|reply| HubCmd::StartRecording { session: NewSession::default(), reply })),
+        hubs.iter().map(|h| h.call(|reply| HubCmd::StartRecording { session: Box::default(), reply })),
     )
     .await;
     let sessions: Vec<i64> =

@@ -17,7 +17,7 @@ use gonio::clock::Clock;
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::{RigClocks, VirtualRig};
 use gonio::sim::timing::{lag, stream_values, TruthStream};
-use gonio::store::{NewSession, Store};
+use gonio::store::Store;
 
 async fn connect(hub: &HubHandle, rig: &VirtualRig) {
     for (d, role) in [(&rig.upper, "upper_arm"), (&rig.forearm, "forearm"), (&rig.encoder, "encoder")] {
@@ -105,10 +105,8 @@ async fn main() {
         // One whole loop, from the end of its opening rest's first half.
         until_phase(&rig, 20.0).await;
         let started = clock.now();
-        let v = hub
-            .call(|reply| HubCmd::StartRecording { session: NewSession::default(), reply })
-            .await
-            .expect("start recording");
+        let v =
+            hub.call(|reply| HubCmd::StartRecording { session: Box::default(), reply }).await.expect("start recording");
         let id = v["session_id"].as_i64().unwrap();
         tokio::time::sleep(Duration::from_secs_f64(truth.loop_s() - 2.0)).await;
         hub.call(|reply| HubCmd::StopRecording { reply }).await.expect("stop");

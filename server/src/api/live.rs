@@ -1,4 +1,4 @@
-//! `GET /api/live`: the WebSocket. Every message is JSON text: `joint`,
+//! `GET /api/stations/{station}/live`: a station's WebSocket. Every message is JSON text: `joint`,
 //! `encoder`, `status`, `recording`, `reference`, `device_fault`. A client
 //! that cannot keep up misses messages (and is told how many, with a
 //! `lagged` message); it never slows the others or the recording.
@@ -10,7 +10,9 @@ use axum::response::Response;
 use axum::Extension;
 use tokio::sync::broadcast::error::RecvError;
 
+use super::station::At;
 use super::AppState;
+use crate::acquisition::HubHandle;
 use crate::auth::Principal;
 
 /// Live views one account may have open at once (a therapist's tablet, a
@@ -50,10 +52,11 @@ impl Drop for Open {
     }
 }
 
-#[utoipa::path(get, path = "/live", tag = "system", responses((status = 101, description = "WebSocket of JSON text messages: joint, encoder, status, recording, reference, device_fault, lagged"), (status = 429, description = "This account has as many live views open as it may", body = super::error::ErrorBody)))]
+#[utoipa::path(get, path = "/stations/{station}/live", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "system", responses((status = 101, description = "WebSocket of JSON text messages: joint, encoder, status, recording, reference, device_fault, lagged"), (status = 429, description = "This account has as many live views open as it may", body = super::error::ErrorBody)))]
 pub async fn live(
     ws: WebSocketUpgrade,
     State(state): State<AppState>,
+    At(station): At,
     Extension(who): Extension<Principal>,
     headers: HeaderMap,
 ) -> Response {
@@ -67,18 +70,18 @@ pub async fn live(
     };
     let credentials = super::accounts::credentials(&headers);
     ws.on_upgrade(move |socket| async move {
-        serve(socket, state, who, credentials).await;
+        serve(socket, state, station.hub, who, credentials).await;
         drop(open);
     })
 }
 
-async fn serve(mut socket: WebSocket, state: AppState, who: Principal, credentials: HeaderMap) {
+async fn serve(mut socket: WebSocket, state: AppState, hub: HubHandle, who: Principal, credentials: HeaderMap) {
     let every = std::time::Duration::from_secs(state.auth.lifetimes().live_recheck_s.max(1));
     let mut recheck = tokio::time::interval(every);
     recheck.tick().await;
-    let mut rx = state.hub.live.subscribe();
+    let mut rx = hub.live.subscribe();
     let mut shutdown = state.shutdown.clone();
-    let hello = serde_json::json!({ "type": "status", "status": *state.hub.snapshot.borrow() }).to_string();
+    let hello = serde_json::json!({ "type": "status", "status": *hub.snapshot.borrow() }).to_string();
     if socket.send(Message::Text(hello.into())).await.is_err() {
         return;
     }

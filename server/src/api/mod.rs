@@ -9,27 +9,26 @@ pub mod guard;
 pub mod live;
 pub mod records;
 pub mod serve;
+pub mod station;
 
 use std::path::PathBuf;
 
 use axum::extract::{DefaultBodyLimit, State};
 use axum::http::StatusCode;
 use axum::routing::get;
-use axum::{Extension, Json, Router};
-use gonio_firmware::fusion::Algorithm;
-use serde::Deserialize;
+use axum::{Json, Router};
 use serde_json::{json, Value};
 use tokio::sync::watch;
 use tower_http::services::ServeDir;
 
-use crate::acquisition::{HubCmd, HubHandle};
-use crate::auth::Principal;
-use crate::store::{NewSession, Store};
-use error::{ApiError, ApiResult, Body};
+use crate::acquisition::HubHandle;
+use crate::store::Store;
+use error::ApiError;
 
 #[derive(Clone)]
 pub struct AppState {
-    pub hub: HubHandle,
+    /// This server's stations (at least one), by id from 1.
+    pub stations: std::sync::Arc<Vec<station::Station>>,
     pub store: Store,
     /// Folders whose entries are candidate ports (the simulator's links).
     pub port_dirs: Vec<PathBuf>,
@@ -44,10 +43,23 @@ pub struct AppState {
 }
 
 impl AppState {
-    /// With default login lifetimes, not behind a proxy.
+    /// One station ("Station 1") on `hub`, default login lifetimes, not
+    /// behind a proxy.
     pub fn new(hub: HubHandle, store: Store, port_dirs: Vec<PathBuf>, shutdown: watch::Receiver<bool>) -> AppState {
+        let one = station::Station { id: 1, name: "Station 1".into(), hub };
+        AppState::with_stations(vec![one], store, port_dirs, shutdown)
+    }
+
+    /// These stations (ids from 1, in order).
+    pub fn with_stations(
+        stations: Vec<station::Station>,
+        store: Store,
+        port_dirs: Vec<PathBuf>,
+        shutdown: watch::Receiver<bool>,
+    ) -> AppState {
+        assert!(!stations.is_empty(), "a server has at least one station");
         AppState {
-            hub,
+            stations: std::sync::Arc::new(stations),
             store,
             port_dirs,
             shutdown,
@@ -55,6 +67,18 @@ impl AppState {
             hosts: Default::default(),
             live_views: Default::default(),
         }
+    }
+}
+
+impl AppState {
+    /// The station of this id.
+    pub fn station(&self, id: u32) -> Option<&station::Station> {
+        self.stations.iter().find(|s| s.id == id)
+    }
+
+    /// The sessions this server's stations are recording now.
+    pub fn recording_now(&self) -> Vec<i64> {
+        self.stations.iter().filter_map(|s| s.hub.snapshot.borrow().recording.as_ref().map(|r| r.session_id)).collect()
     }
 }
 
@@ -121,18 +145,19 @@ pub fn routes() -> (Router<AppState>, utoipa::openapi::OpenApi) {
         .routes(routes!(audit::list))
         .routes(routes!(definitions))
         .routes(routes!(ports))
-        .routes(routes!(devices, connect))
-        .routes(routes!(disconnect))
-        .routes(routes!(set_role))
-        .routes(routes!(gyro_calibration))
-        .routes(routes!(acquisition))
-        .routes(routes!(algorithm))
-        .routes(routes!(method))
-        .routes(routes!(frequency))
-        .routes(routes!(relative_calibration))
-        .routes(routes!(reset_calibration))
-        .routes(routes!(start))
-        .routes(routes!(stop))
+        .routes(routes!(station::list))
+        .routes(routes!(station::devices, station::connect))
+        .routes(routes!(station::disconnect))
+        .routes(routes!(station::set_role))
+        .routes(routes!(station::gyro_calibration))
+        .routes(routes!(station::acquisition))
+        .routes(routes!(station::algorithm))
+        .routes(routes!(station::method))
+        .routes(routes!(station::frequency))
+        .routes(routes!(station::relative_calibration))
+        .routes(routes!(station::reset_calibration))
+        .routes(routes!(station::start))
+        .routes(routes!(station::stop))
         .routes(routes!(live::live))
         .routes(routes!(records::list_patients, records::create_patient))
         .routes(routes!(records::get_patient, records::update_patient, records::delete_patient))
@@ -324,208 +349,4 @@ async fn definitions() -> Json<Value> {
 #[utoipa::path(get, path = "/ports", tag = "devices", responses((status = 200, description = "Candidate serial ports", body = serde_json::Value)))]
 async fn ports(State(s): State<AppState>) -> Json<Value> {
     Json(json!({ "ports": crate::device::link::candidate_ports(&s.port_dirs) }))
-}
-
-#[utoipa::path(get, path = "/devices", tag = "devices", responses((status = 200, description = "Every connected device's status", body = serde_json::Value)))]
-async fn devices(State(s): State<AppState>) -> Json<Value> {
-    Json(json!({ "devices": s.hub.snapshot.borrow().devices }))
-}
-
-#[derive(Deserialize, utoipa::ToSchema)]
-struct PortReq {
-    #[schema(min_length = 1, max_length = 4096)]
-    port: String,
-}
-
-impl PortReq {
-    fn check(&self) -> ApiResult<()> {
-        if self.port.is_empty() || self.port.chars().count() > 4096 {
-            return Err(ApiError::unprocessable("`port` must name a serial port (a path of at most 4096 characters)"));
-        }
-        Ok(())
-    }
-
-    /// Only serial devices are opened: the path (or what its links lead to,
-    /// as `/dev/serial/by-id/…` and the simulator's links do) must be a
-    /// character device under `/dev/tty*` or `/dev/pts/`. Anything else,
-    /// missing or not, gets the same answer, so the server running as root
-    /// tells nobody which files exist.
-    fn check_serial(&self) -> ApiResult<()> {
-        use std::os::unix::fs::FileTypeExt;
-        self.check()?;
-        let real = std::fs::canonicalize(&self.port).ok();
-        let serial = real.as_ref().is_some_and(|p| {
-            let s = p.to_string_lossy();
-            (s.starts_with("/dev/tty") || s.starts_with("/dev/pts/"))
-                && std::fs::metadata(p).is_ok_and(|m| m.file_type().is_char_device())
-        });
-        if serial {
-            Ok(())
-        } else {
-            Err(ApiError::unprocessable(format!(
-                "`{}` is not a serial port on this computer (plug the board in, or pick one from GET /api/ports)",
-                crate::store::accounts::audit_text(&self.port)
-            )))
-        }
-    }
-}
-
-#[utoipa::path(post, path = "/devices", tag = "devices", request_body = PortReq, responses((status = 201, description = "Connecting", body = serde_json::Value), (status = 409, description = "Already connected, or as many devices connected as a server takes", body = error::ErrorBody), (status = 422, description = "Not a serial port on this computer", body = error::ErrorBody)))]
-async fn connect(State(s): State<AppState>, Body(r): Body<PortReq>) -> ApiResult<(StatusCode, Json<Value>)> {
-    r.check_serial()?;
-    let port = r.port.clone();
-    s.hub.call(|reply| HubCmd::Connect { port, reply }).await.map_err(ApiError::conflict)?;
-    Ok((StatusCode::CREATED, Json(json!({ "port": r.port, "state": "connecting" }))))
-}
-
-#[utoipa::path(post, path = "/devices/disconnect", tag = "devices", request_body = PortReq, responses((status = 200, description = "Disconnected", body = serde_json::Value), (status = 404, description = "Not connected", body = error::ErrorBody)))]
-async fn disconnect(State(s): State<AppState>, Body(r): Body<PortReq>) -> ApiResult<Json<Value>> {
-    r.check()?;
-    s.hub.call(|reply| HubCmd::Disconnect { port: r.port, reply }).await.map_err(ApiError::not_found)?;
-    Ok(Json(json!({ "disconnected": true })))
-}
-
-#[derive(Deserialize, utoipa::ToSchema)]
-struct RoleReq {
-    port: String,
-    #[schema(pattern = "^(upper_arm|forearm|encoder)$")]
-    role: String,
-}
-
-#[utoipa::path(put, path = "/devices/role", tag = "devices", request_body = RoleReq, responses((status = 200, description = "Role set", body = serde_json::Value), (status = 404, description = "Not connected", body = error::ErrorBody), (status = 422, description = "Unknown role", body = error::ErrorBody)))]
-async fn set_role(State(s): State<AppState>, Body(r): Body<RoleReq>) -> ApiResult<Json<Value>> {
-    let role = r.role.clone();
-    s.hub.call(|reply| HubCmd::SetRole { port: r.port, role, reply }).await.map_err(|e| {
-        if e.contains("not connected") {
-            ApiError::not_found(e)
-        } else {
-            ApiError::unprocessable(e)
-        }
-    })?;
-    Ok(Json(json!({ "role": r.role })))
-}
-
-#[derive(Deserialize, utoipa::ToSchema)]
-struct GyroReq {
-    port: String,
-    #[serde(default)]
-    #[schema(minimum = 50)]
-    samples: Option<u16>,
-}
-
-#[utoipa::path(post, path = "/devices/gyro-calibration", tag = "acquisition", request_body = GyroReq, responses((status = 200, description = "The calibration's result (status ok, moved, bias_out_of_range, aborted; bias; std)", body = serde_json::Value), (status = 404, description = "Not connected", body = error::ErrorBody), (status = 502, description = "The board did not answer", body = error::ErrorBody)))]
-async fn gyro_calibration(State(s): State<AppState>, Body(r): Body<GyroReq>) -> ApiResult<Json<Value>> {
-    let samples = r.samples.unwrap_or(gonio_firmware::calibration::gyro::DEFAULT_SAMPLES);
-    if samples < 50 {
-        return Err(ApiError::unprocessable("`samples` must be at least 50"));
-    }
-    let v = s.hub.call(|reply| HubCmd::GyroCalibration { port: r.port, samples, reply }).await.map_err(|e| {
-        if e.contains("not connected") {
-            ApiError::not_found(e)
-        } else {
-            ApiError::device(e)
-        }
-    })?;
-    Ok(Json(v))
-}
-
-#[utoipa::path(get, path = "/acquisition", tag = "acquisition", responses((status = 200, description = "Devices, algorithm, method, reference, recording", body = serde_json::Value)))]
-async fn acquisition(State(s): State<AppState>) -> Json<Value> {
-    Json(json!(*s.hub.snapshot.borrow()))
-}
-
-#[derive(Deserialize, utoipa::ToSchema)]
-struct AlgorithmReq {
-    #[schema(pattern = "^(madgwick|complementary|ekf|gonio)$")]
-    algorithm: String,
-    #[serde(default)]
-    params: std::collections::BTreeMap<String, f32>,
-}
-
-#[utoipa::path(post, path = "/acquisition/algorithm", tag = "acquisition", request_body = AlgorithmReq, responses((status = 200, description = "Selected on every board", body = serde_json::Value), (status = 422, description = "Unknown algorithm or parameter", body = error::ErrorBody), (status = 502, description = "A board refused", body = error::ErrorBody)))]
-async fn algorithm(State(s): State<AppState>, Body(r): Body<AlgorithmReq>) -> ApiResult<Json<Value>> {
-    let algorithm = Algorithm::from_name(&r.algorithm).ok_or_else(|| {
-        ApiError::unprocessable(format!("unknown algorithm `{}` (madgwick, complementary, ekf, gonio)", r.algorithm))
-    })?;
-    let settings: Vec<String> = r.params.iter().map(|(k, v)| format!("{k}={v}")).collect();
-    let params = crate::offline::fuse::parse_params(algorithm, &settings).map_err(ApiError::unprocessable)?;
-    let v = s.hub.call(|reply| HubCmd::SelectAlgorithm { algorithm, params, reply }).await.map_err(ApiError::device)?;
-    Ok(Json(v))
-}
-
-#[derive(Deserialize, utoipa::ToSchema)]
-struct MethodReq {
-    #[schema(pattern = "^(total|flexion)$")]
-    method: String,
-}
-
-#[utoipa::path(post, path = "/acquisition/method", tag = "acquisition", request_body = MethodReq, responses((status = 200, description = "Method set", body = serde_json::Value), (status = 422, description = "Unknown method", body = error::ErrorBody)))]
-async fn method(State(s): State<AppState>, Body(r): Body<MethodReq>) -> ApiResult<Json<Value>> {
-    let m = r.method.clone();
-    s.hub.call(|reply| HubCmd::SetMethod { method: m, reply }).await.map_err(ApiError::unprocessable)?;
-    Ok(Json(json!({ "method": r.method })))
-}
-
-#[derive(Deserialize, Default, utoipa::ToSchema)]
-#[serde(default)]
-struct SecondsReq {
-    #[schema(minimum = 0.5, maximum = 300.0)]
-    seconds: Option<f64>,
-}
-
-fn seconds(r: &SecondsReq, default: f64) -> ApiResult<f64> {
-    let s = r.seconds.unwrap_or(default);
-    if !(0.5..=300.0).contains(&s) {
-        return Err(ApiError::unprocessable("`seconds` must be between 0.5 and 300"));
-    }
-    Ok(s)
-}
-
-#[utoipa::path(post, path = "/acquisition/frequency", tag = "acquisition", request_body = SecondsReq, responses((status = 200, description = "Real sampling rate per board", body = serde_json::Value), (status = 409, description = "Already measuring", body = error::ErrorBody), (status = 422, description = "Invalid duration", body = error::ErrorBody)))]
-async fn frequency(State(s): State<AppState>, Body(r): Body<SecondsReq>) -> ApiResult<Json<Value>> {
-    let seconds = seconds(&r, 5.0)?;
-    let v = s.hub.call(|reply| HubCmd::MeasureFrequency { seconds, reply }).await.map_err(ApiError::conflict)?;
-    Ok(Json(v))
-}
-
-#[utoipa::path(post, path = "/acquisition/relative-calibration", tag = "acquisition", request_body = SecondsReq, responses((status = 200, description = "Reference offset", body = serde_json::Value), (status = 422, description = "The arm moved, or no data", body = error::ErrorBody)))]
-async fn relative_calibration(State(s): State<AppState>, Body(r): Body<SecondsReq>) -> ApiResult<Json<Value>> {
-    let seconds = seconds(&r, 30.0)?;
-    let v =
-        s.hub.call(|reply| HubCmd::RelativeCalibration { seconds, reply }).await.map_err(ApiError::unprocessable)?;
-    Ok(Json(v))
-}
-
-#[utoipa::path(post, path = "/acquisition/start", tag = "acquisition", request_body = NewSession, responses((status = 201, description = "Recording; the new session's id", body = serde_json::Value), (status = 409, description = "Already recording", body = error::ErrorBody)))]
-async fn start(
-    State(s): State<AppState>,
-    Extension(who): Extension<Principal>,
-    Body(mut r): Body<NewSession>,
-) -> ApiResult<(StatusCode, Json<Value>)> {
-    records::check_new_session(&s, &mut r).await?;
-    // The therapist of a recording is the account that records it, not a
-    // name anyone may type in.
-    r.therapist = who.user.username.clone();
-    let patient = r.patient_id;
-    let v = s.hub.call(|reply| HubCmd::StartRecording { session: r, reply }).await.map_err(ApiError::conflict)?;
-    audit::record(&s, &who, "session.record", patient, v["session_id"].as_i64(), "start").await?;
-    Ok((StatusCode::CREATED, Json(v)))
-}
-
-#[utoipa::path(post, path = "/acquisition/reset-calibration", tag = "acquisition", responses((status = 200, description = "Every calibration forgotten: the reference pose and each board's gyroscope calibration", body = serde_json::Value), (status = 409, description = "A recording or a calibration is running", body = error::ErrorBody)))]
-async fn reset_calibration(State(s): State<AppState>) -> ApiResult<Json<Value>> {
-    s.hub.call(|reply| HubCmd::ResetCalibration { reply }).await.map_err(ApiError::conflict)?;
-    Ok(Json(json!({ "reset": true })))
-}
-
-#[utoipa::path(post, path = "/acquisition/stop", tag = "acquisition", responses((status = 200, description = "The session, flushed and closed", body = serde_json::Value), (status = 409, description = "Not recording", body = error::ErrorBody)))]
-async fn stop(State(s): State<AppState>, Extension(who): Extension<Principal>) -> ApiResult<Json<Value>> {
-    let v = s.hub.call(|reply| HubCmd::StopRecording { reply }).await.map_err(ApiError::conflict)?;
-    let id = v["session_id"].as_i64();
-    let patient = match id {
-        Some(id) => s.store.session(id).await.ok().and_then(|x| x.patient_id),
-        None => None,
-    };
-    audit::record(&s, &who, "session.record", patient, id, "stop").await?;
-    Ok(Json(v))
 }

@@ -173,8 +173,7 @@ pub async fn delete_patient(
     // Erasing a patient's record is an administrative act (a request under
     // data-protection law, a duplicate), not a clinical one.
     super::audit::require_admin(&who)?;
-    let recording = s.hub.snapshot.borrow().recording.as_ref().map(|r| r.session_id);
-    if let Some(rid) = recording {
+    for rid in s.recording_now() {
         if s.store.session(rid).await.ok().and_then(|x| x.patient_id) == Some(id) {
             return Err(ApiError::conflict(format!("patient {id} is being recorded; stop the recording first")));
         }
@@ -245,6 +244,7 @@ pub async fn check_new_session(s: &AppState, n: &mut NewSession) -> ApiResult<()
     for (name, v, max) in [
         ("therapist", &n.therapist, 200),
         ("protocol", &n.protocol, 200),
+        ("station", &n.station, 200),
         ("notes", &n.notes, 10_000),
         ("algorithm_params", &n.algorithm_params, 10_000),
     ] {
@@ -390,10 +390,12 @@ pub async fn delete_session(
 ) -> ApiResult<Json<Value>> {
     // A recorded session is a clinical record: only an admin removes one.
     super::audit::require_admin(&who)?;
-    if s.hub.snapshot.borrow().recording.as_ref().is_some_and(|r| r.session_id == id) {
+    let x = session_of(&s, id).await?;
+    // Recording here, or on another server of a shared database (its
+    // status says so until it stops, or until that server restarts).
+    if s.recording_now().contains(&id) || x.status == "recording" {
         return Err(ApiError::conflict(format!("session {id} is recording; stop it first")));
     }
-    let x = session_of(&s, id).await?;
     s.store.delete_session(id).await.map_err(|e| match e {
         crate::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
         e => e.into(),

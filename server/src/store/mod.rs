@@ -306,8 +306,8 @@ impl Store {
         on_pool!(&self.pool, p => {
             let row = sqlx::query(
                 "INSERT INTO sessions (patient_id, therapist, started_at, protocol, configuration, inclination_deg, \
-                 algorithm, algorithm_params, method, notes, status, side, movement, exercise) \
-                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, 'created', $11, $12, $13) RETURNING id",
+                 algorithm, algorithm_params, method, notes, status, side, movement, exercise, station) \
+                 VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, 'created', $11, $12, $13, $14) RETURNING id",
             )
             .bind(new.patient_id)
             .bind(&new.therapist)
@@ -322,6 +322,7 @@ impl Store {
             .bind(new.side.map(clinical::Side::as_str))
             .bind(new.movement.as_str())
             .bind(new.exercise.map(|t| serde_json::json!({ "target": t }).to_string()))
+            .bind(&new.station)
             .fetch_one(p)
             .await?;
             Ok(row.try_get(0)?)
@@ -489,12 +490,34 @@ impl Store {
 
     /// At start-up nothing is recording: a session still marked so was cut
     /// short by a crash or a kill. Returns how many were.
-    pub async fn mark_interrupted(&self) -> StoreResult<u64> {
+    ///
+    /// A database shared with other servers holds their running
+    /// recordings too: there only sessions of `stations` (this server's,
+    /// by name; names are unique across the servers of a clinic) are
+    /// marked. `None`: every one (a SQLite file is one server's).
+    pub async fn mark_interrupted(&self, stations: Option<&[String]>) -> StoreResult<u64> {
         on_pool!(&self.pool, p => {
-            let r = sqlx::query("UPDATE sessions SET status = 'interrupted' WHERE status = 'recording'")
-                .execute(p)
-                .await?;
-            Ok(r.rows_affected())
+            let mut n = 0;
+            match stations {
+                None => {
+                    let r = sqlx::query("UPDATE sessions SET status = 'interrupted' WHERE status = 'recording'")
+                        .execute(p)
+                        .await?;
+                    n += r.rows_affected();
+                }
+                Some(names) => {
+                    for name in names {
+                        let r = sqlx::query(
+                            "UPDATE sessions SET status = 'interrupted' WHERE status = 'recording' AND station = $1",
+                        )
+                        .bind(name)
+                        .execute(p)
+                        .await?;
+                        n += r.rows_affected();
+                    }
+                }
+            }
+            Ok(n)
         })
     }
 
@@ -581,11 +604,14 @@ pub struct Session {
     /// An exercise's JSON: `{target}` from Start, the counts too from Stop
     /// (see `assessment::exercise::Outcome`).
     pub exercise: Option<String>,
+    /// The station that recorded it ("" for sessions from before stations
+    /// or made through the API).
+    pub station: String,
 }
 
 const SESSION_COLUMNS: &str =
     "id, patient_id, therapist, started_at, ended_at, protocol, configuration, inclination_deg, \
-     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes, range_of_motion, version, side, movement, exercise";
+     algorithm, algorithm_params, method, devices, relative_offset_deg, status, faults, notes, range_of_motion, version, side, movement, exercise, station";
 
 impl Store {
     pub async fn create_patient(&self, f: &PatientFields) -> StoreResult<Patient> {
@@ -946,6 +972,9 @@ pub struct NewSession {
     pub movement: clinical::Movement,
     /// An exercise to count (a recording's repetitions against it).
     pub exercise: Option<clinical::Target>,
+    /// The station that recorded it (its name; set by the station's Start).
+    #[schema(max_length = 200)]
+    pub station: String,
 }
 
 #[cfg(test)]

@@ -185,7 +185,7 @@ pub async fn call_router(
 
 pub async fn wait_streaming(s: &Server, n: usize) -> Vec<Value> {
     for _ in 0..100 {
-        let (_, v) = call(s, "GET", "/api/devices", None).await;
+        let (_, v) = call(s, "GET", "/api/stations/1/devices", None).await;
         let d = v["devices"].as_array().cloned().unwrap_or_default();
         if d.len() == n && d.iter().all(|d| d["state"] == "streaming" && d["rate_hz"].as_f64().unwrap_or(0.0) > 50.0) {
             return d;
@@ -206,9 +206,9 @@ pub fn port_of(devices: &[Value], role: &str) -> String {
 pub async fn connect_rig(s: &Server, rig: &VirtualRig) -> Vec<Value> {
     for (d, role) in [(&rig.upper, "upper_arm"), (&rig.forearm, "forearm"), (&rig.encoder, "encoder")] {
         let port = d.link.to_string_lossy().to_string();
-        let (st, _) = call(s, "POST", "/api/devices", Some(json!({ "port": port }))).await;
+        let (st, _) = call(s, "POST", "/api/stations/1/devices", Some(json!({ "port": port }))).await;
         assert_eq!(st, StatusCode::CREATED);
-        let (st, v) = call(s, "PUT", "/api/devices/role", Some(json!({ "port": port, "role": role }))).await;
+        let (st, v) = call(s, "PUT", "/api/stations/1/devices/role", Some(json!({ "port": port, "role": role }))).await;
         assert_eq!(st, StatusCode::OK, "{v}");
     }
     wait_streaming(s, 3).await
@@ -216,7 +216,7 @@ pub async fn connect_rig(s: &Server, rig: &VirtualRig) -> Vec<Value> {
 
 /// Starts a recording with `body` as its session's fields; its session id.
 pub async fn start_recording(s: &Server, body: Value) -> i64 {
-    let (st, v) = call(s, "POST", "/api/acquisition/start", Some(body)).await;
+    let (st, v) = call(s, "POST", "/api/stations/1/acquisition/start", Some(body)).await;
     assert_eq!(st, StatusCode::CREATED, "{v}");
     v["session_id"].as_i64().unwrap()
 }
@@ -226,7 +226,7 @@ pub async fn live(
     s: &Server,
 ) -> tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>> {
     use tokio_tungstenite::tungstenite::client::IntoClientRequest;
-    let mut req = format!("ws://{}/api/live", s.addr).into_client_request().unwrap();
+    let mut req = format!("ws://{}/api/stations/1/live", s.addr).into_client_request().unwrap();
     req.headers_mut().insert("cookie", s.cookie.parse().unwrap());
     tokio_tungstenite::connect_async(req).await.unwrap().0
 }

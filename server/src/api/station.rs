@@ -1,0 +1,279 @@
+//! One station's routes, under `/api/stations/{station}/…`: its devices,
+//! their calibration, the thesis' buttons, Start and Stop. A station is a
+//! treatment room's pair of boards and encoder with its own hub
+//! (`crate::acquisition`); a server holds any number of them
+//! (`gonio serve --station NAME …`, `--simulate N`), sharing accounts,
+//! patients and sessions. `GET /api/stations` lists them.
+
+use axum::extract::{FromRequestParts, State};
+use axum::http::request::Parts;
+use axum::http::StatusCode;
+use axum::{Extension, Json};
+use gonio_firmware::fusion::Algorithm;
+use serde::Deserialize;
+use serde_json::{json, Value};
+
+use super::error::{ApiError, ApiResult, Body, Path};
+use super::AppState;
+use crate::acquisition::{HubCmd, HubHandle};
+use crate::auth::Principal;
+use crate::store::NewSession;
+
+/// A station of this server: a name people use ("Room 2") and its hub.
+#[derive(Clone)]
+pub struct Station {
+    /// From 1, in the order given at start-up; the API's `{station}`.
+    pub id: u32,
+    pub name: String,
+    pub hub: HubHandle,
+}
+
+/// The station a route's `{station}` names; 404 for one this server does
+/// not have.
+pub struct At(pub Station);
+
+impl FromRequestParts<AppState> for At {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, s: &AppState) -> Result<At, ApiError> {
+        let Path(id) = Path::<u32>::from_request_parts(parts, s).await?;
+        s.station(id).cloned().map(At).ok_or_else(|| {
+            ApiError::not_found(format!("this server has no station {id} (GET /api/stations lists them)"))
+        })
+    }
+}
+
+#[utoipa::path(get, path = "/stations", tag = "devices", responses((status = 200, description = "This server's stations: `{items: [{id, name, recording: {session_id, patient_id}|null, devices, streaming}]}`", body = serde_json::Value)))]
+pub async fn list(State(s): State<AppState>) -> Json<Value> {
+    let items: Vec<Value> = s
+        .stations
+        .iter()
+        .map(|st| {
+            let snap = st.hub.snapshot.borrow();
+            json!({
+                "id": st.id,
+                "name": st.name,
+                "recording": snap.recording.as_ref().map(|r| json!({ "session_id": r.session_id })),
+                "devices": snap.devices.len(),
+                "streaming": snap.devices.iter().filter(|d| d.state == "streaming").count(),
+            })
+        })
+        .collect();
+    Json(json!({ "items": items }))
+}
+
+#[utoipa::path(get, path = "/stations/{station}/devices", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "devices", responses((status = 200, description = "Every connected device's status", body = serde_json::Value)))]
+pub(super) async fn devices(At(st): At) -> Json<Value> {
+    Json(json!({ "devices": st.hub.snapshot.borrow().devices }))
+}
+
+#[derive(Deserialize, utoipa::ToSchema)]
+pub(super) struct PortReq {
+    #[schema(min_length = 1, max_length = 4096)]
+    port: String,
+}
+
+impl PortReq {
+    fn check(&self) -> ApiResult<()> {
+        if self.port.is_empty() || self.port.chars().count() > 4096 {
+            return Err(ApiError::unprocessable("`port` must name a serial port (a path of at most 4096 characters)"));
+        }
+        Ok(())
+    }
+
+    /// Only serial devices are opened: the path (or what its links lead to,
+    /// as `/dev/serial/by-id/…` and the simulator's links do) must be a
+    /// character device under `/dev/tty*` or `/dev/pts/`. Anything else,
+    /// missing or not, gets the same answer, so the server running as root
+    /// tells nobody which files exist.
+    fn check_serial(&self) -> ApiResult<()> {
+        use std::os::unix::fs::FileTypeExt;
+        self.check()?;
+        let real = std::fs::canonicalize(&self.port).ok();
+        let serial = real.as_ref().is_some_and(|p| {
+            let s = p.to_string_lossy();
+            (s.starts_with("/dev/tty") || s.starts_with("/dev/pts/"))
+                && std::fs::metadata(p).is_ok_and(|m| m.file_type().is_char_device())
+        });
+        if serial {
+            Ok(())
+        } else {
+            Err(ApiError::unprocessable(format!(
+                "`{}` is not a serial port on this computer (plug the board in, or pick one from GET /api/ports)",
+                crate::store::accounts::audit_text(&self.port)
+            )))
+        }
+    }
+}
+
+#[utoipa::path(post, path = "/stations/{station}/devices", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "devices", request_body = PortReq, responses((status = 201, description = "Connecting", body = serde_json::Value), (status = 409, description = "Already connected, or as many devices connected as a server takes", body = super::error::ErrorBody), (status = 422, description = "Not a serial port on this computer", body = super::error::ErrorBody)))]
+pub(super) async fn connect(At(st): At, Body(r): Body<PortReq>) -> ApiResult<(StatusCode, Json<Value>)> {
+    r.check_serial()?;
+    let port = r.port.clone();
+    st.hub.call(|reply| HubCmd::Connect { port, reply }).await.map_err(ApiError::conflict)?;
+    Ok((StatusCode::CREATED, Json(json!({ "port": r.port, "state": "connecting" }))))
+}
+
+#[utoipa::path(post, path = "/stations/{station}/devices/disconnect", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "devices", request_body = PortReq, responses((status = 200, description = "Disconnected", body = serde_json::Value), (status = 404, description = "Not connected", body = super::error::ErrorBody)))]
+pub(super) async fn disconnect(At(st): At, Body(r): Body<PortReq>) -> ApiResult<Json<Value>> {
+    r.check()?;
+    st.hub.call(|reply| HubCmd::Disconnect { port: r.port, reply }).await.map_err(ApiError::not_found)?;
+    Ok(Json(json!({ "disconnected": true })))
+}
+
+#[derive(Deserialize, utoipa::ToSchema)]
+pub(super) struct RoleReq {
+    port: String,
+    #[schema(pattern = "^(upper_arm|forearm|encoder)$")]
+    role: String,
+}
+
+#[utoipa::path(put, path = "/stations/{station}/devices/role", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "devices", request_body = RoleReq, responses((status = 200, description = "Role set", body = serde_json::Value), (status = 404, description = "Not connected", body = super::error::ErrorBody), (status = 422, description = "Unknown role", body = super::error::ErrorBody)))]
+pub(super) async fn set_role(At(st): At, Body(r): Body<RoleReq>) -> ApiResult<Json<Value>> {
+    let role = r.role.clone();
+    st.hub.call(|reply| HubCmd::SetRole { port: r.port, role, reply }).await.map_err(|e| {
+        if e.contains("not connected") {
+            ApiError::not_found(e)
+        } else {
+            ApiError::unprocessable(e)
+        }
+    })?;
+    Ok(Json(json!({ "role": r.role })))
+}
+
+#[derive(Deserialize, utoipa::ToSchema)]
+pub(super) struct GyroReq {
+    port: String,
+    #[serde(default)]
+    #[schema(minimum = 50)]
+    samples: Option<u16>,
+}
+
+#[utoipa::path(post, path = "/stations/{station}/devices/gyro-calibration", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = GyroReq, responses((status = 200, description = "The calibration's result (status ok, moved, bias_out_of_range, aborted; bias; std)", body = serde_json::Value), (status = 404, description = "Not connected", body = super::error::ErrorBody), (status = 502, description = "The board did not answer", body = super::error::ErrorBody)))]
+pub(super) async fn gyro_calibration(At(st): At, Body(r): Body<GyroReq>) -> ApiResult<Json<Value>> {
+    let samples = r.samples.unwrap_or(gonio_firmware::calibration::gyro::DEFAULT_SAMPLES);
+    if samples < 50 {
+        return Err(ApiError::unprocessable("`samples` must be at least 50"));
+    }
+    let v = st.hub.call(|reply| HubCmd::GyroCalibration { port: r.port, samples, reply }).await.map_err(|e| {
+        if e.contains("not connected") {
+            ApiError::not_found(e)
+        } else {
+            ApiError::device(e)
+        }
+    })?;
+    Ok(Json(v))
+}
+
+#[utoipa::path(get, path = "/stations/{station}/acquisition", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", responses((status = 200, description = "Devices, algorithm, method, reference, recording", body = serde_json::Value)))]
+pub(super) async fn acquisition(At(st): At) -> Json<Value> {
+    Json(json!(*st.hub.snapshot.borrow()))
+}
+
+#[derive(Deserialize, utoipa::ToSchema)]
+pub(super) struct AlgorithmReq {
+    #[schema(pattern = "^(madgwick|complementary|ekf|gonio)$")]
+    algorithm: String,
+    #[serde(default)]
+    params: std::collections::BTreeMap<String, f32>,
+}
+
+#[utoipa::path(post, path = "/stations/{station}/acquisition/algorithm", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = AlgorithmReq, responses((status = 200, description = "Selected on every board", body = serde_json::Value), (status = 422, description = "Unknown algorithm or parameter", body = super::error::ErrorBody), (status = 502, description = "A board refused", body = super::error::ErrorBody)))]
+pub(super) async fn algorithm(At(st): At, Body(r): Body<AlgorithmReq>) -> ApiResult<Json<Value>> {
+    let algorithm = Algorithm::from_name(&r.algorithm).ok_or_else(|| {
+        ApiError::unprocessable(format!("unknown algorithm `{}` (madgwick, complementary, ekf, gonio)", r.algorithm))
+    })?;
+    let settings: Vec<String> = r.params.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    let params = crate::offline::fuse::parse_params(algorithm, &settings).map_err(ApiError::unprocessable)?;
+    let v =
+        st.hub.call(|reply| HubCmd::SelectAlgorithm { algorithm, params, reply }).await.map_err(ApiError::device)?;
+    Ok(Json(v))
+}
+
+#[derive(Deserialize, utoipa::ToSchema)]
+pub(super) struct MethodReq {
+    #[schema(pattern = "^(total|flexion)$")]
+    method: String,
+}
+
+#[utoipa::path(post, path = "/stations/{station}/acquisition/method", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = MethodReq, responses((status = 200, description = "Method set", body = serde_json::Value), (status = 422, description = "Unknown method", body = super::error::ErrorBody)))]
+pub(super) async fn method(At(st): At, Body(r): Body<MethodReq>) -> ApiResult<Json<Value>> {
+    let m = r.method.clone();
+    st.hub.call(|reply| HubCmd::SetMethod { method: m, reply }).await.map_err(ApiError::unprocessable)?;
+    Ok(Json(json!({ "method": r.method })))
+}
+
+#[derive(Deserialize, Default, utoipa::ToSchema)]
+#[serde(default)]
+pub(super) struct SecondsReq {
+    #[schema(minimum = 0.5, maximum = 300.0)]
+    seconds: Option<f64>,
+}
+
+fn seconds(r: &SecondsReq, default: f64) -> ApiResult<f64> {
+    let s = r.seconds.unwrap_or(default);
+    if !(0.5..=300.0).contains(&s) {
+        return Err(ApiError::unprocessable("`seconds` must be between 0.5 and 300"));
+    }
+    Ok(s)
+}
+
+#[utoipa::path(post, path = "/stations/{station}/acquisition/frequency", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = SecondsReq, responses((status = 200, description = "Real sampling rate per board", body = serde_json::Value), (status = 409, description = "Already measuring", body = super::error::ErrorBody), (status = 422, description = "Invalid duration", body = super::error::ErrorBody)))]
+pub(super) async fn frequency(At(st): At, Body(r): Body<SecondsReq>) -> ApiResult<Json<Value>> {
+    let seconds = seconds(&r, 5.0)?;
+    let v = st.hub.call(|reply| HubCmd::MeasureFrequency { seconds, reply }).await.map_err(ApiError::conflict)?;
+    Ok(Json(v))
+}
+
+#[utoipa::path(post, path = "/stations/{station}/acquisition/relative-calibration", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = SecondsReq, responses((status = 200, description = "Reference offset", body = serde_json::Value), (status = 422, description = "The arm moved, or no data", body = super::error::ErrorBody)))]
+pub(super) async fn relative_calibration(At(st): At, Body(r): Body<SecondsReq>) -> ApiResult<Json<Value>> {
+    let seconds = seconds(&r, 30.0)?;
+    let v =
+        st.hub.call(|reply| HubCmd::RelativeCalibration { seconds, reply }).await.map_err(ApiError::unprocessable)?;
+    Ok(Json(v))
+}
+
+#[utoipa::path(post, path = "/stations/{station}/acquisition/start", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = NewSession, responses((status = 201, description = "Recording; the new session's id", body = serde_json::Value), (status = 409, description = "Already recording", body = super::error::ErrorBody)))]
+pub(super) async fn start(
+    State(s): State<AppState>,
+    At(st): At,
+    Extension(who): Extension<Principal>,
+    Body(mut r): Body<NewSession>,
+) -> ApiResult<(StatusCode, Json<Value>)> {
+    super::records::check_new_session(&s, &mut r).await?;
+    // Where it was recorded: the station's name, as the lists show it.
+    r.station = st.name.clone();
+    // The therapist of a recording is the account that records it, not a
+    // name anyone may type in.
+    r.therapist = who.user.username.clone();
+    let patient = r.patient_id;
+    let v = st
+        .hub
+        .call(|reply| HubCmd::StartRecording { session: Box::new(r), reply })
+        .await
+        .map_err(ApiError::conflict)?;
+    super::audit::record(&s, &who, "session.record", patient, v["session_id"].as_i64(), "start").await?;
+    Ok((StatusCode::CREATED, Json(v)))
+}
+
+#[utoipa::path(post, path = "/stations/{station}/acquisition/reset-calibration", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", responses((status = 200, description = "Every calibration forgotten: the reference pose and each board's gyroscope calibration", body = serde_json::Value), (status = 409, description = "A recording or a calibration is running", body = super::error::ErrorBody)))]
+pub(super) async fn reset_calibration(At(st): At) -> ApiResult<Json<Value>> {
+    st.hub.call(|reply| HubCmd::ResetCalibration { reply }).await.map_err(ApiError::conflict)?;
+    Ok(Json(json!({ "reset": true })))
+}
+
+#[utoipa::path(post, path = "/stations/{station}/acquisition/stop", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", responses((status = 200, description = "The session, flushed and closed", body = serde_json::Value), (status = 409, description = "Not recording", body = super::error::ErrorBody)))]
+pub(super) async fn stop(
+    State(s): State<AppState>,
+    At(st): At,
+    Extension(who): Extension<Principal>,
+) -> ApiResult<Json<Value>> {
+    let v = st.hub.call(|reply| HubCmd::StopRecording { reply }).await.map_err(ApiError::conflict)?;
+    let id = v["session_id"].as_i64();
+    let patient = match id {
+        Some(id) => s.store.session(id).await.ok().and_then(|x| x.patient_id),
+        None => None,
+    };
+    super::audit::record(&s, &who, "session.record", patient, id, "stop").await?;
+    Ok(Json(v))
+}
