@@ -11,7 +11,8 @@
 //!
 //!   cargo run --release -p gonio-bench --bin load [-- PAIRS SECONDS]
 //!   (default 50 pairs, 60 s; GONIO_LOAD_DATABASE_URL=postgres://… to store
-//!   in PostgreSQL instead of a SQLite file)
+//!   in PostgreSQL instead of a SQLite file: two of these at once on one
+//!   database are two servers of 8 stations sharing it)
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
@@ -96,8 +97,12 @@ async fn run(pairs: usize, seconds: f64) -> RunFigures {
     std::fs::create_dir_all(&dev).unwrap();
     let mut child = spawn_rigs(pairs, &dev);
     // SQLite by default; a PostgreSQL server with GONIO_LOAD_DATABASE_URL
-    // (`postgres://USER:PASSWORD@HOST:PORT`: a new database per run).
+    // (`postgres://USER:PASSWORD@HOST:PORT`: a new database per run; with
+    // `/NAME`, that database: several processes sharing one, as servers do).
     let store = match std::env::var("GONIO_LOAD_DATABASE_URL") {
+        Ok(url) if url.trim_end_matches('/').matches('/').count() >= 3 => {
+            Store::connect(&Target::Postgres(url)).await.unwrap()
+        }
         Ok(base) => {
             let name = format!("gonio_load_{}_{pairs}_{}", std::process::id(), wall_nanos());
             Store::connect(&Target::Postgres(format!("{}/{name}", base.trim_end_matches('/')))).await.unwrap()

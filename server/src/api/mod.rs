@@ -298,6 +298,9 @@ fn document_common_responses(doc: &mut utoipa::openapi::OpenApi) {
             if !open {
                 add("401", "Not logged in, login expired, or an unknown API token");
             }
+            if path.starts_with("/api/stations/{station}") {
+                add("404", "This server has no such station (GET /api/stations)");
+            }
             if unsafe_method {
                 add("403", "Cross-site request (Origin check), or made with a read-only API token");
             }
