@@ -26,6 +26,12 @@ try {
   page = await context.newPage();
   const errors = [];
   page.on("pageerror", (e) => errors.push(String(e)));
+  // The repetitions the server finds as it records, read off the live feed
+  // (every WebSocket the page opens, across reloads).
+  let repetitionsSeen = 0;
+  page.on("websocket", (ws) => ws.on("framereceived", (f) => {
+    if (typeof f.payload === "string" && f.payload.includes('"type":"repetition"')) repetitionsSeen++;
+  }));
 
   // First run: no account exists; the server printed a one-time link.
   const secret = srv.setupSecret();
@@ -183,23 +189,16 @@ try {
   // Until the angle is trusted again after the replug, and then a couple of
   // repetitions more, for the session's assessment to have whole ones.
   await page.waitForFunction(() => !document.querySelector("#angle").classList.contains("provisional"), null, { timeout: 60000 });
-  // One whole repetition trusted from end to end, for the assessment to
-  // have one after it: from below 15° up past 90°, back below 15°, and on
-  // into the next (which confirms the return: the repetition finder takes a
-  // turning point only once the angle has left it by 10°), never grey
-  // between. (Trust that began half way up, or a stop at the bottom, left
-  // a CI run with no whole repetition to assess.)
-  await page.waitForFunction(() => {
-    const a = document.querySelector("#angle"), v = Number(a.textContent);
-    const w = (window.__rep ||= { stage: 0 });
-    if (a.classList.contains("provisional")) { w.stage = 0; return false; }
-    if (w.stage === 0 && v < 15) w.stage = 1;
-    else if (w.stage === 1 && v > 90) w.stage = 2;
-    else if (w.stage === 2 && v < 15) w.stage = 3;
-    else if (w.stage === 3 && v > 35) return true;
-    return false;
-  }, null, { timeout: 120000, polling: 100 });
-  check(true, "after the replug a whole repetition was trusted from end to end");
+  // A whole repetition for the session's assessment to find: the server's
+  // own repetition finder, which runs live on every recorded angle (the
+  // same finder the assessment runs on the stored ones), says so on the
+  // live feed. (Judging it from the shown angle — trusted from below 15°
+  // up past 90° and back — once let a CI run stop where the finder had
+  // none: its trusted stretch began at 16°, and a repetition's first end
+  // must be within 10° of its last, which was 1°.)
+  const until = Date.now() + 120000;
+  while (repetitionsSeen === 0 && Date.now() < until) await page.waitForTimeout(200);
+  check(repetitionsSeen >= 1, `the server found a whole repetition in the trusted angles (${repetitionsSeen} on the live feed)`);
 
   // Stop and save: the session opens with its plot.
   await page.click("#btn-stop");
