@@ -93,8 +93,12 @@ async function loadStations() {
   if (document.activeElement !== menu) {
     fill(menu, stations.map((st) => h("option", { value: String(st.id) },
       `${st.name}${st.recording ? ` — recording (session ${st.recording.session_id})` : ""}`)));
-    menu.value = String(station.id);
   }
+  showStation();
+}
+/// The chosen station in the header (a menu with several, a name with one).
+function showStation() {
+  if (document.activeElement !== $("station")) $("station").value = String(station.id);
   $("station-pick").hidden = stations.length < 2;
   const mine = stations.find((st) => st.id === station.id);
   station.name = mine ? mine.name : "";
@@ -110,7 +114,7 @@ function useStation(id) {
   if (socket) { const ws = socket; socket = null; ws.close(); }
   getJson(at("/acquisition")).then((a) => { if (a && a.devices) showStatus(a); }).catch(() => {});
   connect();
-  loadStations().catch(() => {});
+  showStation();
 }
 $("station").onchange = (e) => useStation(Number(e.target.value));
 setInterval(() => { if (me) loadStations().catch(() => {}); }, 3000);

@@ -3,6 +3,8 @@
 // trust limits — from GET /api/definitions (server/src/api/mod.rs), loaded
 // once after the login, before the live feed is read.
 
+import { fill, h } from "./dom.js";
+
 export const defs = { joint_flags: null, streams: [], sides: [], sexes: [], movements: [], methods: [], algorithms: [] };
 
 export async function loadDefinitions(getJson) {
@@ -19,11 +21,6 @@ export const isReferenced = (flags) => !!(flags & defs.joint_flags.referenced);
 /// kept when it is still one of them.
 export function fillOptions(select, values, text) {
   const keep = select.value;
-  select.replaceChildren(...values.map((v) => {
-    const o = document.createElement("option");
-    o.value = v;
-    o.textContent = text(v);
-    return o;
-  }));
+  fill(select, values.map((v) => h("option", { value: v }, text(v))));
   if (values.includes(keep)) select.value = keep;
 }

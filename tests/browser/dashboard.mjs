@@ -375,8 +375,7 @@ try {
   // A tablet in portrait: one column, nothing wider than the screen.
   await page.setViewportSize({ width: 820, height: 1180 });
   await page.waitForTimeout(500);
-  const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
-  check(overflow <= 0, `no horizontal scrolling on a tablet (overflow ${overflow} px)`);
+  await fitsWidth(page, "on a tablet");
   const startBottom = (await page.locator("#btn-start").boundingBox()).y + (await page.locator("#btn-start").boundingBox()).height;
   check(startBottom <= 1180, `on a tablet in portrait Start is on the first screen (its bottom at ${Math.round(startBottom)} px of 1180)`);
   await shot(page, "07-tablet", "the dashboard on a tablet in portrait (820×1180)");

@@ -18,6 +18,17 @@ use tower::ServiceExt;
 
 pub const PASSWORD: &str = "elbow-flexion-42";
 
+/// `$body` once per backend with `$p` the store's concrete pool (as
+/// `gonio::store`'s own `on_pool!`, which is private to the crate).
+macro_rules! on_test_pool {
+    ($store:expr, $p:ident => $body:block) => {
+        match $store.pool() {
+            gonio::store::Pool::Sqlite($p) => $body,
+            gonio::store::Pool::Postgres($p) => $body,
+        }
+    };
+}
+
 /// The PostgreSQL server the tests use instead of SQLite files, when set
 /// (`postgres://USER:PASSWORD@HOST:PORT`, no database: each test gets a new
 /// one). `.ci/run` runs the whole suite once without it and once with it,
@@ -53,25 +64,21 @@ pub fn on_postgres() -> bool {
 /// One integer a test reads straight from the database (`$1` bound to
 /// `bind` when given).
 pub async fn query_i64(store: &Store, sql: &str, bind: Option<&str>) -> i64 {
-    use gonio::store::Pool;
     // A parameter the statement does not name is an error on PostgreSQL.
-    match (store.pool(), bind) {
-        (Pool::Sqlite(p), Some(b)) => sqlx::query_as::<_, (i64,)>(sql).bind(b).fetch_one(p).await.unwrap().0,
-        (Pool::Sqlite(p), None) => sqlx::query_as::<_, (i64,)>(sql).fetch_one(p).await.unwrap().0,
-        (Pool::Postgres(p), Some(b)) => sqlx::query_as::<_, (i64,)>(sql).bind(b).fetch_one(p).await.unwrap().0,
-        (Pool::Postgres(p), None) => sqlx::query_as::<_, (i64,)>(sql).fetch_one(p).await.unwrap().0,
-    }
+    on_test_pool!(store, p => {
+        let q = sqlx::query_as::<_, (i64,)>(sql);
+        let q = match bind { Some(b) => q.bind(b), None => q };
+        q.fetch_one(p).await.unwrap().0
+    })
 }
 
 /// A column of text a test reads straight from the database.
 pub async fn query_strings(store: &Store, sql: &str, bind: Option<i64>) -> Vec<String> {
-    use gonio::store::Pool;
-    let rows: Vec<(String,)> = match (store.pool(), bind) {
-        (Pool::Sqlite(p), Some(b)) => sqlx::query_as(sql).bind(b).fetch_all(p).await.unwrap(),
-        (Pool::Sqlite(p), None) => sqlx::query_as(sql).fetch_all(p).await.unwrap(),
-        (Pool::Postgres(p), Some(b)) => sqlx::query_as(sql).bind(b).fetch_all(p).await.unwrap(),
-        (Pool::Postgres(p), None) => sqlx::query_as(sql).fetch_all(p).await.unwrap(),
-    };
+    let rows: Vec<(String,)> = on_test_pool!(store, p => {
+        let q = sqlx::query_as(sql);
+        let q = match bind { Some(b) => q.bind(b), None => q };
+        q.fetch_all(p).await.unwrap()
+    });
     rows.into_iter().map(|r| r.0).collect()
 }
 
