@@ -82,7 +82,10 @@ async function walk(browser, width) {
     await shot(page, `w${width}-1-live`, `the live view at ${width}×${SIZES[width]}, recording: the angle, the patient, Start and Stop`);
     await page.waitForTimeout(5000);
     await page.dblclick("#btn-stop");
-    const saved = await saidNextTo(page, "#start-said", "#btn-stop", /^Session \d+ saved/, `${at}, Stop`);
+    // Stop opens the saved session (another view) at once; its outcome is
+    // checked next to Stop once back in the live view, below.
+    const saved = await (await page.waitForFunction(() => /^Session \d+ saved/.test(document.querySelector("#start-said").textContent) &&
+      document.querySelector("#start-said").textContent, null, { timeout: 15000 })).jsonValue();
     await page.waitForSelector("#session-view:not([hidden])", { timeout: 15000 });
     await page.waitForTimeout(1000);
     check((await page.textContent("#start-said")) === saved, `${at} a double click on Stop keeps "${saved}"`);
@@ -102,6 +105,10 @@ async function walk(browser, width) {
     check(lines[0].startsWith("t") && lines.length > 300, `${at} the joint angles export downloads (${lines.length} lines)`);
     await page.click("#sv-validate");
     await saidNextTo(page, "#sv-validation", "#sv-validate", /Scored|Not scored/, `${at}, validation`, 200);
+    await page.click('nav [data-nav="live"]');
+    await saidNextTo(page, "#start-said", "#btn-stop", /^Session \d+ saved/, `${at}, Stop's outcome, back in the live view`);
+    await page.click('nav [data-nav="records"]');
+    await page.waitForSelector("#session-view:not([hidden])");
     await shot(page, `w${width}-2-session`, `the saved session at ${width} px: its plot in seconds from the start, exports, validation`);
 
     // The account view's errors, each under its form.
