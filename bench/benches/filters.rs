@@ -55,7 +55,9 @@ fn criterion_benches(c: &mut Criterion, tr: &Trial) {
     let mut g = c.benchmark_group("gonio fuse");
     g.throughput(Throughput::Elements(tr.t.len() as u64));
     for a in Algorithm::ALL {
-        g.bench_function(a.name(), |b| b.iter(|| gonio::offline::fuse::fuse(&csv[..], a, a.default_params()).unwrap()));
+        g.bench_function(a.name(), |b| {
+            b.iter(|| gonio::analysis::fuse::fuse(&csv[..], a, a.default_params()).unwrap())
+        });
     }
     g.finish();
 }
@@ -103,7 +105,7 @@ fn table(tr: &Trial) {
         let times: Vec<f64> = (0..REPS)
             .map(|_| {
                 let t0 = Instant::now();
-                black_box(gonio::offline::fuse::fuse(&csv[..], a, a.default_params()).unwrap());
+                black_box(gonio::analysis::fuse::fuse(&csv[..], a, a.default_params()).unwrap());
                 t0.elapsed().as_secs_f64()
             })
             .collect();

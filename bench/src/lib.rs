@@ -1,8 +1,8 @@
 //! Shared by the BROAD accuracy run and the criterion benchmark: one adapter
 //! per filter (ours and the public implementations) behind one trait. The
-//! metric itself is the product's (`gonio::accuracy`).
+//! metric itself is the product's (`gonio::analysis::accuracy`).
 
-pub use gonio::accuracy::{broad_dir, broad_errors, load_trial, load_trials, Trial};
+pub use gonio::analysis::accuracy::{broad_dir, broad_errors, load_trial, load_trials, Trial};
 use gonio_firmware::fusion::{Algorithm, AnyFilter, OrientationFilter};
 use gonio_firmware::math::Quat;
 
@@ -140,9 +140,9 @@ pub fn all_estimators(rate: f64) -> Vec<Box<dyn Estimator>> {
 /// slow flexion, the 104 Hz joint angles, the 200 Hz encoder, and the board
 /// set-ups a real session stores. Returns the session id and the number of
 /// board samples.
-pub async fn synthetic_hour(store: &gonio::store::Store) -> (i64, u64) {
-    use gonio::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
-    use gonio::store::{Chunk, NewSession, Record};
+pub async fn synthetic_hour(store: &gonio::records::store::Store) -> (i64, u64) {
+    use gonio::records::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
+    use gonio::records::store::{Chunk, NewSession, Record, Stream};
     let new = NewSession {
         configuration: "P1".into(),
         method: "total".into(),
@@ -155,7 +155,7 @@ pub async fn synthetic_hour(store: &gonio::store::Store) -> (i64, u64) {
     let mut seqs = [0i64; 4];
     for s in 0..seconds {
         let mut chunks = Vec::new();
-        for (k, stream) in ["upper", "forearm"].into_iter().enumerate() {
+        for (k, stream) in Stream::BOARDS.into_iter().enumerate() {
             let recs: Vec<Record> = (0..104)
                 .map(|i| {
                     let n = (s * 104 + i) as u32;
@@ -173,7 +173,7 @@ pub async fn synthetic_hour(store: &gonio::store::Store) -> (i64, u64) {
                 .collect();
             board_samples += recs.len() as u64;
             seqs[k] += 1;
-            chunks.push(Chunk { session_id: id, stream: stream.into(), seq: seqs[k], records: recs });
+            chunks.push(Chunk { session_id: id, stream, seq: seqs[k], records: recs });
         }
         let joint: Vec<Record> = (0..104)
             .map(|i| {
@@ -189,7 +189,7 @@ pub async fn synthetic_hour(store: &gonio::store::Store) -> (i64, u64) {
             })
             .collect();
         seqs[2] += 1;
-        chunks.push(Chunk { session_id: id, stream: "joint".into(), seq: seqs[2], records: joint });
+        chunks.push(Chunk { session_id: id, stream: Stream::Joint, seq: seqs[2], records: joint });
         let enc: Vec<Record> = (0..200)
             .map(|i| {
                 let t = f64::from(s * 200 + i) / 200.0;
@@ -198,7 +198,7 @@ pub async fn synthetic_hour(store: &gonio::store::Store) -> (i64, u64) {
             })
             .collect();
         seqs[3] += 1;
-        chunks.push(Chunk { session_id: id, stream: "encoder".into(), seq: seqs[3], records: enc });
+        chunks.push(Chunk { session_id: id, stream: Stream::Encoder, seq: seqs[3], records: enc });
         store.write_chunks(&chunks).await.unwrap();
     }
     let config = serde_json::json!({

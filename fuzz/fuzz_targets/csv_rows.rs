@@ -4,7 +4,7 @@
 //! buffer) gives exactly what the strict parser gives (a one-byte buffer
 //! never holds a whole row, so it reads everything the strict way).
 #![no_main]
-use gonio::csv::NumericRows;
+use gonio::records::csv::NumericRows;
 use libfuzzer_sys::fuzz_target;
 
 const COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];

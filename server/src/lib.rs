@@ -1,32 +1,24 @@
 //! The Gonio host. Where things are:
-//! * [`device`] — serial ports: opening, framing, reconnecting;
-//! * [`acquisition`] — the hub: devices, pipeline, recording, live feed;
+//! * [`device`] — serial ports: opening, **where a frame is decoded**, reconnecting;
+//! * [`station`] — one treatment room's hub: its devices, commands, recording and live feed;
 //! * [`pipeline`] — **where the joint angle is computed** (live and offline);
-//! * [`recorder`], [`store`] — **where a sample is stored** (all SQL is in `store`);
-//! * [`api`] — the HTTP API and the WebSocket; [`export`] — sessions as CSV/JSON;
-//! * [`auth`] — accounts, logins, API tokens (the guard on every route is `api::guard`);
-//! * [`accuracy`] — orientation error against a reference (BROAD metric);
-//! * [`joint_accuracy`] — joint angles against a reference (real hinge recordings, simulated sessions);
-//! * [`csv`] — the CSV layouts shared by the offline tools;
-//! * [`offline`] — `gonio fuse` and the other offline commands;
+//! * [`records`] — **where a sample is stored** (all SQL is in `records::store`), exports;
+//! * [`analysis`] — validation against the encoder, assessment, reports, accuracy;
+//! * [`api`] — the HTTP API and the WebSocket (the guard on every route is `api::guard`);
+//! * [`auth`] — accounts, logins, API tokens;
 //! * [`sim`] — the simulated subject and the virtual devices;
-//! * [`validation`] — joint angles offline and their validation against the encoder.
+//! * [`clock`] — the host's time base every stream is placed on;
+//! * [`json`] — JSON spellings the API and the stored types both accept.
+//!
+//! The `gonio` binary's subcommands are in `src/cli/`.
 #![allow(clippy::needless_range_loop)]
-pub mod accuracy;
-pub mod acquisition;
+pub mod analysis;
 pub mod api;
-pub mod assessment;
 pub mod auth;
 pub mod clock;
-pub mod csv;
 pub mod device;
-pub mod export;
-pub mod joint_accuracy;
-pub mod offline;
+pub mod json;
 pub mod pipeline;
-pub mod recorder;
-pub mod report;
+pub mod records;
 pub mod sim;
-pub mod store;
-pub mod summary;
-pub mod validation;
+pub mod station;

@@ -11,7 +11,7 @@ use axum::body::Body as HttpBody;
 use axum::extract::ConnectInfo;
 use axum::http::{Request, StatusCode};
 use gonio::auth::{Auth, Lifetimes};
-use gonio::store::Store;
+use gonio::records::store::Store;
 use http_body_util::BodyExt;
 use serde_json::{json, Value};
 use tower::ServiceExt;
@@ -268,10 +268,10 @@ async fn only_serial_ports_are_opened_and_only_so_many() {
     }
     answers.dedup();
     assert_eq!(answers.len(), 1, "one answer for every non-port, existing or not: {answers:?}");
-    let ptys: Vec<_> = (0..=gonio::acquisition::MAX_DEVICES).map(|_| pty()).collect();
+    let ptys: Vec<_> = (0..=gonio::station::MAX_DEVICES).map(|_| pty()).collect();
     for (k, (_, _, path)) in ptys.iter().enumerate() {
         let (st, v) = as_(&a, &ana, "POST", "/api/stations/1/devices", Some(json!({ "port": path }))).await;
-        let expected = if k < gonio::acquisition::MAX_DEVICES { StatusCode::CREATED } else { StatusCode::CONFLICT };
+        let expected = if k < gonio::station::MAX_DEVICES { StatusCode::CREATED } else { StatusCode::CONFLICT };
         assert_eq!(st, expected, "device {k} ({path}): {v}");
     }
 }

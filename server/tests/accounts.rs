@@ -7,7 +7,7 @@
 use axum::body::Body as HttpBody;
 use axum::http::{Request, StatusCode};
 use gonio::auth::{Auth, Lifetimes};
-use gonio::store::Store;
+use gonio::records::store::Store;
 use http_body_util::BodyExt;
 use serde_json::{json, Value};
 use tower::ServiceExt;
@@ -482,8 +482,10 @@ fn the_user_command_on_the_database() {
         let store = Store::open(&db).await.unwrap();
         let (_, hash) = store.user_with_hash("ana").await.unwrap().unwrap();
         assert!(gonio::auth::password::verify("a-new-long-password", &hash));
-        let (items, _) =
-            store.audit_log(&gonio::store::accounts::AuditQuery { limit: 100, ..Default::default() }).await.unwrap();
+        let (items, _) = store
+            .audit_log(&gonio::records::store::accounts::AuditQuery { limit: 100, ..Default::default() })
+            .await
+            .unwrap();
         assert_eq!(items.iter().filter(|e| e.username == "(console)").count(), 4, "{items:?}");
     });
 }

@@ -2,7 +2,7 @@
 //! are known: each one the subject made after the angle became trusted is
 //! found once, with its peak.
 
-use gonio::assessment::{flexion, Hysteresis};
+use gonio::analysis::assessment::{flexion, Hysteresis};
 use gonio::sim::arm::{wide_rate, wide_scenario, Scenario};
 use gonio::sim::record::{record, HostSetup, Recording};
 use gonio_firmware::fusion::Algorithm;
@@ -10,7 +10,7 @@ use gonio_firmware::fusion::Algorithm;
 /// `peak_tol_deg`: the angle's own error at a peak (soft tissue, the
 /// filters) — the repetition finder adds none.
 fn check(rec: &Recording, label: &str, peak_tol_deg: f64) {
-    let run = gonio::joint_accuracy::recording_run(rec, Algorithm::Gonio, "flexion").unwrap();
+    let run = gonio::analysis::joint_accuracy::recording_run(rec, Algorithm::Gonio, "flexion").unwrap();
     let samples: Vec<(f64, f64, bool)> = run.samples.iter().map(|j| (j.t, j.angle_deg, j.trusted())).collect();
     let a = flexion(&samples, Hysteresis::default()).unwrap();
     // The truth: each repetition's peak, relative to the start pose.

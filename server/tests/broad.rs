@@ -4,8 +4,8 @@
 
 use std::io::BufReader;
 
-use gonio::accuracy::{broad_dir, broad_errors, load_trial};
-use gonio::offline::fuse::fuse;
+use gonio::analysis::accuracy::{broad_dir, broad_errors, load_trial};
+use gonio::analysis::fuse::fuse;
 use gonio_firmware::fusion::Algorithm;
 
 fn fused_errors(trial: &str, algorithm: Algorithm) -> (f64, f64) {

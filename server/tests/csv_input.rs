@@ -1,7 +1,7 @@
 //! The CSV readers on arbitrary input (property tests; the longer
 //! libFuzzer runs of the same properties live in `fuzz/`).
 
-use gonio::csv::{parse_f64, NumericRows};
+use gonio::records::csv::{parse_f64, NumericRows};
 use proptest::prelude::*;
 
 const COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];

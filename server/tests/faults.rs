@@ -5,12 +5,13 @@
 //! one and a rebooting one, the session must go on and store each of those
 //! samples: none lost, none invented from a damaged frame.
 
+use gonio::records::store::Stream;
 use std::time::Duration;
 
+use gonio::records::store::chunk::ImuRecord;
+use gonio::records::store::Record;
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::{LineFaults, VirtualDevice, VirtualRig};
-use gonio::store::chunk::ImuRecord;
-use gonio::store::Record;
 use gonio_firmware::protocol::{FrameDecoder, Report, Sample};
 use serde_json::json;
 
@@ -90,7 +91,7 @@ async fn every_intact_sample_is_stored_through_every_fault() {
         assert!(x.faults.contains(fault), "the session's record names the fault `{fault}`: {}", x.faults);
     }
 
-    let boards = [("upper", &rig.upper, "upper"), ("forearm", &rig.forearm, "forearm")];
+    let boards = [("upper", &rig.upper, Stream::Upper), ("forearm", &rig.forearm, Stream::Forearm)];
     for ((name, board, stream), capture) in boards.into_iter().zip(captures) {
         let (line, damaged) = on_the_line(&capture);
         let kept = stored(&s.store.read_stream(session, stream).await.unwrap());

@@ -1,8 +1,8 @@
 //! Real sensors on a mechanical hinge (`tests/data/hinge`, optical
 //! reference): the joint angle through the server's own pipeline, scored
-//! by `gonio::joint_accuracy` against figures issue 17 sets.
+//! by `gonio::analysis::joint_accuracy` against figures issue 17 sets.
 
-use gonio::joint_accuracy::{hinge_dir, hinge_trials, score_hinge};
+use gonio::analysis::joint_accuracy::{hinge_dir, hinge_trials, score_hinge};
 use gonio_firmware::fusion::Algorithm;
 
 #[test]
@@ -31,7 +31,7 @@ fn real_hinge_recordings_are_well_defined_accurate_and_trusted_when_right() {
 
 #[test]
 fn impossible_reference_steps_are_left_out_and_counted() {
-    use gonio::joint_accuracy::reference_glitches;
+    use gonio::analysis::joint_accuracy::reference_glitches;
     let r = [(0.0, 10.0), (0.02, 12.0), (0.04, 160.0), (0.06, 14.0), (0.08, 16.0)];
     assert_eq!(reference_glitches(&r), vec![false, true, true, true, false]);
     // A wrap from 179° to −179° is a 2° step, not a glitch.

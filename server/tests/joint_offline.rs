@@ -1,9 +1,9 @@
 //! `gonio joint`'s offline path on a recording that starts in motion: the
 //! reference pose is the first still moment later on, not a refusal.
 
+use gonio::analysis::validation::joint_angles;
 use gonio::sim::arm::Scenario;
 use gonio::sim::record::{record, HostSetup};
-use gonio::validation::joint_angles;
 use gonio_firmware::fusion::Algorithm;
 
 #[test]
@@ -31,12 +31,12 @@ fn a_recording_that_starts_in_motion_takes_its_reference_at_the_first_pause() {
     );
     // Scored from the second block on, against the truth relative to the
     // pose at that pause (the arm rests extended, as at Start).
-    let zero = gonio::joint_accuracy::recording_truth(&rec, from + run.reference_from_s).unwrap_or(0.0);
+    let zero = gonio::analysis::joint_accuracy::recording_truth(&rec, from + run.reference_from_s).unwrap_or(0.0);
     let errs: Vec<f64> = run
         .samples
         .iter()
         .filter(|j| j.t >= rec.meta.blocks[1].start_s && j.trusted())
-        .filter_map(|j| gonio::joint_accuracy::recording_truth(&rec, j.t).map(|tr| j.angle_deg - (tr - zero)))
+        .filter_map(|j| gonio::analysis::joint_accuracy::recording_truth(&rec, j.t).map(|tr| j.angle_deg - (tr - zero)))
         .collect();
     assert!(errs.len() > 1000, "{} trusted samples", errs.len());
     let rmse = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
@@ -69,7 +69,7 @@ fn slow_real_turns_are_not_taken_for_bias_or_drift() {
             sc.soft_tissue_scale = s;
         }
         let rec = record(seed, sc, host).unwrap();
-        let s = gonio::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap();
+        let s = gonio::analysis::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap();
         let trusted = s.rmse_trusted_deg.expect("some trusted values");
         assert!(
             trusted < 3.5 && s.rmse_all_deg < 3.5,
@@ -90,7 +90,7 @@ fn a_short_session_is_trusted_from_the_projection_before_the_fit() {
     let rate = wide_rate(seed);
     let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
     let rec = record(seed, wide_scenario(seed), host).unwrap();
-    let s = gonio::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap();
+    let s = gonio::analysis::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap();
     assert!(s.untrusted_share < 0.3, "{:.0} % untrusted", 100.0 * s.untrusted_share);
     let trusted = s.rmse_trusted_deg.expect("some trusted values");
     assert!(trusted < 4.0, "RMSE trusted {trusted:.2}°");
@@ -105,7 +105,7 @@ fn a_short_session_is_trusted_from_the_projection_before_the_fit() {
 fn later_refits_replace_an_early_fit_whatever_their_sense() {
     use gonio::sim::arm::Placement;
     let rec = record(5, Scenario { placement: Placement::P2, ..Scenario::default() }, HostSetup::default()).unwrap();
-    let s = gonio::joint_accuracy::score_recording("p2-s5", &rec, Algorithm::Gonio, "flexion").unwrap();
+    let s = gonio::analysis::joint_accuracy::score_recording("p2-s5", &rec, Algorithm::Gonio, "flexion").unwrap();
     let trusted = s.rmse_trusted_deg.expect("some trusted values");
     assert!(trusted < 3.0, "RMSE trusted {trusted:.2}°");
 }

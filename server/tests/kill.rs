@@ -2,6 +2,7 @@
 //! recording: after a restart the database opens clean and holds the
 //! session up to at most about a second before the kill.
 
+use gonio::records::store::Stream;
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::process::{Child, Command, Stdio};
@@ -109,15 +110,15 @@ fn sigkill_mid_recording_loses_at_most_the_last_second() {
 
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     rt.block_on(async {
-        let store = gonio::store::Store::open(&db).await.unwrap();
+        let store = gonio::records::store::Store::open(&db).await.unwrap();
         // An online backup of what survived opens as a database of its own.
         let copy = tmp.path().join("backup.db");
         store.backup(&copy).await.unwrap();
-        let restored = gonio::store::Store::open(&copy).await.unwrap();
+        let restored = gonio::records::store::Store::open(&copy).await.unwrap();
         assert_eq!(restored.stream_counts(1).await.unwrap(), store.stream_counts(1).await.unwrap());
         let status = store.session_status(1).await.unwrap();
         assert_eq!(status, "interrupted", "the restart marks the killed session");
-        for stream in ["upper", "forearm", "joint"] {
+        for stream in [Stream::Upper, Stream::Forearm, Stream::Joint] {
             let recs = store.read_stream(1, stream).await.unwrap();
             let span = recs.last().unwrap().t() - recs.first().unwrap().t();
             println!("{stream}: {} rows kept, {span:.2} s of {killed_after} s recorded", recs.len());

@@ -3,10 +3,11 @@
 
 use axum::body::Body as HttpBody;
 use axum::http::{Request, StatusCode};
-use gonio::acquisition::BoardSetup;
 use gonio::api::{app, AppState};
-use gonio::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
-use gonio::store::{Chunk, Record, Store};
+use gonio::records::store::chunk::{EncoderRecord, ImuRecord, JointRecord};
+use gonio::records::store::Stream;
+use gonio::records::store::{Chunk, Record, Store};
+use gonio::station::BoardSetup;
 use http_body_util::BodyExt;
 use serde_json::{json, Value};
 use tower::ServiceExt;
@@ -23,7 +24,7 @@ struct Api {
 async fn setup() -> (Api, Store, tempfile::TempDir) {
     let tmp = tempfile::tempdir().unwrap();
     let store = common::fresh_store(&tmp.path().join("g.db")).await;
-    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
+    let hub = gonio::station::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
     let (_tx, shutdown) = tokio::sync::watch::channel(false);
     std::mem::forget(_tx);
     let router = app(AppState::new(hub, store.clone(), vec![], shutdown), None);
@@ -191,19 +192,19 @@ async fn sessions_results_exports_and_deleting_a_patient() {
     let chunks = vec![
         Chunk {
             session_id: sid,
-            stream: "upper".into(),
+            stream: Stream::Upper,
             seq: 1,
             records: (0..100).map(|i| imu(10.0 + f64::from(i) / 104.0, i)).collect(),
         },
         Chunk {
             session_id: sid,
-            stream: "upper".into(),
+            stream: Stream::Upper,
             seq: 2,
             records: (100..150).map(|i| imu(10.0 + f64::from(i) / 104.0, i)).collect(),
         },
         Chunk {
             session_id: sid,
-            stream: "joint".into(),
+            stream: Stream::Joint,
             seq: 1,
             records: vec![Record::Joint(JointRecord {
                 t: 10.5,
@@ -215,7 +216,7 @@ async fn sessions_results_exports_and_deleting_a_patient() {
         },
         Chunk {
             session_id: sid,
-            stream: "encoder".into(),
+            stream: Stream::Encoder,
             seq: 1,
             records: vec![Record::Encoder(EncoderRecord { t: 10.5, time_us: 99, position: 4095 })],
         },
@@ -266,7 +267,7 @@ async fn sessions_results_exports_and_deleting_a_patient() {
     assert_eq!(st, StatusCode::CONFLICT, "{v}");
     let (st, v) = call(&r, "DELETE", &format!("/api/patients/{pid}?with_sessions=true"), None).await;
     assert_eq!((st, v["sessions_deleted"].as_i64()), (StatusCode::OK, Some(1)));
-    assert!(store.read_stream(sid, "upper").await.unwrap().is_empty(), "the data went with the session");
+    assert!(store.read_stream(sid, Stream::Upper).await.unwrap().is_empty(), "the data went with the session");
     let (st, _) = call(&r, "GET", &format!("/api/sessions/{sid}"), None).await;
     assert_eq!(st, StatusCode::NOT_FOUND);
     let oid = other["id"].as_i64().unwrap();
@@ -408,8 +409,8 @@ async fn validating_a_stored_session_stores_its_results() {
         })
         .collect();
     let chunks = vec![
-        Chunk { session_id: sid, stream: "joint".into(), seq: 1, records: joint },
-        Chunk { session_id: sid, stream: "encoder".into(), seq: 1, records: enc },
+        Chunk { session_id: sid, stream: Stream::Joint, seq: 1, records: joint },
+        Chunk { session_id: sid, stream: Stream::Encoder, seq: 1, records: enc },
     ];
     store.write_chunks(&chunks).await.unwrap();
     let (st, v) = call(&r, "POST", &format!("/api/sessions/{sid}/validate"), None).await;
@@ -463,7 +464,7 @@ async fn session_summary_and_patient_progress() {
                 })
             })
             .collect();
-        store.write_chunks(&[Chunk { session_id: sid, stream: "joint".into(), seq: 1, records: joint }]).await.unwrap();
+        store.write_chunks(&[Chunk { session_id: sid, stream: Stream::Joint, seq: 1, records: joint }]).await.unwrap();
         ids.push((k, sid, peak));
     }
     let (_, sid0, peak0) = ids[0];
@@ -546,7 +547,7 @@ async fn session_with_reps(r: &Api, store: &Store, body: Value, peak: f64) -> i6
             })
         })
         .collect();
-    store.write_chunks(&[Chunk { session_id: sid, stream: "joint".into(), seq: 1, records: joint }]).await.unwrap();
+    store.write_chunks(&[Chunk { session_id: sid, stream: Stream::Joint, seq: 1, records: joint }]).await.unwrap();
     sid
 }
 
@@ -643,7 +644,7 @@ async fn the_definitions_a_client_needs_are_the_servers_own() {
         [flag("referenced"), flag("dedrifted"), flag("untrusted"), flag("still")],
         [Some(f::REFERENCED), Some(f::DEDRIFTED), Some(f::UNTRUSTED), Some(f::STILL)]
     );
-    assert_eq!(v["streams"], json!(gonio::export::STREAMS));
+    assert_eq!(v["streams"], json!(Stream::ALL));
     assert_eq!(v["sides"], json!(["left", "right"]));
     assert_eq!(v["methods"], json!(gonio::pipeline::METHODS));
     assert_eq!(v["trust_deg"]["stays_trusted_up_to"], json!(gonio::pipeline::flexion::LOSE_TRUST_DEG));

@@ -4,10 +4,10 @@
 //! The sweep behind these figures is `cargo run --release -p gonio-bench
 //! --bin joints -- replug 0 3 5 8 13` (docs/accuracy.md).
 
-use gonio::joint_accuracy::{recording_run_replugged, worst_trusted_after};
+use gonio::analysis::joint_accuracy::{recording_run_replugged, worst_trusted_after};
+use gonio::analysis::validation::Replug;
 use gonio::sim::arm::{wide_rate, wide_scenario, Scenario};
 use gonio::sim::record::{record, HostSetup, Recording};
-use gonio::validation::Replug;
 use gonio_firmware::fusion::Algorithm;
 
 /// One replug's outcome: when, the worst trusted error after it, how soon

@@ -3,14 +3,15 @@
 //! a real WebSocket client watches, stop, and find every sample in SQLite;
 //! then unplug/replug and line noise in the middle of a session.
 
+use gonio::records::store::Stream;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use axum::http::StatusCode;
 use futures_util::StreamExt;
+use gonio::records::store::Record;
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::{LineFaults, VirtualRig};
-use gonio::store::Record;
 use serde_json::{json, Value};
 
 mod common;
@@ -90,13 +91,13 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
     assert!(encoder_msgs > 600);
 
     // Every sample is in the database, in order, none missing.
-    for stream in ["upper", "forearm"] {
+    for stream in Stream::BOARDS {
         let recs = s.store.read_stream(session, stream).await.unwrap();
         let seqs = imu_seqs(&recs);
         assert!(seqs.len() > 380, "{stream}: {} samples", seqs.len());
         assert!(seqs.windows(2).all(|w| w[1] == w[0] + 1), "{stream}: a sample is missing");
     }
-    let joints = s.store.read_stream(session, "joint").await.unwrap();
+    let joints = s.store.read_stream(session, Stream::Joint).await.unwrap();
     // The WebSocket saw (almost) what was recorded: the client connected
     // before Start and read until just before Stop.
     assert!(
@@ -104,7 +105,7 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
         "{} vs {joints_recorded}",
         joints.len()
     );
-    assert!(s.store.read_stream(session, "encoder").await.unwrap().len() > 600);
+    assert!(s.store.read_stream(session, Stream::Encoder).await.unwrap().len() > 600);
 
     // Offline re-processing from the raw samples, with the boards' own code
     // and the stored method state, gives back exactly the live angles. The
@@ -113,7 +114,7 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
     let state: Value = serde_json::from_str(&s.store.method_state(session).await.unwrap()).unwrap();
     let skipped = state["skip_samples"]["upper"].as_u64().unwrap() + state["skip_samples"]["forearm"].as_u64().unwrap();
     assert!(skipped >= 1, "{state}");
-    let offline = gonio::validation::reprocess_session(&s.store, session, None).await.unwrap();
+    let offline = gonio::analysis::validation::reprocess_session(&s.store, session, None).await.unwrap();
     let live: Vec<_> = joints.iter().filter_map(|r| if let Record::Joint(j) = r { Some(*j) } else { None }).collect();
     assert_eq!(offline.len(), live.len(), "offline {} vs live {}", offline.len(), live.len());
     for (o, l) in offline.iter().zip(&live) {
@@ -123,10 +124,13 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
         assert_eq!(o.flags, l.flags);
     }
     // Another algorithm on the same raw data: other numbers, same length.
-    let other =
-        gonio::validation::reprocess_session(&s.store, session, Some(gonio_firmware::fusion::Algorithm::Madgwick))
-            .await
-            .unwrap();
+    let other = gonio::analysis::validation::reprocess_session(
+        &s.store,
+        session,
+        Some(gonio_firmware::fusion::Algorithm::Madgwick),
+    )
+    .await
+    .unwrap();
     assert_eq!(other.len(), live.len());
     drop(rig);
 }
@@ -199,13 +203,13 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
         common::query_strings(&s.store, "SELECT faults FROM sessions WHERE id = $1", Some(session)).await.remove(0);
     assert!(faults.contains("unplugged"), "{faults}");
     // Samples from before the unplug and after the replug are stored.
-    let fore = s.store.read_stream(session, "forearm").await.unwrap();
+    let fore = s.store.read_stream(session, Stream::Forearm).await.unwrap();
     let t: Vec<f64> = fore.iter().map(|r| r.t()).collect();
     let gap = t.windows(2).map(|w| w[1] - w[0]).fold(0.0, f64::max);
     assert!(gap > 0.8, "the unplugged second shows as a gap ({gap} s)");
     assert!(fore.len() > 200);
     // Every upper sample that survived the noise is intact and in order.
-    let seqs = imu_seqs(&s.store.read_stream(session, "upper").await.unwrap());
+    let seqs = imu_seqs(&s.store.read_stream(session, Stream::Upper).await.unwrap());
     assert!(seqs.windows(2).all(|w| w[1] > w[0]));
     // Re-processing goes through the same per-board stage as the live
     // pipeline: the forearm's filter restarted at the replug (the replay
@@ -215,13 +219,13 @@ async fn unplug_replug_and_line_noise_mark_the_session_without_ending_it() {
     // then destroyed; a replay cannot).
     let live: Vec<_> = s
         .store
-        .read_stream(session, "joint")
+        .read_stream(session, Stream::Joint)
         .await
         .unwrap()
         .into_iter()
         .filter_map(|r| if let Record::Joint(j) = r { Some(j) } else { None })
         .collect();
-    let offline = gonio::validation::reprocess_session(&s.store, session, None).await.unwrap();
+    let offline = gonio::analysis::validation::reprocess_session(&s.store, session, None).await.unwrap();
     assert_eq!(offline.len(), live.len(), "offline {} vs live {}", offline.len(), live.len());
     let exact = live.iter().take_while(|j| j.t < noise_from).count();
     let after_replug = live[..exact].iter().filter(|j| j.t > replugged_at - 1.0).count();
@@ -299,9 +303,9 @@ async fn an_exercise_is_counted_live_and_stored_with_the_session() {
         assert_eq!(l, r, "live and stored repetitions differ");
     }
     // The same counter over the stored angles: the same counts.
-    let joint = gonio::summary::joint_angles(&s.store, session).await.unwrap();
-    let t: gonio::store::clinical::Target = serde_json::from_value(target).unwrap();
-    let again = gonio::assessment::exercise::Counter::over(t, &joint);
+    let joint = gonio::records::summary::joint_angles(&s.store, session).await.unwrap();
+    let t: gonio::records::store::clinical::Target = serde_json::from_value(target).unwrap();
+    let again = gonio::analysis::assessment::exercise::Counter::over(t, &joint);
     assert_eq!(
         (u64::from(again.repetitions), u64::from(again.attempts_not_held)),
         (stored_reps, stored["attempts_not_held"].as_u64().unwrap())

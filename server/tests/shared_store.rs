@@ -5,13 +5,14 @@
 //! SQLite pass, two servers on one SQLite file (two processes of a station
 //! could be that).
 
+use gonio::records::store::Stream;
 use std::time::Duration;
 
 use axum::http::StatusCode;
 use futures_util::StreamExt;
+use gonio::records::store::{Record, Store};
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::VirtualRig;
-use gonio::store::{Record, Store};
 use serde_json::json;
 
 mod common;
@@ -145,7 +146,7 @@ async fn the_database_restarting_under_a_recording_loses_no_sample() {
     let (st, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
     assert_eq!(st, StatusCode::OK, "{v}");
     assert_eq!(v["status"], "completed", "{v}");
-    for stream in ["upper", "forearm"] {
+    for stream in Stream::BOARDS {
         let recs = s.store.read_stream(session, stream).await.unwrap();
         let seqs: Vec<u32> =
             recs.iter().filter_map(|r| if let Record::Imu(i) = r { Some(i.seq) } else { None }).collect();

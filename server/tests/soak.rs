@@ -9,6 +9,7 @@
 //! minute. The hours-long version is `cargo run --release -p gonio-bench
 //! --bin soak -- HOURS`.
 
+use gonio::records::store::Stream;
 use std::time::Duration;
 
 use gonio::sim::arm::Scenario;
@@ -27,7 +28,7 @@ async fn session_lags(s: &Server, rig: &VirtualRig, id: i64) -> Vec<f64> {
     let rig_start = s.clock.at(rig.truth().started);
     let mut lags = Vec::new();
     for stream in TruthStream::ALL {
-        let records = s.store.read_stream(id, stream.name()).await.unwrap();
+        let records = s.store.read_stream(id, stream.stored()).await.unwrap();
         let values = stream_values(&records);
         assert!(values.len() > 1000, "session {id}: {} samples of {}", values.len(), stream.name());
         let l = lag(&rig.truth(), stream, &values, rig_start, 0.3)
@@ -80,7 +81,7 @@ async fn station(tag: &str, seed: u64, clocks: RigClocks) -> Vec<Vec<f64>> {
         if k == 0 {
             // Never zeroed: the encoder reads the shaft's own angle.
             let rig_start = s.clock.at(truth.started);
-            let enc = stream_values(&s.store.read_stream(id, "encoder").await.unwrap());
+            let enc = stream_values(&s.store.read_stream(id, Stream::Encoder).await.unwrap());
             let mut off: Vec<f64> =
                 enc.iter().map(|&(t, a)| (a - truth.encoder_deg(t - rig_start - lags[2])).abs()).collect();
             off.sort_by(f64::total_cmp);

@@ -3,9 +3,9 @@
 //! into the shared store with its name on the session.
 
 use axum::http::StatusCode;
-use gonio::acquisition::BoardSetup;
 use gonio::api::station::Station;
 use gonio::api::{app, AppState};
+use gonio::station::BoardSetup;
 use serde_json::json;
 
 mod common;
@@ -19,7 +19,7 @@ async fn each_station_is_addressed_by_its_id_and_records_under_its_name() {
     let station = |id: u32, name: &str| Station {
         id,
         name: name.into(),
-        hub: gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default()),
+        hub: gonio::station::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default()),
     };
     let (tx, shutdown) = tokio::sync::watch::channel(false);
     std::mem::forget(tx);

@@ -3,12 +3,13 @@
 //! a clear status, the live view keeps running, the recording keeps every
 //! sample in memory, and once the database works again it is all stored.
 
+use gonio::records::store::Stream;
 use std::time::Duration;
 
 use futures_util::StreamExt;
+use gonio::records::store::{NewSession, Record, Store};
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::VirtualRig;
-use gonio::store::{NewSession, Record, Store};
 use serde_json::{json, Value};
 use sqlx::Connection;
 
@@ -37,7 +38,7 @@ async fn recorder(s: &Server) -> Value {
 
 /// Every sample of both boards, without a gap in their sequence numbers.
 async fn assert_complete(s: &Server, session: i64) {
-    for stream in ["upper", "forearm"] {
+    for stream in Stream::BOARDS {
         let seqs: Vec<u32> = s
             .store
             .read_stream(session, stream)
@@ -115,7 +116,7 @@ async fn a_full_disk_keeps_the_recording_in_memory_until_space_is_freed() {
     loop {
         match store.create_session(&filler).await {
             Ok(id) => ballast.push(id),
-            Err(gonio::store::StoreError::DiskFull(_)) => break,
+            Err(gonio::records::store::StoreError::DiskFull(_)) => break,
             Err(e) => panic!("{e}"),
         }
     }
@@ -151,6 +152,46 @@ async fn a_full_disk_keeps_the_recording_in_memory_until_space_is_freed() {
     let rec = recorder(&s).await;
     assert!(rec["error"].is_null() && rec["rows_pending"] == 0, "caught up: {rec}");
     assert_eq!(rec["rows_dropped"], 0, "{rec}");
+    let (_, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
+    assert_eq!(v["status"], "completed", "{v}");
+    assert_complete(&s, session).await;
+}
+
+/// Start creates its session in a task, not in the station's loop: with the
+/// database locked for 4 s (under the busy timeout, so the session is made
+/// in the end) the live feed goes on while Start waits, and the recording
+/// then starts as usual. (When the station awaited the database itself, the
+/// feed stopped for as long as the lock.)
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn start_waits_for_a_locked_database_without_stopping_the_live_feed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let db = tmp.path().join("gonio.db");
+    let rig = VirtualRig::start(&tmp.path().join("dev"), 33, Scenario::default()).unwrap();
+    let s = std::sync::Arc::new(server_on(Store::open(&db).await.unwrap()).await);
+    connect_rig(&s, &rig).await;
+    let mut ws = live(&s).await;
+    let mut other = sqlx::SqliteConnection::connect(&format!("sqlite://{}", db.display())).await.unwrap();
+    sqlx::query("BEGIN EXCLUSIVE").execute(&mut other).await.unwrap();
+    let start = tokio::spawn({
+        let s = s.clone();
+        async move { call(&s, "POST", "/api/stations/1/acquisition/start", Some(json!({}))).await }
+    });
+    let during = joints_within(&mut ws, 3.0).await;
+    println!("locked 4 s: {during} joint angles on the live feed in the first 3 s");
+    assert!(during > 150, "the live view went on while Start waited ({during} joint messages in 3 s)");
+    // A second Start meanwhile is refused, not queued behind the first.
+    let (st2, v2) = call(&s, "POST", "/api/stations/1/acquisition/start", Some(json!({}))).await;
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    assert!(!start.is_finished(), "Start waits for the database");
+    sqlx::query("ROLLBACK").execute(&mut other).await.unwrap();
+    drop(other);
+    let (st, v) = start.await.unwrap();
+    println!("a second Start got {st2} {v2}");
+    assert_eq!(st2.as_u16(), 409, "{v2}");
+    assert!(v2["error"].as_str().unwrap().contains("already starting"), "{v2}");
+    assert_eq!(st.as_u16(), 201, "{v}");
+    let session = v["session_id"].as_i64().unwrap();
+    tokio::time::sleep(Duration::from_secs(8)).await;
     let (_, v) = call(&s, "POST", "/api/stations/1/acquisition/stop", None).await;
     assert_eq!(v["status"], "completed", "{v}");
     assert_complete(&s, session).await;

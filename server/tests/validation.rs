@@ -2,9 +2,9 @@
 //! blocks found, figures within what the thesis' method gets.
 #![allow(clippy::needless_range_loop)]
 
+use gonio::analysis::validation::validate_folder;
 use gonio::sim::arm::Scenario;
 use gonio::sim::record::{record, HostSetup};
-use gonio::validation::validate_folder;
 use gonio_firmware::fusion::Algorithm;
 
 #[test]

@@ -1,7 +1,7 @@
 //! Accuracy on the BROAD trials: every filter, every trial, one run.
 //! `cargo run --release -p gonio-bench --bin broad [DIR]`: DIR holds the
 //! trials as CSV; without it, the two this repository carries
-//! (`tests/data/broad`). The full set: see `gonio::accuracy::BROAD_SOURCE`.
+//! (`tests/data/broad`). The full set: see `gonio::analysis::accuracy::BROAD_SOURCE`.
 
 use gonio_bench::*;
 
@@ -9,7 +9,7 @@ fn main() {
     let dir = std::env::args().nth(1).map(Into::into).unwrap_or_else(|| {
         eprintln!(
             "no folder given: the two BROAD trials in tests/data/broad only (the full set: {})",
-            gonio::accuracy::BROAD_SOURCE
+            gonio::analysis::accuracy::BROAD_SOURCE
         );
         broad_dir()
     });

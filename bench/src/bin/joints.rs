@@ -27,7 +27,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 
-use gonio::joint_accuracy::{hinge_dir, hinge_trials, mean_worst, score_hinge, score_recording, Score};
+use gonio::analysis::joint_accuracy::{hinge_dir, hinge_trials, mean_worst, score_hinge, score_recording, Score};
 use gonio::sim::arm::{wide_rate, wide_scenario};
 use gonio::sim::record::{record, HostSetup};
 use gonio_firmware::fusion::Algorithm;
@@ -115,7 +115,8 @@ fn trace(seed: u64, method: &str) {
     let sc = scenario(seed);
     println!("{sc:?}");
     let rec = record(seed, sc, host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
-    let run = gonio::joint_accuracy::recording_run(&rec, options().algorithm, method).unwrap_or_else(|e| panic!("{e}"));
+    let run = gonio::analysis::joint_accuracy::recording_run(&rec, options().algorithm, method)
+        .unwrap_or_else(|e| panic!("{e}"));
     print_trace(&rec, run.samples.iter(), 0.5);
     println!("{}", run.status);
 }
@@ -130,7 +131,7 @@ fn print_trace<'a>(
     for j in samples {
         if j.t >= next {
             next = j.t + every;
-            let truth = gonio::joint_accuracy::recording_truth(rec, j.t);
+            let truth = gonio::analysis::joint_accuracy::recording_truth(rec, j.t);
             println!(
                 "{:7.2} truth {:>7} angle {:7.2} ± {:5.2} {} euler [{:6.1} {:6.1}]",
                 j.t,
@@ -200,7 +201,7 @@ fn split(label: &str, first_seed: u64, n: usize, method: &str) {
 /// worst trusted error after it. Seed 0 is `gonio serve --simulate`'s
 /// subject (seed 1, the thesis' protocol); others are the widened cohort's.
 fn replug(seeds: &[u64]) {
-    use gonio::joint_accuracy::{recording_run_replugged, worst_trusted_after};
+    use gonio::analysis::joint_accuracy::{recording_run_replugged, worst_trusted_after};
     println!(
         "| session | replug at s | trusted again after s | trusted in the minute after | worst trusted error after ° |"
     );
@@ -225,7 +226,7 @@ fn replug(seeds: &[u64]) {
         println!("| {seed} | no replug | | | {plain_worst:.1} |");
         while at + 60.0 < end {
             let gap = 1.5;
-            let r = gonio::validation::Replug { at_s: at, gap_s: gap };
+            let r = gonio::analysis::validation::Replug { at_s: at, gap_s: gap };
             let run = recording_run_replugged(&rec, options().algorithm, "flexion", Some(r))
                 .unwrap_or_else(|e| panic!("{e}"));
             let back = at + gap;
@@ -270,7 +271,7 @@ fn replug(seeds: &[u64]) {
 /// have no replug of their own; this is the real sensors' data under the
 /// replug the simulated sweep models.
 fn replug_hinge(dir: &std::path::Path) {
-    use gonio::joint_accuracy::score_hinge_replugged;
+    use gonio::analysis::joint_accuracy::score_hinge_replugged;
     println!("| recording | replug at s | trusted RMSE ° | untrusted | without a replug: trusted RMSE °, untrusted |");
     println!("|---|---|---|---|---|");
     let mut worst = 0.0f64;
@@ -278,7 +279,7 @@ fn replug_hinge(dir: &std::path::Path) {
         let plain = score_hinge_replugged(&d, options().algorithm, None).unwrap_or_else(|e| panic!("{e}"));
         let mut at = 10.0;
         while at <= 45.0 {
-            let r = gonio::validation::Replug { at_s: at, gap_s: 1.5 };
+            let r = gonio::analysis::validation::Replug { at_s: at, gap_s: 1.5 };
             let s = score_hinge_replugged(&d, options().algorithm, Some(r)).unwrap_or_else(|e| panic!("{e}"));
             let t = s.rmse_trusted_deg.unwrap_or(f64::NAN);
             worst = worst.max(t);

@@ -12,9 +12,9 @@
 use std::time::Duration;
 
 use futures_util::StreamExt;
-use gonio::acquisition::{BoardSetup, HubCmd};
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::VirtualRig;
+use gonio::station::{BoardSetup, HubCmd};
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -24,14 +24,16 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
 async fn run(watermark: u16, seconds: f64) -> Vec<f64> {
     let tmp = tempfile::tempdir().unwrap();
     let rig = VirtualRig::start(&tmp.path().join("dev"), 3, Scenario::default()).unwrap();
-    let store = gonio::store::Store::open(&tmp.path().join("db.sqlite")).await.unwrap();
+    let store = gonio::records::store::Store::open(&tmp.path().join("db.sqlite")).await.unwrap();
     let clock = gonio::clock::Clock::default();
-    let hub = gonio::acquisition::start(store.clone(), BoardSetup { watermark, ..Default::default() }, clock);
+    let hub = gonio::station::start(store.clone(), BoardSetup { watermark, ..Default::default() }, clock);
     for (d, role) in [(&rig.upper, "upper_arm"), (&rig.forearm, "forearm")] {
         let port = d.link.to_string_lossy().to_string();
         let p2 = port.clone();
         hub.call(|reply| HubCmd::Connect { port, reply }).await.unwrap();
-        hub.call(|reply| HubCmd::SetRole { port: p2, role: role.into(), reply }).await.unwrap();
+        hub.call(|reply| HubCmd::SetRole { port: p2, role: gonio::station::devices::parse_role(role).unwrap(), reply })
+            .await
+            .unwrap();
     }
     let (_tx, shutdown) = tokio::sync::watch::channel(false);
     let state = gonio::api::AppState::new(hub.clone(), store.clone(), vec![], shutdown);

@@ -18,8 +18,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-use gonio::acquisition::{BoardSetup, HubCmd, HubHandle};
-use gonio::store::{Record, Store, Target};
+use gonio::records::store::{Record, Store, Stream, Target};
+use gonio::station::{BoardSetup, HubCmd, HubHandle};
 
 fn wall_nanos() -> u32 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().subsec_nanos()
@@ -78,15 +78,20 @@ struct RunFigures {
     line_drops: u64,
     frame_errors: u64,
     joints_stored: usize,
+    /// Each station's 95th percentile of the delay from a row's time to its
+    /// commit (over every row it wrote), sorted.
+    write_p95_s: Vec<f64>,
 }
 
 async fn station(store: &Store, dir: &Path, k: usize) -> HubHandle {
-    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
+    let hub = gonio::station::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
     for (name, role) in [("upper", "upper_arm"), ("forearm", "forearm")] {
         let port = dir.join(format!("pair-{k}")).join(name).to_string_lossy().into_owned();
         let p2 = port.clone();
         hub.call(|reply| HubCmd::Connect { port, reply }).await.expect("connect");
-        hub.call(|reply| HubCmd::SetRole { port: p2, role: role.into(), reply }).await.expect("role");
+        hub.call(|reply| HubCmd::SetRole { port: p2, role: gonio::station::devices::parse_role(role).unwrap(), reply })
+            .await
+            .expect("role");
     }
     hub
 }
@@ -118,7 +123,9 @@ async fn run(pairs: usize, seconds: f64) -> RunFigures {
     loop {
         let streaming = hubs
             .iter()
-            .map(|h| h.snapshot.borrow().devices.iter().filter(|d| d.state == "streaming").count())
+            .map(|h| {
+                h.snapshot.borrow().devices.iter().filter(|d| d.state == gonio::device::DeviceState::Streaming).count()
+            })
             .sum::<usize>();
         if streaming == 2 * pairs {
             break;
@@ -153,6 +160,7 @@ async fn run(pairs: usize, seconds: f64) -> RunFigures {
         line_drops: 0,
         frame_errors: 0,
         joints_stored: 0,
+        write_p95_s: Vec::new(),
     };
     for h in &hubs {
         for d in &h.snapshot.borrow().devices {
@@ -163,12 +171,14 @@ async fn run(pairs: usize, seconds: f64) -> RunFigures {
     for stopped in
         futures_util::future::join_all(hubs.iter().map(|h| h.call(|reply| HubCmd::StopRecording { reply }))).await
     {
-        stopped.expect("stop");
+        let f = stopped.expect("stop");
+        figures.write_p95_s.push(f.write_delay.expect("rows were written").p95_s);
     }
+    figures.write_p95_s.sort_by(f64::total_cmp);
     let _ = child.kill();
     let _ = child.wait();
     for (&id, &(w0, w1)) in sessions.iter().zip(&window) {
-        for stream in ["upper", "forearm"] {
+        for stream in Stream::BOARDS {
             let recs = store.read_stream(id, stream).await.unwrap();
             figures.in_window += recs.iter().filter(|r| (w0..w1).contains(&r.t())).count();
             let seqs: Vec<u32> =
@@ -179,7 +189,7 @@ async fn run(pairs: usize, seconds: f64) -> RunFigures {
             }
             figures.sequence_gaps += seqs.windows(2).filter(|w| w[1] != w[0] + 1).count() as u64;
         }
-        figures.joints_stored += store.read_stream(id, "joint").await.unwrap().len();
+        figures.joints_stored += store.read_stream(id, Stream::Joint).await.unwrap().len();
     }
     for h in hubs {
         h.shutdown().await;
@@ -199,14 +209,16 @@ async fn main() {
         "Samples: stored / expected over the whole recordings (from each board's sequence numbers, Start to Stop);"
     );
     println!("per board per second: those stamped within the measured window, over its length (the boards run at ~104 Hz).\n");
-    println!("| pairs | seconds | server CPU (cores) | per pair | samples stored / expected | per board per second | sequence gaps | line drops | frame errors | joint angles stored |");
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("Write delay: from a row's time to its commit (a commit a second, then the database's time), 95th");
+    println!("percentile over each station's rows; the median and the worst station.\n");
+    println!("| pairs | seconds | server CPU (cores) | per pair | samples stored / expected | per board per second | sequence gaps | line drops | frame errors | joint angles stored | p95 write delay, median / worst station (s) |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     let mut per_pair = Vec::new();
     for (p, s) in [(1, seconds.min(20.0)), (pairs, seconds)] {
         let f = run(p, s).await;
         per_pair.push(f.cpu_fraction / f.pairs as f64);
         println!(
-            "| {} | {:.1} | {:.3} | {:.4} | {} / {} | {:.1} | {} | {} | {} | {} |",
+            "| {} | {:.1} | {:.3} | {:.4} | {} / {} | {:.1} | {} | {} | {} | {} | {:.2} / {:.2} |",
             f.pairs,
             f.seconds,
             f.cpu_fraction,
@@ -217,7 +229,9 @@ async fn main() {
             f.sequence_gaps,
             f.line_drops,
             f.frame_errors,
-            f.joints_stored
+            f.joints_stored,
+            f.write_p95_s[f.write_p95_s.len() / 2],
+            f.write_p95_s[f.write_p95_s.len() - 1],
         );
     }
     println!("\nCPU per pair, {pairs} pairs against 1: {:.2}×", per_pair[1] / per_pair[0]);

@@ -4,7 +4,7 @@
 
 use std::time::Instant;
 
-use gonio::store::{Record, Store};
+use gonio::records::store::{Record, Store, Stream};
 use gonio_firmware::fusion::Algorithm;
 
 #[tokio::main(flavor = "current_thread")]
@@ -13,7 +13,7 @@ async fn main() {
     let store = Store::open(&tmp.path().join("hour.db")).await.unwrap();
     let (id, samples) = gonio_bench::synthetic_hour(&store).await;
     let encoder: Vec<(f64, f64)> = store
-        .read_stream(id, "encoder")
+        .read_stream(id, Stream::Encoder)
         .await
         .unwrap()
         .iter()
@@ -30,16 +30,16 @@ async fn main() {
     let all = Instant::now();
     for a in [Algorithm::Madgwick, Algorithm::Complementary, Algorithm::Ekf] {
         let t0 = Instant::now();
-        let joints = gonio::validation::reprocess_session(&store, id, Some(a)).await.unwrap();
+        let joints = gonio::analysis::validation::reprocess_session(&store, id, Some(a)).await.unwrap();
         let t1 = t0.elapsed().as_secs_f64();
         let angles: Vec<(f64, f64, bool)> = joints.iter().map(|j| (j.t, j.angle_deg, j.trusted())).collect();
         let t2 = Instant::now();
-        let f = gonio::validation::analyse(
+        let f = gonio::analysis::validation::analyse(
             &angles,
             &encoder,
             a.name(),
             "total",
-            gonio::validation::TimeBase::Shared { max_lag_s: gonio::validation::MAX_SESSION_LAG_S },
+            gonio::analysis::validation::TimeBase::Shared { max_lag_s: gonio::analysis::validation::MAX_SESSION_LAG_S },
         )
         .expect("the session validates");
         println!(

@@ -12,26 +12,34 @@
 
 use std::time::{Duration, Instant};
 
-use gonio::acquisition::{BoardSetup, HubCmd, HubHandle};
 use gonio::clock::Clock;
+use gonio::records::store::Store;
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::{RigClocks, VirtualRig};
 use gonio::sim::timing::{lag, stream_values, TruthStream};
-use gonio::store::Store;
+use gonio::station::{BoardSetup, HubCmd, HubHandle};
 
 async fn connect(hub: &HubHandle, rig: &VirtualRig) {
     for (d, role) in [(&rig.upper, "upper_arm"), (&rig.forearm, "forearm"), (&rig.encoder, "encoder")] {
         let port = d.link.to_string_lossy().into_owned();
         let p2 = port.clone();
         hub.call(|reply| HubCmd::Connect { port, reply }).await.expect("connect");
-        hub.call(|reply| HubCmd::SetRole { port: p2, role: role.into(), reply }).await.expect("role");
+        hub.call(|reply| HubCmd::SetRole { port: p2, role: gonio::station::devices::parse_role(role).unwrap(), reply })
+            .await
+            .expect("role");
     }
 }
 
 async fn wait_streaming(hub: &HubHandle) {
     let t0 = Instant::now();
     loop {
-        let n = hub.snapshot.borrow().devices.iter().filter(|d| d.state == "streaming" && d.rate_hz > 50.0).count();
+        let n = hub
+            .snapshot
+            .borrow()
+            .devices
+            .iter()
+            .filter(|d| d.state == gonio::device::DeviceState::Streaming && d.rate_hz > 50.0)
+            .count();
         if n == 3 {
             return;
         }
@@ -65,7 +73,7 @@ async fn main() {
     let rig = VirtualRig::start_with_clocks(&tmp.path().join("dev"), 1, scenario, clocks).unwrap();
     let store = Store::open(&tmp.path().join("soak.sqlite")).await.unwrap();
     let clock = Clock::default();
-    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), clock);
+    let hub = gonio::station::start(store.clone(), BoardSetup::default(), clock);
     connect(&hub, &rig).await;
     wait_streaming(&hub).await;
     let truth = rig.truth();
@@ -112,13 +120,13 @@ async fn main() {
         hub.call(|reply| HubCmd::StopRecording { reply }).await.expect("stop");
         let mut lags = Vec::new();
         for stream in TruthStream::ALL {
-            let values = stream_values(&store.read_stream(id, stream.name()).await.unwrap());
+            let values = stream_values(&store.read_stream(id, stream.stored()).await.unwrap());
             lags.push(lag(&truth, stream, &values, rig_start, 0.5).map(|l| l.lag_s));
         }
         let ms = |l: Option<f64>| l.map_or("–".to_string(), |l| format!("{:+.2}", l * 1e3));
         let known: Vec<f64> = lags.iter().flatten().copied().collect();
         let spread = known.iter().copied().fold(f64::MIN, f64::max) - known.iter().copied().fold(f64::MAX, f64::min);
-        let (vlag, rmse, n) = match gonio::validation::validate_session(&store, id).await {
+        let (vlag, rmse, n) = match gonio::analysis::validation::validate_session(&store, id).await {
             Ok(f) => (
                 format!("{:+.1}", f.encoder_lag_s * 1e3),
                 format!("{:.2}", f.session.rmse_deg),

@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use gonio::store::Store;
+use gonio::records::store::Store;
 
 fn peak_rss_kb() -> u64 {
     std::fs::read_to_string("/proc/self/status")
@@ -35,8 +35,9 @@ async fn main() {
     let t1 = Instant::now();
     let mut csv_bytes = 0u64;
     let mut rows = 0u64;
-    for stream in gonio::export::STREAMS {
-        let mut pages = gonio::export::CsvPages::new(store.clone(), id, stream, &session.devices);
+    let setup = gonio::records::setup::SessionSetup::parse(&session.devices).unwrap();
+    for stream in gonio::records::store::Stream::ALL {
+        let mut pages = gonio::records::export::CsvPages::new(store.clone(), id, stream, &setup);
         while let Some(text) = pages.next_text().await.unwrap() {
             csv_bytes += text.len() as u64;
         }

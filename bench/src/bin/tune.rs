@@ -54,7 +54,7 @@ fn main() {
     let dir = args.next().map(Into::into).unwrap_or_else(|| {
         eprintln!(
             "no folder given: the two BROAD trials in tests/data/broad only (the full set: {})",
-            gonio::accuracy::BROAD_SOURCE
+            gonio::analysis::accuracy::BROAD_SOURCE
         );
         broad_dir()
     });

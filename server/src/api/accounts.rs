@@ -16,7 +16,7 @@ use super::audit::{record, record_anonymous, require_admin};
 use super::error::{ApiError, ApiResult, Body, Path};
 use super::AppState;
 use crate::auth::{self, token, unix_now, CreateUserError, Principal, Via, COOKIE};
-use crate::store::StoreError;
+use crate::records::store::StoreError;
 
 /// The client's address, where the server knows it (not in router tests).
 /// Behind the TLS proxy every connection comes from the proxy: the client
@@ -55,7 +55,11 @@ fn create_error(e: CreateUserError) -> ApiError {
 }
 
 /// The answer to a successful login or setup: the cookie and who you are.
-async fn logged_in(s: &AppState, user: crate::store::accounts::User, status: StatusCode) -> ApiResult<Response> {
+async fn logged_in(
+    s: &AppState,
+    user: crate::records::store::accounts::User,
+    status: StatusCode,
+) -> ApiResult<Response> {
     let (secret, expires_at) = s.auth.open_session(&s.store, user.id).await?;
     let cookie = set_cookie(s, &secret, expires_at - unix_now());
     Ok((status, [cookie], Json(json!({ "user": user, "expires_at": expires_at }))).into_response())
@@ -240,7 +244,7 @@ pub struct NewUser {
     role: String,
 }
 
-#[utoipa::path(post, path = "/users", tag = "accounts", request_body = NewUser, responses((status = 201, description = "The new account", body = crate::store::accounts::User), (status = 403, description = "Not an admin", body = super::error::ErrorBody), (status = 409, description = "Username taken", body = super::error::ErrorBody), (status = 422, description = "Invalid username, role or password", body = super::error::ErrorBody)))]
+#[utoipa::path(post, path = "/users", tag = "accounts", request_body = NewUser, responses((status = 201, description = "The new account", body = crate::records::store::accounts::User), (status = 403, description = "Not an admin", body = super::error::ErrorBody), (status = 409, description = "Username taken", body = super::error::ErrorBody), (status = 422, description = "Invalid username, role or password", body = super::error::ErrorBody)))]
 pub async fn create_user(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,
@@ -263,7 +267,7 @@ pub struct UserPatch {
     password: Option<String>,
 }
 
-#[utoipa::path(put, path = "/users/{id}", tag = "accounts", params(("id" = i64, Path, description = "Account id")), request_body = UserPatch, responses((status = 200, description = "The changed account", body = crate::store::accounts::User), (status = 403, description = "Not an admin", body = super::error::ErrorBody), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Would leave no enabled admin", body = super::error::ErrorBody), (status = 422, description = "Invalid role or password", body = super::error::ErrorBody)))]
+#[utoipa::path(put, path = "/users/{id}", tag = "accounts", params(("id" = i64, Path, description = "Account id")), request_body = UserPatch, responses((status = 200, description = "The changed account", body = crate::records::store::accounts::User), (status = 403, description = "Not an admin", body = super::error::ErrorBody), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 409, description = "Would leave no enabled admin", body = super::error::ErrorBody), (status = 422, description = "Invalid role or password", body = super::error::ErrorBody)))]
 pub async fn update_user(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,
@@ -322,7 +326,7 @@ pub struct NewToken {
     name: String,
     /// Lifetime in days; default 90.
     #[schema(minimum = 1, maximum = 365)]
-    #[serde(default, deserialize_with = "super::error::integer")]
+    #[serde(default, deserialize_with = "crate::json::integer")]
     days: Option<i64>,
 }
 

@@ -11,7 +11,7 @@ use serde_json::{json, Value};
 use super::error::{ApiError, ApiResult, Query};
 use super::AppState;
 use crate::auth::{Principal, Role, Via};
-use crate::store::accounts::{AuditEntry, AuditQuery};
+use crate::records::store::accounts::{AuditEntry, AuditQuery};
 
 /// Writes one entry for `who`.
 pub async fn record(
@@ -76,7 +76,7 @@ pub async fn list(
     Query(f): Query<AuditFilter>,
 ) -> ApiResult<Json<Value>> {
     require_admin(&who)?;
-    let (limit, offset) = super::records::page_of(f.limit, f.offset)?;
+    let (limit, offset) = super::page::page_of(f.limit, f.offset)?;
     let q = AuditQuery { patient_id: f.patient_id, username: f.username, action: f.action, limit, offset };
     let (items, total) = s.store.audit_log(&q).await?;
     Ok(Json(json!({ "items": items, "total": total, "limit": limit, "offset": offset })))

@@ -49,9 +49,9 @@ impl ApiError {
     }
 }
 
-impl From<crate::store::StoreError> for ApiError {
-    fn from(e: crate::store::StoreError) -> Self {
-        use crate::store::StoreError::*;
+impl From<crate::records::store::StoreError> for ApiError {
+    fn from(e: crate::records::store::StoreError) -> Self {
+        use crate::records::store::StoreError::*;
         match e {
             NotFound => ApiError::not_found("not found"),
             Conflict(m) => ApiError::conflict(m),
@@ -62,6 +62,35 @@ impl From<crate::store::StoreError> for ApiError {
             }
             Other(m) => ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, m),
         }
+    }
+}
+
+/// Each refusal of a station's its status: the request names something
+/// missing (404), asks what the station's state does not allow now (409),
+/// is wrong in itself (422), or a device or the database failed (502, 503…).
+impl From<crate::station::HubError> for ApiError {
+    fn from(e: crate::station::HubError) -> Self {
+        use crate::station::HubError::*;
+        let status = match &e {
+            NotConnected { .. } => StatusCode::NOT_FOUND,
+            AlreadyConnected { .. }
+            | TooManyDevices { .. }
+            | AlreadyRunning { .. }
+            | CalibrationRunning { .. }
+            | Recording { .. }
+            | AlreadyRecording { .. }
+            | NotRecording => StatusCode::CONFLICT,
+            NotAnImu { .. } | UnknownRole { .. } | UnknownMethod { .. } | Reference(_) => {
+                StatusCode::UNPROCESSABLE_ENTITY
+            }
+            Device(_) => StatusCode::BAD_GATEWAY,
+            Stopped => StatusCode::SERVICE_UNAVAILABLE,
+            Store(_) => {
+                let Store(inner) = e else { unreachable!() };
+                return ApiError::from(inner);
+            }
+        };
+        ApiError::new(status, e.to_string())
     }
 }
 
@@ -104,21 +133,6 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for Body<T> {
                 _ => ApiError::new(e.status(), e.body_text()),
             }),
         }
-    }
-}
-
-/// An optional integer that also takes its JSON Schema spellings: `7` and
-/// `7.0` are the same integer there (a client in JavaScript may well send
-/// the latter); `7.5` is refused.
-pub fn integer<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<i64>, D::Error> {
-    use serde::Deserialize;
-    match Option::<serde_json::Number>::deserialize(d)? {
-        None => Ok(None),
-        Some(n) => match (n.as_i64(), n.as_f64()) {
-            (Some(i), _) => Ok(Some(i)),
-            (None, Some(f)) if f.fract() == 0.0 && f.abs() < 9.0e15 => Ok(Some(f as i64)),
-            _ => Err(serde::de::Error::custom(format!("expected an integer, found {n}"))),
-        },
     }
 }
 

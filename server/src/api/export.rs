@@ -14,7 +14,9 @@ use tokio::sync::mpsc;
 
 use super::error::{ApiError, ApiResult, Path, Query};
 use super::AppState;
-use crate::export::{CsvPages, STREAMS};
+use crate::records::export::CsvPages;
+use crate::records::setup::SessionSetup;
+use crate::records::store::Stream;
 
 #[derive(Deserialize, Default, utoipa::IntoParams)]
 #[serde(default, deny_unknown_fields)]
@@ -35,30 +37,25 @@ pub async fn export(
     Path(id): Path<i64>,
     Query(q): Query<ExportQuery>,
 ) -> ApiResult<Response> {
-    if let Some(stream) = q.stream.as_deref().filter(|st| !STREAMS.contains(st)) {
-        return Err(ApiError::unprocessable(format!("unknown stream `{stream}` ({})", STREAMS.join(", "))));
-    }
+    let stream = q.stream.as_deref().map(Stream::parse).transpose().map_err(ApiError::unprocessable)?;
     let session = super::records::session_of(&s, id).await?;
     let what = format!("{} {}", q.format.as_deref().unwrap_or("csv"), q.stream.as_deref().unwrap_or(""));
     super::audit::record(&s, &who, "session.export", session.patient_id, Some(id), what.trim()).await?;
     // A small channel: the producer waits for a slow client (memory bound).
     let (tx, rx) = mpsc::channel::<Result<Bytes, std::io::Error>>(4);
     let store = s.store.clone();
-    let devices = session.devices.clone();
+    // An unreadable set-up still exports every row: the counts, without
+    // the units they would be converted to.
+    let setup = SessionSetup::parse(&session.devices).unwrap_or_default();
     match q.format.as_deref().unwrap_or("csv") {
         "csv" => {
-            let stream = q.stream.ok_or_else(|| {
-                ApiError::unprocessable(format!(
-                    "a CSV export is one stream: add ?stream= one of {}",
-                    STREAMS.join(", ")
-                ))
+            let stream = stream.ok_or_else(|| {
+                let names: Vec<&str> = Stream::ALL.iter().map(|s| s.name()).collect();
+                ApiError::unprocessable(format!("a CSV export is one stream: add ?stream= one of {}", names.join(", ")))
             })?;
-            if !STREAMS.contains(&stream.as_str()) {
-                return Err(ApiError::unprocessable(format!("unknown stream `{stream}` ({})", STREAMS.join(", "))));
-            }
             let name = format!("attachment; filename=\"session-{id}-{stream}.csv\"");
             tokio::spawn(async move {
-                let mut pages = CsvPages::new(store, id, &stream, &devices);
+                let mut pages = CsvPages::new(store, id, stream, &setup);
                 loop {
                     let item = match pages.next_text().await {
                         Ok(Some(t)) => Ok(Bytes::from(t)),
@@ -79,9 +76,9 @@ pub async fn export(
             let head = super::records::session_json(&session);
             tokio::spawn(async move {
                 let mut text = format!("{{\"session\":{head},\"streams\":{{");
-                for (i, stream) in STREAMS.iter().enumerate() {
+                for (i, stream) in Stream::ALL.into_iter().enumerate() {
                     text.push_str(&format!("{}\"{stream}\":\"", if i > 0 { "," } else { "" }));
-                    let mut pages = CsvPages::new(store.clone(), id, stream, &devices);
+                    let mut pages = CsvPages::new(store.clone(), id, stream, &setup);
                     loop {
                         match pages.next_text().await {
                             Ok(Some(t)) => {

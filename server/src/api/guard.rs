@@ -13,7 +13,7 @@ use axum::response::{IntoResponse, Response};
 use super::error::ApiError;
 use super::AppState;
 use crate::auth::{Principal, COOKIE};
-use crate::store::accounts::audit_text;
+use crate::records::store::accounts::audit_text;
 
 /// Routes anyone may call.
 pub const OPEN: [&str; 4] = ["/api/health", "/api/openapi.json", "/api/login", "/api/setup"];

@@ -3,6 +3,7 @@
 //! that cannot keep up misses messages (and is told how many, with a
 //! `lagged` message); it never slows the others or the recording.
 
+use crate::station::live::Live;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::State;
 use axum::http::HeaderMap;
@@ -12,8 +13,8 @@ use tokio::sync::broadcast::error::RecvError;
 
 use super::station::At;
 use super::AppState;
-use crate::acquisition::HubHandle;
 use crate::auth::Principal;
+use crate::station::HubHandle;
 
 /// Live views one account may have open at once (a therapist's tablet, a
 /// desk computer, a few tabs); more is a leak or an attack.
@@ -81,7 +82,7 @@ async fn serve(mut socket: WebSocket, state: AppState, hub: HubHandle, who: Prin
     recheck.tick().await;
     let mut rx = hub.live.subscribe();
     let mut shutdown = state.shutdown.clone();
-    let hello = serde_json::json!({ "type": "status", "status": *hub.snapshot.borrow() }).to_string();
+    let hello = Live::Status { status: &hub.snapshot.borrow() }.text();
     if socket.send(Message::Text(hello.into())).await.is_err() {
         return;
     }
@@ -94,7 +95,7 @@ async fn serve(mut socket: WebSocket, state: AppState, hub: HubHandle, who: Prin
                     }
                 }
                 Err(RecvError::Lagged(missed)) => {
-                    let note = serde_json::json!({ "type": "lagged", "missed": missed }).to_string();
+                    let note = Live::Lagged { missed }.text();
                     if socket.send(Message::Text(note.into())).await.is_err() {
                         return;
                     }
@@ -110,7 +111,7 @@ async fn serve(mut socket: WebSocket, state: AppState, hub: HubHandle, who: Prin
             _ = recheck.tick() => {
                 // Logged out, expired, disabled or revoked: the feed ends.
                 if !super::guard::still_valid(&state, &who, &credentials).await {
-                    let note = serde_json::json!({ "type": "logged_out" }).to_string();
+                    let note = Live::LoggedOut.text();
                     let _ = socket.send(Message::Text(note.into())).await;
                     break;
                 }

@@ -7,6 +7,7 @@ pub mod error;
 pub mod export;
 pub mod guard;
 pub mod live;
+pub mod page;
 pub mod records;
 pub mod serve;
 pub mod station;
@@ -21,8 +22,8 @@ use serde_json::{json, Value};
 use tokio::sync::watch;
 use tower_http::services::ServeDir;
 
-use crate::acquisition::HubHandle;
-use crate::store::Store;
+use crate::records::store::Store;
+use crate::station::HubHandle;
 use error::ApiError;
 
 #[derive(Clone)]
@@ -331,12 +332,12 @@ async fn health(State(s): State<AppState>) -> (StatusCode, Json<Value>) {
 #[utoipa::path(get, path = "/definitions", tag = "records", responses((status = 200, description = "Flag bits, streams, vocabularies, methods, algorithms, trust limits", body = serde_json::Value)))]
 async fn definitions() -> Json<Value> {
     use crate::pipeline::joint_flags as f;
-    use crate::store::clinical::{Movement, Sex, Side};
+    use crate::records::store::clinical::{Movement, Sex, Side};
     Json(json!({
         "joint_flags": {
             "referenced": f::REFERENCED, "dedrifted": f::DEDRIFTED, "untrusted": f::UNTRUSTED, "still": f::STILL,
         },
-        "streams": crate::export::STREAMS,
+        "streams": crate::records::store::Stream::ALL,
         "sides": Side::ALL.iter().map(|v| v.as_str()).collect::<Vec<_>>(),
         "sexes": Sex::ALL.iter().map(|v| v.as_str()).collect::<Vec<_>>(),
         "movements": Movement::ALL.iter().map(|v| v.as_str()).collect::<Vec<_>>(),

@@ -14,11 +14,10 @@ use serde_json::{json, Value};
 
 use super::audit::record;
 use super::error::{ApiError, ApiResult, Body, Path, Query};
+use super::page::{page_of, MAX_PAGE};
 use super::AppState;
 use crate::auth::Principal;
-use crate::store::{DeleteOutcome, NewSession, Patient, PatientFields, Session, SessionQuery};
-
-pub const MAX_PAGE: i64 = 500;
+use crate::records::store::{DeleteOutcome, NewSession, Patient, PatientFields, Session, SessionQuery};
 
 #[derive(Deserialize, Default, utoipa::IntoParams)]
 #[serde(default, deny_unknown_fields)]
@@ -34,19 +33,6 @@ pub struct Page {
 
 fn page(p: &Page) -> ApiResult<(i64, i64)> {
     page_of(p.limit, p.offset)
-}
-
-/// A list page from `?limit=&offset=` (defaults 100 and 0).
-pub fn page_of(limit: Option<i64>, offset: Option<i64>) -> ApiResult<(i64, i64)> {
-    let limit = limit.unwrap_or(100);
-    let offset = offset.unwrap_or(0);
-    if !(1..=MAX_PAGE).contains(&limit) {
-        return Err(ApiError::unprocessable(format!("`limit` must be between 1 and {MAX_PAGE}")));
-    }
-    if offset < 0 {
-        return Err(ApiError::unprocessable("`offset` must not be negative"));
-    }
-    Ok((limit, offset))
 }
 
 fn check_patient(f: &PatientFields) -> ApiResult<()> {
@@ -85,8 +71,8 @@ pub struct NewPatient {
     #[schema(pattern = "^[0-9]{4}-[0-9]{2}-[0-9]{2}$")]
     date_of_birth: Option<String>,
     /// The affected side (default: right).
-    side: Option<crate::store::clinical::Side>,
-    sex: Option<crate::store::clinical::Sex>,
+    side: Option<crate::records::store::clinical::Side>,
+    sex: Option<crate::records::store::clinical::Sex>,
     #[schema(max_length = 500)]
     diagnosis: Option<String>,
     #[schema(max_length = 10000)]
@@ -147,7 +133,7 @@ pub async fn update_patient(
 ) -> ApiResult<Json<Value>> {
     check_patient(&f)?;
     let p = s.store.update_patient(id, &f).await.map_err(|e| match e {
-        crate::store::StoreError::NotFound => ApiError::not_found(format!("patient {id} not found")),
+        crate::records::store::StoreError::NotFound => ApiError::not_found(format!("patient {id} not found")),
         e => e.into(),
     })?;
     record(&s, &who, "patient.update", Some(id), None, changed_fields(&f)).await?;
@@ -186,7 +172,7 @@ pub async fn delete_patient(
         Ok(DeleteOutcome::Refused { sessions }) => Err(ApiError::conflict(format!(
             "patient {id} has {sessions} session(s); delete them first, or repeat with ?with_sessions=true to delete them and their data"
         ))),
-        Err(crate::store::StoreError::NotFound) => Err(ApiError::not_found(format!("patient {id} not found"))),
+        Err(crate::records::store::StoreError::NotFound) => Err(ApiError::not_found(format!("patient {id} not found"))),
         Err(e) => Err(e.into()),
     }
 }
@@ -210,7 +196,7 @@ fn changed_fields(f: &PatientFields) -> String {
 pub async fn check_new_session(s: &AppState, n: &mut NewSession) -> ApiResult<()> {
     if let Some(pid) = n.patient_id {
         s.store.patient(pid).await.map_err(|e| match e {
-            crate::store::StoreError::NotFound => ApiError::unprocessable(format!("patient {pid} not found")),
+            crate::records::store::StoreError::NotFound => ApiError::unprocessable(format!("patient {pid} not found")),
             e => e.into(),
         })?;
     }
@@ -349,7 +335,7 @@ pub struct SessionPatch {
     therapist: Option<String>,
     /// The version the edit was made on; if the session changed since, the
     /// edit is refused (409) instead of overwriting the other one.
-    #[serde(default, deserialize_with = "super::error::integer")]
+    #[serde(default, deserialize_with = "crate::json::integer")]
     version: Option<i64>,
 }
 
@@ -372,7 +358,7 @@ pub async fn update_session(
     let x =
         s.store.update_session_notes(id, p.notes.as_deref(), p.therapist.as_deref(), p.version).await.map_err(|e| {
             match e {
-                crate::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
+                crate::records::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
                 e => e.into(),
             }
         })?;
@@ -397,7 +383,7 @@ pub async fn delete_session(
         return Err(ApiError::conflict(format!("session {id} is recording; stop it first")));
     }
     s.store.delete_session(id).await.map_err(|e| match e {
-        crate::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
+        crate::records::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
         e => e.into(),
     })?;
     record(&s, &who, "session.delete", x.patient_id, Some(id), "").await?;
@@ -423,7 +409,7 @@ pub async fn validate(
 ) -> ApiResult<Json<Value>> {
     let x = session_of(&s, id).await?;
     record(&s, &who, "session.validate", x.patient_id, Some(id), "").await?;
-    let f = crate::validation::validate_session(&s.store, id).await.map_err(ApiError::unprocessable)?;
+    let f = crate::analysis::validation::validate_session(&s.store, id).await.map_err(ApiError::unprocessable)?;
     Ok(Json(json!(f)))
 }
 
@@ -449,7 +435,7 @@ pub async fn summary(
     }
     let x = session_of(&s, id).await?;
     record(&s, &who, "session.view", x.patient_id, Some(id), "summary").await?;
-    Ok(Json(json!(crate::summary::session_summary(&s.store, id, points).await?)))
+    Ok(Json(json!(crate::records::summary::session_summary(&s.store, id, points).await?)))
 }
 
 #[utoipa::path(get, path = "/sessions/{id}/assessment", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Flexion–extension assessment over the trusted angles: every repetition found (start, peak, return, with hysteresis), maximum flexion, extension (deficit or hyperextension), arc, each against published norms with their sources", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Nothing to assess: no trusted angle, or no complete repetition (the reason)", body = super::error::ErrorBody)))]
@@ -460,7 +446,9 @@ pub async fn assessment(
 ) -> ApiResult<Json<Value>> {
     let x = session_of(&s, id).await?;
     record(&s, &who, "session.view", x.patient_id, Some(id), "assessment").await?;
-    let a = crate::assessment::session(&s.store, &x).await?.map_err(|e| ApiError::unprocessable(e.to_string()))?;
+    let a = crate::analysis::assessment::session(&s.store, &x)
+        .await?
+        .map_err(|e| ApiError::unprocessable(e.to_string()))?;
     let mut v = json!(a);
     v["session_id"] = json!(id);
     Ok(Json(v))
@@ -477,7 +465,7 @@ pub async fn progress(
     let sessions = sessions_oldest_first(&s, id).await?;
     let mut items = Vec::new();
     for x in &sessions {
-        let rom = crate::summary::session_rom(&s.store, x).await?;
+        let rom = crate::records::summary::session_rom(&s.store, x).await?;
         items.push(json!({
             "session_id": x.id,
             "started_at": x.started_at,
@@ -499,7 +487,7 @@ pub async fn session_report(
 ) -> ApiResult<Json<Value>> {
     let x = session_of(&s, id).await?;
     record(&s, &who, "session.report", x.patient_id, Some(id), "").await?;
-    Ok(Json(json!(crate::report::session_report(&s.store, &x).await?)))
+    Ok(Json(json!(crate::analysis::report::session_report(&s.store, &x).await?)))
 }
 
 #[utoipa::path(get, path = "/patients/{id}/report", tag = "records", params(("id" = i64, Path, description = "Patient id")), responses((status = 200, description = "The patient's report (`gonio-report/1`): the patient and every session, oldest first, each with its figures (the progress), and the left/right asymmetry of the latest assessed session of each side", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody)))]
@@ -511,7 +499,7 @@ pub async fn patient_report(
     let p = patient_of(&s, id).await?;
     record(&s, &who, "patient.report", Some(id), None, "").await?;
     let sessions = sessions_oldest_first(&s, id).await?;
-    Ok(Json(json!(crate::report::patient_report(&s.store, &p, &sessions).await?)))
+    Ok(Json(json!(crate::analysis::report::patient_report(&s.store, &p, &sessions).await?)))
 }
 
 /// A patient's sessions (the latest [`MAX_PAGE`]), oldest first: the
@@ -526,7 +514,7 @@ async fn sessions_oldest_first(s: &AppState, patient_id: i64) -> ApiResult<Vec<S
 /// The patient, or a 404 that names it (a busy database keeps its status).
 pub async fn patient_of(s: &AppState, id: i64) -> ApiResult<Patient> {
     s.store.patient(id).await.map_err(|e| match e {
-        crate::store::StoreError::NotFound => ApiError::not_found(format!("patient {id} not found")),
+        crate::records::store::StoreError::NotFound => ApiError::not_found(format!("patient {id} not found")),
         e => e.into(),
     })
 }
@@ -535,7 +523,7 @@ pub async fn patient_of(s: &AppState, id: i64) -> ApiResult<Patient> {
 /// own status: a busy database is not a missing session).
 pub async fn session_of(s: &AppState, id: i64) -> ApiResult<Session> {
     s.store.session(id).await.map_err(|e| match e {
-        crate::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
+        crate::records::store::StoreError::NotFound => ApiError::not_found(format!("session {id} not found")),
         e => e.into(),
     })
 }

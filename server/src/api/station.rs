@@ -1,7 +1,7 @@
 //! One station's routes, under `/api/stations/{station}/…`: its devices,
 //! their calibration, the thesis' buttons, Start and Stop. A station is a
 //! treatment room's pair of boards and encoder with its own hub
-//! (`crate::acquisition`); a server holds any number of them
+//! (`crate::station`); a server holds any number of them
 //! (`gonio serve --station NAME …`, `--simulate N`), sharing accounts,
 //! patients and sessions. `GET /api/stations` lists them.
 
@@ -15,9 +15,9 @@ use serde_json::{json, Value};
 
 use super::error::{ApiError, ApiResult, Body, Path};
 use super::AppState;
-use crate::acquisition::{HubCmd, HubHandle};
 use crate::auth::Principal;
-use crate::store::NewSession;
+use crate::records::store::NewSession;
+use crate::station::{HubCmd, HubHandle};
 
 /// A station of this server: a name people use ("Room 2") and its hub.
 #[derive(Clone)]
@@ -55,7 +55,7 @@ pub async fn list(State(s): State<AppState>) -> Json<Value> {
                 "name": st.name,
                 "recording": snap.recording.as_ref().map(|r| json!({ "session_id": r.session_id })),
                 "devices": snap.devices.len(),
-                "streaming": snap.devices.iter().filter(|d| d.state == "streaming").count(),
+                "streaming": snap.devices.iter().filter(|d| d.state == crate::device::DeviceState::Streaming).count(),
             })
         })
         .collect();
@@ -100,7 +100,7 @@ impl PortReq {
         } else {
             Err(ApiError::unprocessable(format!(
                 "`{}` is not a serial port on this computer (plug the board in, or pick one from GET /api/ports)",
-                crate::store::accounts::audit_text(&self.port)
+                crate::records::store::accounts::audit_text(&self.port)
             )))
         }
     }
@@ -110,14 +110,14 @@ impl PortReq {
 pub(super) async fn connect(At(st): At, Body(r): Body<PortReq>) -> ApiResult<(StatusCode, Json<Value>)> {
     r.check_serial()?;
     let port = r.port.clone();
-    st.hub.call(|reply| HubCmd::Connect { port, reply }).await.map_err(ApiError::conflict)?;
+    st.hub.call(|reply| HubCmd::Connect { port, reply }).await?;
     Ok((StatusCode::CREATED, Json(json!({ "port": r.port, "state": "connecting" }))))
 }
 
 #[utoipa::path(post, path = "/stations/{station}/devices/disconnect", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "devices", request_body = PortReq, responses((status = 200, description = "Disconnected", body = serde_json::Value), (status = 404, description = "Not connected", body = super::error::ErrorBody)))]
 pub(super) async fn disconnect(At(st): At, Body(r): Body<PortReq>) -> ApiResult<Json<Value>> {
     r.check()?;
-    st.hub.call(|reply| HubCmd::Disconnect { port: r.port, reply }).await.map_err(ApiError::not_found)?;
+    st.hub.call(|reply| HubCmd::Disconnect { port: r.port, reply }).await?;
     Ok(Json(json!({ "disconnected": true })))
 }
 
@@ -130,14 +130,8 @@ pub(super) struct RoleReq {
 
 #[utoipa::path(put, path = "/stations/{station}/devices/role", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "devices", request_body = RoleReq, responses((status = 200, description = "Role set", body = serde_json::Value), (status = 404, description = "Not connected", body = super::error::ErrorBody), (status = 422, description = "Unknown role", body = super::error::ErrorBody)))]
 pub(super) async fn set_role(At(st): At, Body(r): Body<RoleReq>) -> ApiResult<Json<Value>> {
-    let role = r.role.clone();
-    st.hub.call(|reply| HubCmd::SetRole { port: r.port, role, reply }).await.map_err(|e| {
-        if e.contains("not connected") {
-            ApiError::not_found(e)
-        } else {
-            ApiError::unprocessable(e)
-        }
-    })?;
+    let role = crate::station::devices::parse_role(&r.role)?;
+    st.hub.call(|reply| HubCmd::SetRole { port: r.port, role, reply }).await?;
     Ok(Json(json!({ "role": r.role })))
 }
 
@@ -149,19 +143,13 @@ pub(super) struct GyroReq {
     samples: Option<u16>,
 }
 
-#[utoipa::path(post, path = "/stations/{station}/devices/gyro-calibration", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = GyroReq, responses((status = 200, description = "The calibration's result (status ok, moved, bias_out_of_range, aborted; bias; std)", body = serde_json::Value), (status = 404, description = "Not connected", body = super::error::ErrorBody), (status = 502, description = "The board did not answer", body = super::error::ErrorBody)))]
+#[utoipa::path(post, path = "/stations/{station}/devices/gyro-calibration", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = GyroReq, responses((status = 200, description = "The calibration's result (status ok, moved, bias_out_of_range, aborted; bias; std)", body = serde_json::Value), (status = 404, description = "Not connected", body = super::error::ErrorBody), (status = 409, description = "A gyroscope calibration is already running on it", body = super::error::ErrorBody), (status = 422, description = "Not an IMU board, or too few samples", body = super::error::ErrorBody), (status = 502, description = "The board did not answer", body = super::error::ErrorBody)))]
 pub(super) async fn gyro_calibration(At(st): At, Body(r): Body<GyroReq>) -> ApiResult<Json<Value>> {
     let samples = r.samples.unwrap_or(gonio_firmware::calibration::gyro::DEFAULT_SAMPLES);
     if samples < 50 {
         return Err(ApiError::unprocessable("`samples` must be at least 50"));
     }
-    let v = st.hub.call(|reply| HubCmd::GyroCalibration { port: r.port, samples, reply }).await.map_err(|e| {
-        if e.contains("not connected") {
-            ApiError::not_found(e)
-        } else {
-            ApiError::device(e)
-        }
-    })?;
+    let v = st.hub.call(|reply| HubCmd::GyroCalibration { port: r.port, samples, reply }).await?;
     Ok(Json(v))
 }
 
@@ -184,9 +172,8 @@ pub(super) async fn algorithm(At(st): At, Body(r): Body<AlgorithmReq>) -> ApiRes
         ApiError::unprocessable(format!("unknown algorithm `{}` (madgwick, complementary, ekf, gonio)", r.algorithm))
     })?;
     let settings: Vec<String> = r.params.iter().map(|(k, v)| format!("{k}={v}")).collect();
-    let params = crate::offline::fuse::parse_params(algorithm, &settings).map_err(ApiError::unprocessable)?;
-    let v =
-        st.hub.call(|reply| HubCmd::SelectAlgorithm { algorithm, params, reply }).await.map_err(ApiError::device)?;
+    let params = crate::analysis::fuse::parse_params(algorithm, &settings).map_err(ApiError::unprocessable)?;
+    let v = st.hub.call(|reply| HubCmd::SelectAlgorithm { algorithm, params, reply }).await?;
     Ok(Json(v))
 }
 
@@ -199,7 +186,7 @@ pub(super) struct MethodReq {
 #[utoipa::path(post, path = "/stations/{station}/acquisition/method", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = MethodReq, responses((status = 200, description = "Method set", body = serde_json::Value), (status = 422, description = "Unknown method", body = super::error::ErrorBody)))]
 pub(super) async fn method(At(st): At, Body(r): Body<MethodReq>) -> ApiResult<Json<Value>> {
     let m = r.method.clone();
-    st.hub.call(|reply| HubCmd::SetMethod { method: m, reply }).await.map_err(ApiError::unprocessable)?;
+    st.hub.call(|reply| HubCmd::SetMethod { method: m, reply }).await?;
     Ok(Json(json!({ "method": r.method })))
 }
 
@@ -221,19 +208,18 @@ fn seconds(r: &SecondsReq, default: f64) -> ApiResult<f64> {
 #[utoipa::path(post, path = "/stations/{station}/acquisition/frequency", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = SecondsReq, responses((status = 200, description = "Real sampling rate per board", body = serde_json::Value), (status = 409, description = "Already measuring", body = super::error::ErrorBody), (status = 422, description = "Invalid duration", body = super::error::ErrorBody)))]
 pub(super) async fn frequency(At(st): At, Body(r): Body<SecondsReq>) -> ApiResult<Json<Value>> {
     let seconds = seconds(&r, 5.0)?;
-    let v = st.hub.call(|reply| HubCmd::MeasureFrequency { seconds, reply }).await.map_err(ApiError::conflict)?;
+    let v = st.hub.call(|reply| HubCmd::MeasureFrequency { seconds, reply }).await?;
     Ok(Json(v))
 }
 
-#[utoipa::path(post, path = "/stations/{station}/acquisition/relative-calibration", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = SecondsReq, responses((status = 200, description = "Reference offset", body = serde_json::Value), (status = 422, description = "The arm moved, or no data", body = super::error::ErrorBody)))]
+#[utoipa::path(post, path = "/stations/{station}/acquisition/relative-calibration", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = SecondsReq, responses((status = 200, description = "Reference offset", body = serde_json::Value), (status = 409, description = "A relative calibration is already running, or a recording is starting", body = super::error::ErrorBody), (status = 422, description = "The arm moved, or no data", body = super::error::ErrorBody)))]
 pub(super) async fn relative_calibration(At(st): At, Body(r): Body<SecondsReq>) -> ApiResult<Json<Value>> {
     let seconds = seconds(&r, 30.0)?;
-    let v =
-        st.hub.call(|reply| HubCmd::RelativeCalibration { seconds, reply }).await.map_err(ApiError::unprocessable)?;
+    let v = st.hub.call(|reply| HubCmd::RelativeCalibration { seconds, reply }).await?;
     Ok(Json(v))
 }
 
-#[utoipa::path(post, path = "/stations/{station}/acquisition/start", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = NewSession, responses((status = 201, description = "Recording; the new session's id", body = serde_json::Value), (status = 409, description = "Already recording", body = super::error::ErrorBody)))]
+#[utoipa::path(post, path = "/stations/{station}/acquisition/start", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = NewSession, responses((status = 201, description = "Recording; the new session's id", body = serde_json::Value), (status = 409, description = "Already recording (or starting), or a relative calibration is running", body = super::error::ErrorBody), (status = 503, description = "The database does not answer: no session was created", body = super::error::ErrorBody), (status = 507, description = "The database's disk is full: no session was created", body = super::error::ErrorBody)))]
 pub(super) async fn start(
     State(s): State<AppState>,
     At(st): At,
@@ -247,18 +233,14 @@ pub(super) async fn start(
     // name anyone may type in.
     r.therapist = who.user.username.clone();
     let patient = r.patient_id;
-    let v = st
-        .hub
-        .call(|reply| HubCmd::StartRecording { session: Box::new(r), reply })
-        .await
-        .map_err(ApiError::conflict)?;
+    let v = st.hub.call(|reply| HubCmd::StartRecording { session: Box::new(r), reply }).await?;
     super::audit::record(&s, &who, "session.record", patient, v["session_id"].as_i64(), "start").await?;
     Ok((StatusCode::CREATED, Json(v)))
 }
 
 #[utoipa::path(post, path = "/stations/{station}/acquisition/reset-calibration", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", responses((status = 200, description = "Every calibration forgotten: the reference pose and each board's gyroscope calibration", body = serde_json::Value), (status = 409, description = "A recording or a calibration is running", body = super::error::ErrorBody)))]
 pub(super) async fn reset_calibration(At(st): At) -> ApiResult<Json<Value>> {
-    st.hub.call(|reply| HubCmd::ResetCalibration { reply }).await.map_err(ApiError::conflict)?;
+    st.hub.call(|reply| HubCmd::ResetCalibration { reply }).await?;
     Ok(Json(json!({ "reset": true })))
 }
 
@@ -268,12 +250,16 @@ pub(super) async fn stop(
     At(st): At,
     Extension(who): Extension<Principal>,
 ) -> ApiResult<Json<Value>> {
-    let v = st.hub.call(|reply| HubCmd::StopRecording { reply }).await.map_err(ApiError::conflict)?;
-    let id = v["session_id"].as_i64();
-    let patient = match id {
-        Some(id) => s.store.session(id).await.ok().and_then(|x| x.patient_id),
-        None => None,
+    let v = st.hub.call(|reply| HubCmd::StopRecording { reply }).await?;
+    // The recording is stored whatever this read says: its audit entry
+    // then names no patient, and the console says why.
+    let patient = match s.store.session(v.session_id).await {
+        Ok(x) => x.patient_id,
+        Err(e) => {
+            eprintln!("session {}: its patient could not be read for the audit log: {e}", v.session_id);
+            None
+        }
     };
-    super::audit::record(&s, &who, "session.record", patient, id, "stop").await?;
-    Ok(Json(v))
+    super::audit::record(&s, &who, "session.record", patient, Some(v.session_id), "stop").await?;
+    Ok(Json(json!(v)))
 }

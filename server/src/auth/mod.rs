@@ -9,8 +9,8 @@ pub mod token;
 
 use std::sync::{Arc, Mutex};
 
-use crate::store::accounts::User;
-use crate::store::{Store, StoreResult};
+use crate::records::store::accounts::User;
+use crate::records::store::{Store, StoreResult};
 
 /// Name of the login cookie.
 pub const COOKIE: &str = "gonio_session";
@@ -237,7 +237,7 @@ pub async fn create_user(store: &Store, username: &str, password: &str, role: &s
 #[derive(Debug)]
 pub enum CreateUserError {
     Invalid(String),
-    Store(crate::store::StoreError),
+    Store(crate::records::store::StoreError),
 }
 
 impl std::fmt::Display for CreateUserError {

@@ -35,9 +35,18 @@ pub enum LinkEvent {
     /// Link statistics changed (sent with every read that decoded frames).
     Stats { port: String, stats: LinkStats },
     /// The line went away (unplugged) or the device stopped answering.
-    Lost { port: String, reason: String },
+    Lost { port: String, kind: LossKind, reason: String },
     /// The port was closed on request; the task ends.
     Closed { port: String },
+}
+
+/// How a device was lost.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LossKind {
+    /// The port is gone, or cannot be opened (unplugged, a write failed).
+    Gone,
+    /// The port is open, but nothing has come from the device for a while.
+    NotAnswering,
 }
 
 /// Requests to a port task.
@@ -122,8 +131,13 @@ async fn run(port: String, clock: Clock, mut cmds: mpsc::Receiver<LinkCmd>, even
             Ok(s) => s,
             Err(e) => {
                 if !announced_missing {
-                    let _ =
-                        events.send(LinkEvent::Lost { port: port.clone(), reason: format!("cannot open: {e}") }).await;
+                    let _ = events
+                        .send(LinkEvent::Lost {
+                            port: port.clone(),
+                            kind: LossKind::Gone,
+                            reason: format!("cannot open: {e}"),
+                        })
+                        .await;
                     announced_missing = true;
                 }
                 // Wait for the device to come back, still serving Close.
@@ -144,7 +158,7 @@ async fn run(port: String, clock: Clock, mut cmds: mpsc::Receiver<LinkCmd>, even
         match serve(&port, stream, &clock, &mut cmds, &events).await {
             Ended::Closed => break,
             Ended::Lost(reason) => {
-                let _ = events.send(LinkEvent::Lost { port: port.clone(), reason }).await;
+                let _ = events.send(LinkEvent::Lost { port: port.clone(), kind: LossKind::Gone, reason }).await;
                 tokio::time::sleep(RETRY).await;
             }
         }
@@ -241,7 +255,7 @@ async fn serve(
                         Some(at) if now - at > ANSWER_TIMEOUT => {
                             // Report once per silence period; keep the port:
                             // the device may come back.
-                            let _ = events.send(LinkEvent::Lost { port: port.to_string(), reason: format!("not answering for {} s", (now - last_byte).as_secs()) }).await;
+                            let _ = events.send(LinkEvent::Lost { port: port.to_string(), kind: LossKind::NotAnswering, reason: format!("not answering for {} s", (now - last_byte).as_secs()) }).await;
                             last_byte = now;
                             ping_sent = None;
                         }

@@ -3,15 +3,40 @@
 
 pub mod link;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-/// Live status of one device, as the API and the dashboard show it.
-#[derive(Clone, Debug, Default, Serialize)]
+/// Where a device is, as the API and the dashboard name it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeviceState {
+    /// Its port is being opened (and retried while it is missing).
+    #[default]
+    Connecting,
+    /// Open and identified (or being identified), not streaming.
+    Connected,
+    Streaming,
+    /// A gyroscope calibration runs on it.
+    Calibrating,
+    /// The port is open but the device stopped answering.
+    #[serde(rename = "not answering")]
+    NotAnswering,
+    /// The port went away.
+    Unplugged,
+    /// The board reported a sensor fault.
+    Fault,
+    /// A state this version does not know (read from a stored set-up).
+    #[serde(other)]
+    Unknown,
+}
+
+/// Live status of one device, as the API and the dashboard show it (and as
+/// a session's stored set-up keeps it: every field has a default, so an
+/// older one still reads).
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+#[serde(default)]
 pub struct DeviceStatus {
     pub port: String,
-    /// "connecting", "connected", "streaming", "not answering",
-    /// "unplugged", "fault".
-    pub state: String,
+    pub state: DeviceState,
     /// "imu" or "encoder", once identified.
     pub kind: Option<String>,
     pub device_id: Option<u32>,

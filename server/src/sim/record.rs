@@ -342,7 +342,7 @@ impl Recording {
         let mut b = ryu::Buffer::new();
         for (name, rows) in [("upper.csv", &self.upper), ("forearm.csv", &self.forearm)] {
             let mut out = Vec::with_capacity(rows.len() * 80);
-            out.extend_from_slice(crate::offline::fuse::INPUT_COLUMNS.join(",").as_bytes());
+            out.extend_from_slice(crate::records::csv::IMU_COLUMNS.join(",").as_bytes());
             out.push(b'\n');
             for r in rows {
                 out.extend_from_slice(b.format(r.t).as_bytes());

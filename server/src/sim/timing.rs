@@ -5,7 +5,7 @@
 
 use super::arm::Segment;
 use super::pty::RigTruth;
-use crate::store::Record;
+use crate::records::store::Record;
 
 /// One stream's lag: stored host time minus true time, seconds (positive:
 /// the stream is stamped late), and the correlation at that lag.
@@ -28,10 +28,16 @@ impl TruthStream {
     pub const ALL: [TruthStream; 3] = [TruthStream::Upper, TruthStream::Forearm, TruthStream::Encoder];
 
     pub fn name(self) -> &'static str {
+        self.stored().name()
+    }
+
+    /// The recorded stream it is the truth of.
+    pub fn stored(self) -> crate::records::store::Stream {
+        use crate::records::store::Stream;
         match self {
-            TruthStream::Upper => "upper",
-            TruthStream::Forearm => "forearm",
-            TruthStream::Encoder => "encoder",
+            TruthStream::Upper => Stream::Upper,
+            TruthStream::Forearm => Stream::Forearm,
+            TruthStream::Encoder => Stream::Encoder,
         }
     }
 }

@@ -8,10 +8,10 @@ use std::time::Duration;
 
 use axum::body::Body as HttpBody;
 use axum::http::{Request, StatusCode};
-use gonio::acquisition::BoardSetup;
 use gonio::api::{app, AppState};
+use gonio::records::store::Store;
 use gonio::sim::pty::VirtualRig;
-use gonio::store::Store;
+use gonio::station::BoardSetup;
 use http_body_util::BodyExt;
 use serde_json::{json, Value};
 use tower::ServiceExt;
@@ -19,12 +19,12 @@ use tower::ServiceExt;
 pub const PASSWORD: &str = "elbow-flexion-42";
 
 /// `$body` once per backend with `$p` the store's concrete pool (as
-/// `gonio::store`'s own `on_pool!`, which is private to the crate).
+/// `gonio::records::store`'s own `on_pool!`, which is private to the crate).
 macro_rules! on_test_pool {
     ($store:expr, $p:ident => $body:block) => {
         match $store.pool() {
-            gonio::store::Pool::Sqlite($p) => $body,
-            gonio::store::Pool::Postgres($p) => $body,
+            gonio::records::store::Pool::Sqlite($p) => $body,
+            gonio::records::store::Pool::Postgres($p) => $body,
         }
     };
 }
@@ -37,16 +37,16 @@ pub const DATABASE_URL_VAR: &str = "GONIO_TEST_DATABASE_URL";
 
 /// A new, empty database for one test's store: on the test PostgreSQL
 /// server when [`DATABASE_URL_VAR`] is set, else a SQLite file at `path`.
-pub fn fresh_target(path: &std::path::Path) -> gonio::store::Target {
+pub fn fresh_target(path: &std::path::Path) -> gonio::records::store::Target {
     use std::sync::atomic::{AtomicU32, Ordering};
     static N: AtomicU32 = AtomicU32::new(0);
     match std::env::var(DATABASE_URL_VAR) {
         Ok(base) => {
             let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().subsec_nanos();
             let name = format!("gonio_test_{}_{}_{nanos}", std::process::id(), N.fetch_add(1, Ordering::Relaxed));
-            gonio::store::Target::Postgres(format!("{}/{name}", base.trim_end_matches('/')))
+            gonio::records::store::Target::Postgres(format!("{}/{name}", base.trim_end_matches('/')))
         }
-        Err(_) => gonio::store::Target::Sqlite(path.to_path_buf()),
+        Err(_) => gonio::records::store::Target::Sqlite(path.to_path_buf()),
     }
 }
 
@@ -106,7 +106,7 @@ pub async fn login(router: &axum::Router, name: &str, password: &str) -> Result<
 pub async fn router_with(auth: gonio::auth::Auth, hosts: Vec<String>) -> (axum::Router, Store, tempfile::TempDir) {
     let tmp = tempfile::tempdir().unwrap();
     let store = fresh_store(&tmp.path().join("g.db")).await;
-    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
+    let hub = gonio::station::start(store.clone(), BoardSetup::default(), gonio::clock::Clock::default());
     let (tx, shutdown) = tokio::sync::watch::channel(false);
     std::mem::forget(tx);
     let mut state = AppState::new(hub, store.clone(), vec![], shutdown);
@@ -147,7 +147,7 @@ pub async fn server_joining(store: Store) -> Server {
 
 async fn start(store: Store, auth: gonio::auth::Auth, make_account: bool) -> Server {
     let clock = gonio::clock::Clock::default();
-    let hub = gonio::acquisition::start(store.clone(), BoardSetup::default(), clock);
+    let hub = gonio::station::start(store.clone(), BoardSetup::default(), clock);
     let (tx, shutdown) = tokio::sync::watch::channel(false);
     let mut state = AppState::new(hub, store.clone(), vec![], shutdown);
     state.auth = auth;

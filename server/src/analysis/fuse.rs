@@ -5,9 +5,8 @@ use std::io::BufRead;
 
 use gonio_firmware::fusion::{Algorithm, AnyFilter, OrientationFilter};
 
-use crate::csv::{push_f32_fields, CsvError, NumericRows};
+use crate::records::csv::{push_f32_fields, CsvError, NumericRows, IMU_COLUMNS};
 
-pub const INPUT_COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];
 pub const OUTPUT_HEADER: &str = "t,qw,qx,qy,qz\n";
 
 /// `NAME=VALUE` settings over the algorithm's defaults.
@@ -60,7 +59,7 @@ impl RowFilter {
 /// Runs the filter over every row and returns the whole output CSV, so a
 /// malformed row leaves nothing half-written.
 pub fn fuse(input: impl BufRead, algorithm: Algorithm, params: [f32; 4]) -> Result<Vec<u8>, CsvError> {
-    let mut rows = NumericRows::new(input, INPUT_COLUMNS)?;
+    let mut rows = NumericRows::new(input, IMU_COLUMNS)?;
     let mut filter = RowFilter::new(algorithm, params);
     let mut out = Vec::with_capacity(1 << 20);
     out.extend_from_slice(OUTPUT_HEADER.as_bytes());

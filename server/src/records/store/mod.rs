@@ -27,7 +27,7 @@ use sqlx::postgres::{PgConnectOptions, PgPoolOptions};
 use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
 use sqlx::{PgPool, Row, SqlitePool};
 
-pub use chunk::Record;
+pub use chunk::{Record, Stream};
 
 #[derive(Clone)]
 pub struct Store {
@@ -80,8 +80,8 @@ impl std::fmt::Display for Target {
 macro_rules! on_pool {
     ($pool:expr, $p:ident => $body:block) => {
         match $pool {
-            $crate::store::Pool::Sqlite($p) => $body,
-            $crate::store::Pool::Postgres($p) => $body,
+            $crate::records::store::Pool::Sqlite($p) => $body,
+            $crate::records::store::Pool::Postgres($p) => $body,
         }
     };
 }
@@ -168,6 +168,18 @@ impl From<sqlx::Error> for StoreError {
 
 pub type StoreResult<T> = Result<T, StoreError>;
 
+/// Error figures of joint angles against a reference (the encoder), as a
+/// session's results keep them; computed by `analysis::validation`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Figures {
+    pub rmse_deg: f64,
+    pub mean_error_deg: f64,
+    pub max_error_deg: f64,
+    pub correlation: f64,
+    /// How many pairs were scored (never 0: nothing scored is no figure).
+    pub samples: usize,
+}
+
 pub(crate) fn now() -> String {
     // RFC 3339 UTC without pulling in a date crate.
     let d = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
@@ -195,7 +207,7 @@ pub fn format_utc(secs: i64, millis: u32) -> String {
 #[derive(Clone, Debug)]
 pub struct Chunk {
     pub session_id: i64,
-    pub stream: String,
+    pub stream: Stream,
     pub seq: i64,
     pub records: Vec<Record>,
 }
@@ -420,7 +432,7 @@ impl Store {
                 let (Some(first), Some(last)) = (c.records.first(), c.records.last()) else { continue };
                 sqlx::query("INSERT INTO chunks (session_id, stream, seq, t_first, t_last, rows, data) VALUES ($1, $2, $3, $4, $5, $6, $7)")
                     .bind(c.session_id)
-                    .bind(&c.stream)
+                    .bind(c.stream.name())
                     .bind(c.seq)
                     .bind(first.t())
                     .bind(last.t())
@@ -447,7 +459,7 @@ impl Store {
     }
 
     /// Every record of one stream, in order.
-    pub async fn read_stream(&self, session_id: i64, stream: &str) -> StoreResult<Vec<Record>> {
+    pub async fn read_stream(&self, session_id: i64, stream: Stream) -> StoreResult<Vec<Record>> {
         let mut out = Vec::new();
         let mut after = 0;
         loop {
@@ -568,7 +580,7 @@ pub struct PatientFields {
     pub notes: Option<String>,
     /// On an update: the version the edit was made on. If the patient has
     /// changed since, the update is refused (409) instead of overwriting.
-    #[serde(default, deserialize_with = "crate::api::error::integer")]
+    #[serde(default, deserialize_with = "crate::json::integer")]
     pub version: Option<i64>,
 }
 
@@ -810,7 +822,7 @@ impl Store {
         session_id: i64,
         algorithm: &str,
         method: &str,
-        rows: &[(String, crate::validation::Figures, serde_json::Value)],
+        rows: &[(String, Figures, serde_json::Value)],
     ) -> StoreResult<()> {
         on_pool!(&self.pool, p => {
             let mut tx = p.begin().await?;
@@ -882,14 +894,14 @@ impl Store {
     pub async fn stream_page(
         &self,
         session_id: i64,
-        stream: &str,
+        stream: Stream,
         after_seq: i64,
         limit: i64,
     ) -> StoreResult<Vec<(i64, Vec<Record>)>> {
         on_pool!(&self.pool, p => {
             let rows = sqlx::query("SELECT seq, t_first, data FROM chunks WHERE session_id = $1 AND stream = $2 AND seq > $3 ORDER BY seq LIMIT $4")
                 .bind(session_id)
-                .bind(stream)
+                .bind(stream.name())
                 .bind(after_seq)
                 .bind(limit)
                 .fetch_all(p)

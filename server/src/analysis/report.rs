@@ -9,9 +9,9 @@
 
 use serde::Serialize;
 
-use crate::assessment::FlexionAssessment;
-use crate::store::{Patient, ResultRow, Session, Store, StoreResult};
-use crate::summary::RangeOfMotion;
+use crate::analysis::assessment::FlexionAssessment;
+use crate::records::store::{Patient, ResultRow, Session, Store, StoreResult};
+use crate::records::summary::RangeOfMotion;
 
 pub const FORMAT: &str = "gonio-report/1";
 
@@ -122,8 +122,8 @@ pub fn age_years(dob: &str, on: &str) -> Option<u32> {
 
 async fn session_part(store: &Store, s: &Session, patient: Option<&Patient>) -> StoreResult<SessionPart> {
     // Read once: the assessment and the range of motion both come from them.
-    let joint = crate::summary::joint_angles(store, s.id).await?;
-    let (assessment, not_assessed) = match crate::assessment::of_session(s, &joint) {
+    let joint = crate::records::summary::joint_angles(store, s.id).await?;
+    let (assessment, not_assessed) = match crate::analysis::assessment::of_session(s, &joint) {
         Ok(a) => (Some(a), None),
         Err(e) => (None, Some(e.to_string())),
     };
@@ -155,7 +155,7 @@ async fn session_part(store: &Store, s: &Session, patient: Option<&Patient>) -> 
         method: s.method.clone(),
         status: s.status.clone(),
         notes: s.notes.clone(),
-        range_of_motion: crate::summary::session_rom_of(store, s, &joint).await?,
+        range_of_motion: crate::records::summary::session_rom_of(store, s, &joint).await?,
         assessment,
         not_assessed,
         validation,
@@ -170,7 +170,7 @@ pub async fn session_report(store: &Store, session: &Session) -> StoreResult<Ses
     };
     Ok(SessionReport {
         format: FORMAT,
-        generated_at: crate::store::now(),
+        generated_at: crate::records::store::now(),
         session: session_part(store, session, patient.as_ref()).await?,
         patient: patient.as_ref().map(ReportPatient::from),
     })
@@ -183,7 +183,7 @@ pub async fn patient_report(store: &Store, patient: &Patient, sessions: &[Sessio
     }
     Ok(PatientReport {
         format: FORMAT,
-        generated_at: crate::store::now(),
+        generated_at: crate::records::store::now(),
         patient: ReportPatient::from(patient),
         asymmetry: asymmetry(&parts),
         sessions: parts,
@@ -192,7 +192,7 @@ pub async fn patient_report(store: &Store, patient: &Patient, sessions: &[Sessio
 
 /// Each side's latest assessed flexion–extension session, compared.
 fn asymmetry(parts: &[SessionPart]) -> Option<Asymmetry> {
-    use crate::store::clinical::{Movement, Side};
+    use crate::records::store::clinical::{Movement, Side};
     let latest = |side: Side| {
         parts.iter().rev().find(|p| {
             p.side.as_deref() == Some(side.as_str())
@@ -205,8 +205,8 @@ fn asymmetry(parts: &[SessionPart]) -> Option<Asymmetry> {
     Some(Asymmetry {
         left_session_id: l.id,
         right_session_id: r.id,
-        max_flexion_percent: crate::assessment::asymmetry_percent(la.max_flexion_deg, ra.max_flexion_deg),
-        arc_percent: crate::assessment::asymmetry_percent(la.arc_deg, ra.arc_deg),
+        max_flexion_percent: crate::analysis::assessment::asymmetry_percent(la.max_flexion_deg, ra.max_flexion_deg),
+        arc_percent: crate::analysis::assessment::asymmetry_percent(la.arc_deg, ra.arc_deg),
     })
 }
 

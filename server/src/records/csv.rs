@@ -5,6 +5,10 @@
 use std::fmt;
 use std::io::BufRead;
 
+/// A board's raw data as the offline tools read it: time (s), gyroscope
+/// (rad/s), accelerometer (g).
+pub const IMU_COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];
+
 #[derive(Debug, PartialEq)]
 pub struct CsvError {
     /// 1-based line in the file; 0 when the file itself is the problem.

@@ -6,7 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::pipeline::joint_flags;
-use crate::store::{Record, Session, Store, StoreResult};
+use crate::records::store::{Record, Session, Store, StoreResult, Stream};
 
 /// A time series thinned to about `points` samples.
 #[derive(Debug, Default, Serialize)]
@@ -74,7 +74,7 @@ pub struct SessionSummary {
 /// A stored session's joint angles, `(t, degrees, trusted)`.
 pub async fn joint_angles(store: &Store, id: i64) -> StoreResult<Vec<(f64, f64, bool)>> {
     Ok(store
-        .read_stream(id, "joint")
+        .read_stream(id, Stream::Joint)
         .await?
         .iter()
         .filter_map(|r| {
@@ -87,7 +87,7 @@ pub async fn joint_angles(store: &Store, id: i64) -> StoreResult<Vec<(f64, f64, 
 /// A stored session's encoder angles, `(t, degrees)`.
 pub async fn encoder_angles(store: &Store, id: i64) -> StoreResult<Vec<(f64, f64)>> {
     Ok(store
-        .read_stream(id, "encoder")
+        .read_stream(id, Stream::Encoder)
         .await?
         .iter()
         .filter_map(|r| {

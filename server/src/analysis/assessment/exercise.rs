@@ -14,7 +14,7 @@
 
 use serde::{Deserialize, Serialize};
 
-pub use crate::store::clinical::Target;
+pub use crate::records::store::clinical::Target;
 
 /// How far below the band the angle must return to arm the next
 /// repetition, degrees (as the assessment's turn: above tremor and soft

@@ -106,18 +106,18 @@ pub fn flexion(samples: &[(f64, f64, bool)], h: Hysteresis) -> Result<FlexionAss
 /// A stored session's assessment, for the movement it recorded; the outer
 /// error is the store's, the inner why there is nothing to assess.
 pub async fn session(
-    store: &crate::store::Store,
-    session: &crate::store::Session,
-) -> crate::store::StoreResult<Result<FlexionAssessment, AssessmentError>> {
+    store: &crate::records::store::Store,
+    session: &crate::records::store::Session,
+) -> crate::records::store::StoreResult<Result<FlexionAssessment, AssessmentError>> {
     if pronation(session) {
         return Ok(Err(AssessmentError::PronationNotMeasured));
     }
-    Ok(of_session(session, &crate::summary::joint_angles(store, session.id).await?))
+    Ok(of_session(session, &crate::records::summary::joint_angles(store, session.id).await?))
 }
 
 /// The same from the session's angles already read (`summary::joint_angles`).
 pub fn of_session(
-    session: &crate::store::Session,
+    session: &crate::records::store::Session,
     joint: &[(f64, f64, bool)],
 ) -> Result<FlexionAssessment, AssessmentError> {
     if pronation(session) {
@@ -126,8 +126,8 @@ pub fn of_session(
     flexion(joint, Hysteresis::default())
 }
 
-fn pronation(session: &crate::store::Session) -> bool {
-    use crate::store::clinical::Movement;
+fn pronation(session: &crate::records::store::Session) -> bool {
+    use crate::records::store::clinical::Movement;
     Movement::parse(&session.movement) == Some(Movement::PronationSupination)
 }
 

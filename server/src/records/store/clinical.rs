@@ -67,7 +67,7 @@ impl Default for Movement {
 }
 
 /// An exercise's target, set with the session (see
-/// `gonio::assessment::exercise` for how it is counted).
+/// `gonio::analysis::assessment::exercise` for how it is counted).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Target {

@@ -18,6 +18,51 @@
 
 pub const VERSION: u8 = 2;
 
+/// A session's recorded streams, as the chunks table, the exports and the
+/// API name them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stream {
+    /// The upper-arm board's raw samples.
+    Upper,
+    /// The forearm board's raw samples.
+    Forearm,
+    /// The encoder bridge's positions.
+    Encoder,
+    /// The joint angles computed live.
+    Joint,
+}
+
+impl Stream {
+    /// In the order the exports list them.
+    pub const ALL: [Stream; 4] = [Stream::Upper, Stream::Forearm, Stream::Encoder, Stream::Joint];
+    /// The two boards' raw streams.
+    pub const BOARDS: [Stream; 2] = [Stream::Upper, Stream::Forearm];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Stream::Upper => "upper",
+            Stream::Forearm => "forearm",
+            Stream::Encoder => "encoder",
+            Stream::Joint => "joint",
+        }
+    }
+
+    /// The stream of `name`, or what the names are.
+    pub fn parse(name: &str) -> Result<Stream, String> {
+        Stream::ALL.into_iter().find(|s| s.name() == name).ok_or_else(|| {
+            let names: Vec<&str> = Stream::ALL.iter().map(|s| s.name()).collect();
+            format!("unknown stream `{name}` ({})", names.join(", "))
+        })
+    }
+}
+
+impl std::fmt::Display for Stream {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Kind {

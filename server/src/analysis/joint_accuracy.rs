@@ -12,9 +12,9 @@ use std::path::{Path, PathBuf};
 
 use gonio_firmware::fusion::Algorithm;
 
+use crate::analysis::validation::{read_angle_csv, read_imu_csv};
 use crate::pipeline::flexion::wrap_deg;
 use crate::pipeline::JointSample;
-use crate::validation::{read_angle_csv, read_imu_csv};
 
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Score {
@@ -135,15 +135,16 @@ pub fn score_hinge(dir: &Path, algorithm: Algorithm) -> Result<Score, String> {
 pub fn score_hinge_replugged(
     dir: &Path,
     algorithm: Algorithm,
-    replug: Option<crate::validation::Replug>,
+    replug: Option<crate::analysis::validation::Replug>,
 ) -> Result<Score, String> {
     const REST_S: f64 = 0.8;
     let name = dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let upper = read_imu_csv(&dir.join("upper.csv"))?;
     let forearm = read_imu_csv(&dir.join("forearm.csv"))?;
     let reference = read_angle_csv(&dir.join("reference.csv"))?;
-    let run = crate::validation::joint_angles_replugged(&upper, &forearm, algorithm, "flexion", REST_S, replug)
-        .map_err(|e| format!("{name}: {e}"))?;
+    let run =
+        crate::analysis::validation::joint_angles_replugged(&upper, &forearm, algorithm, "flexion", REST_S, replug)
+            .map_err(|e| format!("{name}: {e}"))?;
     let glitch = reference_glitches(&reference);
     let at_rest: Vec<f64> = reference.iter().filter(|r| r.0 < REST_S).map(|r| r.1).collect();
     if at_rest.is_empty() {
@@ -181,7 +182,7 @@ pub fn recording_run(
     rec: &crate::sim::record::Recording,
     algorithm: Algorithm,
     method: &str,
-) -> Result<crate::validation::JointRun, String> {
+) -> Result<crate::analysis::validation::JointRun, String> {
     recording_run_replugged(rec, algorithm, method, None)
 }
 
@@ -190,8 +191,8 @@ pub fn recording_run_replugged(
     rec: &crate::sim::record::Recording,
     algorithm: Algorithm,
     method: &str,
-    replug: Option<crate::validation::Replug>,
-) -> Result<crate::validation::JointRun, String> {
+    replug: Option<crate::analysis::validation::Replug>,
+) -> Result<crate::analysis::validation::JointRun, String> {
     let rows = |r: &[crate::sim::record::ImuRow]| -> Vec<[f64; 7]> {
         r.iter()
             .map(|s| {
@@ -201,7 +202,14 @@ pub fn recording_run_replugged(
             .collect()
     };
     let rest = (rec.meta.scenario.rest_start_s - 1.0).max(1.0);
-    crate::validation::joint_angles_replugged(&rows(&rec.upper), &rows(&rec.forearm), algorithm, method, rest, replug)
+    crate::analysis::validation::joint_angles_replugged(
+        &rows(&rec.upper),
+        &rows(&rec.forearm),
+        algorithm,
+        method,
+        rest,
+        replug,
+    )
 }
 
 /// The true flexion relative to the pose at Start (as the encoder reads

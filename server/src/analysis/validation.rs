@@ -11,13 +11,14 @@ use std::path::Path;
 use gonio_firmware::fusion::Algorithm;
 use serde::Serialize;
 
-use crate::csv::NumericRows;
 use crate::pipeline::{method_by_name, BoardSample, JointSample, Pairer};
+use crate::records::csv::NumericRows;
+use crate::records::store::{Figures, Stream};
 
 /// One board's CSV (`t,gx,gy,gz,ax,ay,az`).
 pub fn read_imu_csv(path: &Path) -> Result<Vec<[f64; 7]>, String> {
     let f = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut rows = NumericRows::new(std::io::BufReader::new(f), crate::offline::fuse::INPUT_COLUMNS)
+    let mut rows = NumericRows::new(std::io::BufReader::new(f), crate::records::csv::IMU_COLUMNS)
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let mut out = Vec::new();
     while let Some(r) = rows.next_row() {
@@ -41,7 +42,7 @@ pub fn read_angle_csv(path: &Path) -> Result<Vec<(f64, f64)>, String> {
 
 /// Orientation of every row with a board filter, as the board would.
 pub fn fuse(rows: &[[f64; 7]], algorithm: Algorithm) -> Result<Vec<BoardSample>, String> {
-    let mut f = crate::offline::fuse::RowFilter::new(algorithm, algorithm.default_params());
+    let mut f = crate::analysis::fuse::RowFilter::new(algorithm, algorithm.default_params());
     rows.iter()
         .enumerate()
         .map(|(i, r)| {
@@ -338,15 +339,6 @@ pub fn segment(signal: &[(f64, f64)], min_rom: f64, rest_gap_s: f64) -> Vec<Repe
     reps
 }
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct Figures {
-    pub rmse_deg: f64,
-    pub mean_error_deg: f64,
-    pub max_error_deg: f64,
-    pub correlation: f64,
-    pub samples: usize,
-}
-
 /// Error figures of `imu` against `reference`, paired sample by sample;
 /// `None` for no pairs: nothing scored is not a score of 0.
 pub fn figures(pairs: &[(f64, f64)]) -> Option<Figures> {
@@ -518,7 +510,7 @@ pub fn analyse(
 /// the method state stored at the recording's start. With the recorded
 /// algorithm this gives back exactly the angles recorded live.
 pub async fn reprocess_session(
-    store: &crate::store::Store,
+    store: &crate::records::store::Store,
     id: i64,
     algorithm: Option<Algorithm>,
 ) -> Result<Vec<crate::pipeline::JointSample>, String> {
@@ -526,33 +518,28 @@ pub async fn reprocess_session(
     use gonio_firmware::processing::ProcessingSetup;
     let session = store.session(id).await.map_err(|e| e.to_string())?;
     let mut method = method_by_name(&session.method).ok_or_else(|| format!("unknown method `{}`", session.method))?;
-    let stored: serde_json::Value =
-        serde_json::from_str(&store.method_state(id).await.map_err(|e| e.to_string())?).unwrap_or_default();
-    // `{"method": state, "heading_offset_rad": {...}}`; sessions recorded
-    // before the heading offsets were stored hold the method's state alone.
-    let (state, offsets, skips) = match stored.get("method") {
-        Some(m) => (m.clone(), stored["heading_offset_rad"].clone(), stored["skip_samples"].clone()),
-        None => (stored.clone(), serde_json::Value::Null, serde_json::Value::Null),
-    };
-    if !state.is_null() && !state.as_object().is_some_and(|o| o.is_empty()) {
-        method.restore(&state)?;
+    let start = crate::records::setup::ReplayStart::parse(&store.method_state(id).await.map_err(|e| e.to_string())?);
+    if !start.method.is_null() && !start.method.as_object().is_some_and(|o| o.is_empty()) {
+        method.restore(&start.method)?;
     }
+    let setups =
+        crate::records::setup::SessionSetup::parse(&session.devices).map_err(|e| format!("session {id}: {e}"))?;
     let mut streams = Vec::new();
-    for stream in ["upper", "forearm"] {
-        let recorded = crate::export::setup_for(&session.devices, stream)
-            .ok_or_else(|| format!("session {id}: no board set-up stored for {stream}"))?;
+    for stream in Stream::BOARDS {
+        let recorded =
+            setups.board(stream).ok_or_else(|| format!("session {id}: no board set-up stored for {stream}"))?;
         let setup = match algorithm {
             Some(a) => {
                 ProcessingSetup::new(recorded.config, recorded.freq_fine, recorded.calibration, a, a.default_params())
             }
             None => recorded,
         };
-        let offset = offsets[stream].as_f64().unwrap_or(0.0);
+        let offset = start.heading_offset_rad.of(stream).unwrap_or(0.0);
         let mut board = BoardStream::replay(setup, offset);
-        let skip = skips[stream].as_u64().unwrap_or(0) as usize;
+        let skip = start.skip_samples.of(stream).unwrap_or(0) as usize;
         let mut out = Vec::new();
         for (k, r) in store.read_stream(id, stream).await.map_err(|e| e.to_string())?.into_iter().enumerate() {
-            let crate::store::Record::Imu(raw) = r else { continue };
+            let crate::records::store::Record::Imu(raw) = r else { continue };
             // The orientation is the replay's own: the board's code again.
             let step = board.push(&raw, [1.0, 0.0, 0.0, 0.0], &setup);
             // The board's filter ran on every sample; the joint pipeline
@@ -590,10 +577,10 @@ pub async fn reprocess_session(
 /// Validates a stored session from its recorded joint angles and encoder,
 /// and stores the figures as its results (replacing earlier ones of the
 /// same algorithm and method).
-pub async fn validate_session(store: &crate::store::Store, id: i64) -> Result<SessionFigures, String> {
+pub async fn validate_session(store: &crate::records::store::Store, id: i64) -> Result<SessionFigures, String> {
     let session = store.session(id).await.map_err(|e| e.to_string())?;
-    let joint = crate::summary::joint_angles(store, id).await.map_err(|e| e.to_string())?;
-    let encoder = crate::summary::encoder_angles(store, id).await.map_err(|e| e.to_string())?;
+    let joint = crate::records::summary::joint_angles(store, id).await.map_err(|e| e.to_string())?;
+    let encoder = crate::records::summary::encoder_angles(store, id).await.map_err(|e| e.to_string())?;
     if joint.is_empty() || encoder.is_empty() {
         return Err(format!(
             "session {id} has no {} to validate",

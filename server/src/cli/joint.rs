@@ -1,0 +1,51 @@
+//! `gonio joint`: the joint angle from two boards' CSVs, offline.
+
+use std::path::PathBuf;
+
+use gonio_firmware::fusion::Algorithm;
+
+use super::{parse_algorithm, write_stdout};
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(long)]
+    upper: PathBuf,
+    #[arg(long)]
+    forearm: PathBuf,
+    #[arg(long, default_value = "gonio", value_parser = parse_algorithm)]
+    algorithm: Algorithm,
+    #[arg(long, default_value = "flexion")]
+    method: String,
+    /// The still reference pose at the start, seconds.
+    #[arg(long = "rest-seconds", default_value_t = 8.0)]
+    rest_seconds: f64,
+}
+
+pub fn run(Args { upper, forearm, algorithm, method, rest_seconds }: Args) -> Result<(), String> {
+    let u = gonio::analysis::validation::read_imu_csv(&upper)?;
+    let f = gonio::analysis::validation::read_imu_csv(&forearm)?;
+    let run = gonio::analysis::validation::joint_angles(&u, &f, algorithm, &method, rest_seconds)?;
+    if run.reference_from_s > 0.0 {
+        eprintln!(
+            "the arm moved in the first {rest_seconds} s: the reference pose is the first still moment, {:.2} s in",
+            run.reference_from_s
+        );
+    }
+    // Euler angles: the method's three components (for `flexion`, ISB
+    // flexion, carrying, pronation); trusted 0 marks values the method does
+    // not stand by yet.
+    let mut out = String::from("t,angle_deg,euler1_deg,euler2_deg,euler3_deg,uncertainty_deg,trusted\n");
+    let mut b = ryu::Buffer::new();
+    for j in &run.samples {
+        for v in [j.t, j.angle_deg, j.euler_deg[0], j.euler_deg[1], j.euler_deg[2]] {
+            out.push_str(b.format(v));
+            out.push(',');
+        }
+        if let Some(u) = j.uncertainty_deg {
+            out.push_str(b.format(u));
+        }
+        out.push(',');
+        out.push_str(if j.trusted() { "1\n" } else { "0\n" });
+    }
+    write_stdout(out.as_bytes())
+}
