@@ -55,6 +55,8 @@ function connect() {
     setTimeout(connect, 1000);
   };
   ws.onmessage = (ev) => {
+    // A station left behind says nothing more here.
+    if (socket !== ws) return;
     const m = JSON.parse(ev.data);
     switch (m.type) {
       case "joint": onJoint(m); break;
@@ -112,7 +114,9 @@ function useStation(id) {
   localStorage.setItem(STATION_KEY, String(id));
   clearLive();
   if (socket) { const ws = socket; socket = null; ws.close(); }
-  getJson(at("/acquisition")).then((a) => { if (a && a.devices) showStatus(a); }).catch(() => {});
+  // Shown only if this is still the station chosen when it answers: a
+  // late answer for the room left must not fill this room's tables.
+  getJson(at("/acquisition")).then((a) => { if (station.id === id && a && a.devices) showStatus(a); }).catch(() => {});
   connect();
   showStation();
 }

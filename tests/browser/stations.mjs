@@ -43,15 +43,27 @@ try {
   check(names.length === 2 && names[0] === "Room 1" && names[1] === "Room 2", `the header lists the server's stations: ${names.join(", ")}`);
   await b.waitForSelector("#station-pick:not([hidden])");
   await b.selectOption("#station", "2");
-  const rooms = [[a, "Room 1"], [b, "Room 2"]];
-  for (const [p, room] of rooms) {
-    await p.waitForFunction(() => [...document.querySelectorAll("#devices tr")].filter((r) => r.textContent.includes("streaming")).length === 3,
-      null, { timeout: 20000 });
+  // Each room's table lists that room's devices: the server's own list
+  // of each station's ports (a table showing the other room's boards,
+  // even streaming, is wrong).
+  const rooms = [[a, "Room 1", 1], [b, "Room 2", 2]];
+  const ports = {};
+  for (const [p, room, id] of rooms) {
+    const own = (await p.evaluate(async (id) => (await (await fetch(`/api/stations/${id}/devices`)).json()), id));
+    ports[id] = own.devices.map((d) => d.port);
+    check(ports[id].length === 3, `${room}: the server lists its three devices (${ports[id].join(", ")})`);
+    await p.waitForFunction((own) => {
+      const rows = [...document.querySelectorAll("#devices tr")].filter((r) => r.textContent.includes("streaming"));
+      const shown = [...document.querySelectorAll("#devices td[title]")].map((t) => t.title);
+      return rows.length === 3 && shown.length === 3 && shown.every((t) => own.includes(t));
+    }, ports[id], { timeout: 20000 });
     check(true, `${room}: its own three devices stream`);
   }
-  const portsA = await a.$$eval("#devices td[title]", (t) => t.map((x) => x.title));
-  const portsB = await b.$$eval("#devices td[title]", (t) => t.map((x) => x.title));
-  check(portsA.every((p) => !portsB.includes(p)), `each room shows its own boards (${portsA[0]} / ${portsB[0]})`);
+  check(ports[1].every((p) => !ports[2].includes(p)), `each room has its own boards (${ports[1][0]} / ${ports[2][0]})`);
+  // And it stays so: a late answer about the room left does not replace them.
+  await b.waitForTimeout(1500);
+  const shownB = await b.$$eval("#devices td[title]", (t) => t.map((x) => x.title));
+  check(shownB.length === 3 && shownB.every((t) => ports[2].includes(t)), `Room 2's page still shows Room 2's boards (${shownB.join(", ")})`);
 
   // Both reference poses at once, then a patient each, then both record.
   await Promise.all(rooms.map(async ([p]) => {
