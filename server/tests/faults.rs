@@ -5,11 +5,10 @@
 //! one and a rebooting one, the session must go on and store each of those
 //! samples: none lost, none invented from a damaged frame.
 
-use gonio::records::store::Stream;
 use std::time::Duration;
 
 use gonio::records::store::chunk::ImuRecord;
-use gonio::records::store::Record;
+use gonio::records::store::{Record, Stream};
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::{LineFaults, VirtualDevice, VirtualRig};
 use gonio_firmware::protocol::{FrameDecoder, Report, Sample};

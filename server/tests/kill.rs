@@ -2,11 +2,12 @@
 //! recording: after a restart the database opens clean and holds the
 //! session up to at most about a second before the kill.
 
-use gonio::records::store::Stream;
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+
+use gonio::records::store::Stream;
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()

@@ -3,13 +3,13 @@
 //! a real WebSocket client watches, stop, and find every sample in SQLite;
 //! then unplug/replug and line noise in the middle of a session.
 
-use gonio::records::store::Stream;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use axum::http::StatusCode;
 use futures_util::StreamExt;
 use gonio::records::store::Record;
+use gonio::records::store::Stream;
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::{LineFaults, VirtualRig};
 use serde_json::{json, Value};

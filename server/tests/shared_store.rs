@@ -5,12 +5,11 @@
 //! SQLite pass, two servers on one SQLite file (two processes of a station
 //! could be that).
 
-use gonio::records::store::Stream;
 use std::time::Duration;
 
 use axum::http::StatusCode;
 use futures_util::StreamExt;
-use gonio::records::store::{Record, Store};
+use gonio::records::store::{Record, Store, Stream};
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::VirtualRig;
 use serde_json::json;

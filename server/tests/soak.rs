@@ -9,9 +9,9 @@
 //! minute. The hours-long version is `cargo run --release -p gonio-bench
 //! --bin soak -- HOURS`.
 
-use gonio::records::store::Stream;
 use std::time::Duration;
 
+use gonio::records::store::Stream;
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::{RigClocks, VirtualRig};
 use gonio::sim::timing::{lag, stream_values, TruthStream};

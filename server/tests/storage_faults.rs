@@ -3,11 +3,10 @@
 //! a clear status, the live view keeps running, the recording keeps every
 //! sample in memory, and once the database works again it is all stored.
 
-use gonio::records::store::Stream;
 use std::time::Duration;
 
 use futures_util::StreamExt;
-use gonio::records::store::{NewSession, Record, Store};
+use gonio::records::store::{NewSession, Record, Store, Stream};
 use gonio::sim::arm::Scenario;
 use gonio::sim::pty::VirtualRig;
 use serde_json::{json, Value};

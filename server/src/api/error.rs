@@ -85,10 +85,8 @@ impl From<crate::station::HubError> for ApiError {
             }
             Device(_) => StatusCode::BAD_GATEWAY,
             Stopped => StatusCode::SERVICE_UNAVAILABLE,
-            Store(_) => {
-                let Store(inner) = e else { unreachable!() };
-                return ApiError::from(inner);
-            }
+            // The database's own answer: 503 busy or unavailable, 507 full…
+            Store(inner) => return ApiError::from(inner.clone()),
         };
         ApiError::new(status, e.to_string())
     }

@@ -50,8 +50,7 @@ pub async fn export(
     match q.format.as_deref().unwrap_or("csv") {
         "csv" => {
             let stream = stream.ok_or_else(|| {
-                let names: Vec<&str> = Stream::ALL.iter().map(|s| s.name()).collect();
-                ApiError::unprocessable(format!("a CSV export is one stream: add ?stream= one of {}", names.join(", ")))
+                ApiError::unprocessable(format!("a CSV export is one stream: add ?stream= one of {}", Stream::names()))
             })?;
             let name = format!("attachment; filename=\"session-{id}-{stream}.csv\"");
             tokio::spawn(async move {

@@ -3,7 +3,18 @@
 
 pub mod link;
 
+use gonio_firmware::protocol::Role;
 use serde::{Deserialize, Serialize};
+
+/// A role as the API, the status and the stored set-ups name it.
+pub fn role_name(r: Role) -> &'static str {
+    match r {
+        Role::UpperArm => "upper_arm",
+        Role::Forearm => "forearm",
+        Role::Encoder => "encoder",
+        Role::Unassigned => "unassigned",
+    }
+}
 
 /// Where a device is, as the API and the dashboard name it.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]

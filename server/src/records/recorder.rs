@@ -211,16 +211,12 @@ pub fn start(store: Store, session_id: i64, clock: Clock) -> Recorder {
             tokio::time::sleep(Duration::from_millis(200)).await;
         }
         let _ = status_tx.send(w.st.clone());
-        let ending = finish.as_ref().map_or(
-            Ending { status: "interrupted", range_of_motion: None, exercise: None },
-            |(e, _)| Ending {
-                status: e.status,
-                range_of_motion: e.range_of_motion.clone(),
-                exercise: e.exercise.clone(),
-            },
-        );
+        let (ending, done) = match finish {
+            Some((ending, done)) => (ending, Some(done)),
+            None => (Ending { status: "interrupted", range_of_motion: None, exercise: None }, None),
+        };
         let finished = w.end(ending).await;
-        if let Some((_, done)) = finish {
+        if let Some(done) = done {
             let _ = done.send(finished);
         }
     });

@@ -15,7 +15,7 @@ use gonio_firmware::processing::ProcessingSetup;
 use gonio_firmware::protocol::ConfigReport;
 use serde::{Deserialize, Serialize};
 
-use crate::device::DeviceStatus;
+use crate::device::{role_name, DeviceStatus};
 use crate::records::store::Stream;
 
 /// An IMU board's configuration as it reported it (its Config report).
@@ -103,12 +103,7 @@ impl SessionSetup {
 
     /// The processing set-up of the board that recorded `stream`.
     pub fn board(&self, stream: Stream) -> Option<ProcessingSetup> {
-        let role = match stream {
-            Stream::Upper => "upper_arm",
-            Stream::Forearm => "forearm",
-            Stream::Encoder | Stream::Joint => return None,
-        };
-        self.0.get(role)?.config.as_ref()?.processing()
+        self.0.get(role_name(stream.board_role()?))?.config.as_ref()?.processing()
     }
 }
 
@@ -146,13 +141,16 @@ impl ReplayStart {
     /// The stored text. Sessions recorded before the offsets were stored
     /// hold the method's state alone; an empty one starts the method afresh.
     pub fn parse(text: &str) -> ReplayStart {
-        let v: serde_json::Value = serde_json::from_str(text).unwrap_or_default();
-        if v.get("method").is_some() {
-            if let Ok(r) = serde_json::from_value::<ReplayStart>(v.clone()) {
-                return r;
-            }
+        if let Ok(r) = serde_json::from_str::<ReplayStart>(text) {
+            return r;
         }
-        ReplayStart { method: v, ..Default::default() }
+        let mut v: serde_json::Value = serde_json::from_str(text).unwrap_or_default();
+        // With its offsets unreadable the method's state is still its own.
+        let method = match v.get_mut("method") {
+            Some(m) => m.take(),
+            None => v,
+        };
+        ReplayStart { method, ..Default::default() }
     }
 
     pub fn to_text(&self) -> String {
@@ -206,5 +204,9 @@ mod tests {
         assert_eq!(old.method["axis"][2], 1);
         assert_eq!(old.skip_samples, PerBoard::default());
         assert!(ReplayStart::parse("").method.is_null());
+        // Offsets that do not read leave the method's own state, not the
+        // whole record taken for it.
+        let bad = ReplayStart::parse(r#"{"method":{"k":2},"heading_offset_rad":"?"}"#);
+        assert_eq!(bad.method, serde_json::json!({ "k": 2 }));
     }
 }

@@ -39,11 +39,7 @@ impl Hub {
             d.freq = Some((t_dev, t_dev, 1));
         }
         let role = d.role;
-        let stream = match role {
-            Some(Role::UpperArm) => Some(Stream::Upper),
-            Some(Role::Forearm) => Some(Stream::Forearm),
-            _ => None,
-        };
+        let stream = role.and_then(Stream::of_board);
         if let (Some(r), Some(stream), false) = (&self.recording, stream, d.awaiting_restart) {
             r.recorder.row(stream, Record::Imu(raw));
             d.recorded += 1;
@@ -76,10 +72,11 @@ impl Hub {
             if let Some(c) = &mut self.reference {
                 c.pairs.push((*u, *f));
             }
-            let (exercise, repetition) = match self.recording.as_mut() {
+            let (event, repetition) = match self.recording.as_mut() {
                 Some(r) => r.joint(j),
                 None => (None, None),
             };
+            let exercise = self.recording.as_ref().and_then(|r| r.exercise_now(event));
             self.publish(Live::Joint {
                 t: j.t,
                 angle_deg: j.angle_deg,

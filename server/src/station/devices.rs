@@ -10,7 +10,7 @@ use serde_json::Value;
 use super::error::{HubError, Reply};
 use super::{Hub, MAX_DEVICES};
 use crate::device::link::{self, Link, LinkEvent, LossKind};
-use crate::device::{DeviceState, DeviceStatus};
+use crate::device::{role_name, DeviceState, DeviceStatus};
 use crate::pipeline::stream::{BoardStream, DeviceClock, SeqTracker};
 use crate::records::setup::BoardConfig;
 
@@ -85,16 +85,6 @@ impl Device {
                 *w = (t_dev, t_dev, 1);
             }
         }
-    }
-}
-
-/// A role as the API and the stored set-ups name it.
-pub fn role_name(r: Role) -> &'static str {
-    match r {
-        Role::UpperArm => "upper_arm",
-        Role::Forearm => "forearm",
-        Role::Encoder => "encoder",
-        Role::Unassigned => "unassigned",
     }
 }
 

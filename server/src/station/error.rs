@@ -72,7 +72,7 @@ impl fmt::Display for HubError {
             AlreadyRunning { what } => write!(f, "a {what} is already running"),
             CalibrationRunning { what, then } => write!(f, "a {what} is running: {then}"),
             Recording { session_id: Some(id) } => write!(f, "session {id} is recording: stop it first"),
-            Recording { session_id: None } => write!(f, "a recording is starting: stop it first"),
+            Recording { session_id: None } => write!(f, "a recording is starting: wait until it has"),
             AlreadyRecording { session_id: Some(id) } => write!(f, "session {id} is already recording"),
             AlreadyRecording { session_id: None } => write!(f, "a recording is already starting"),
             NotRecording => write!(f, "not recording"),

@@ -7,7 +7,7 @@ use serde::Serialize;
 use serde_json::Value;
 
 use super::Snapshot;
-use crate::analysis::assessment::exercise::{Event, Phase, Target};
+use crate::analysis::assessment::exercise::{Counter, Event};
 use crate::analysis::assessment::Repetition;
 
 #[derive(Serialize)]
@@ -24,7 +24,7 @@ pub enum Live<'a> {
         /// True exactly for the angles that go into the recording.
         recording: bool,
         /// During an exercise's recording: its counter after this angle.
-        exercise: Option<ExerciseNow>,
+        exercise: Option<ExerciseNow<'a>>,
     },
     /// The encoder's angle.
     Encoder {
@@ -75,15 +75,11 @@ pub enum RecordingState {
     Stopped,
 }
 
-/// An exercise's counter after an angle.
+/// An exercise's counter after an angle, and what that angle did.
 #[derive(Clone, Copy, Serialize)]
-pub struct ExerciseNow {
-    pub target: Target,
-    pub phase: Phase,
-    pub held_s: f64,
-    pub repetitions: u32,
-    pub attempts_not_held: u32,
-    pub best_deg: Option<f64>,
+pub struct ExerciseNow<'a> {
+    #[serde(flatten)]
+    pub counter: &'a Counter,
     pub event: Option<Event>,
 }
 

@@ -7,12 +7,12 @@
 use gonio_firmware::protocol::{Command, Role};
 use serde_json::{json, Value};
 
-use super::devices::role_name;
 use super::error::{HubError, Reply};
 use super::live::{ExerciseNow, Live, RecordingState};
 use super::{Hub, HubCmd};
-use crate::analysis::assessment::exercise::Counter;
+use crate::analysis::assessment::exercise::{Counter, Event};
 use crate::analysis::assessment::{Finder, Hysteresis, Repetition};
+use crate::device::role_name;
 use crate::pipeline::JointSample;
 use crate::records::recorder::{self, Ending, Finished, Recorder, SessionWrite};
 use crate::records::setup::{DeviceSetup, PerBoard, ReplayStart, SessionSetup};
@@ -38,9 +38,9 @@ pub(super) struct Recording {
 
 impl Recording {
     /// A joint angle of the recording: stored, counted towards its range of
-    /// motion, its repetitions and its exercise. Returns the exercise's
-    /// counter after it, and the repetition it completed (numbered).
-    pub(super) fn joint(&mut self, j: &JointSample) -> (Option<ExerciseNow>, Option<(u32, Repetition)>) {
+    /// motion, its repetitions and its exercise. Returns what it did to the
+    /// exercise, and the repetition it completed (numbered).
+    pub(super) fn joint(&mut self, j: &JointSample) -> (Option<Event>, Option<(u32, Repetition)>) {
         if !self.joints_started {
             return (None, None);
         }
@@ -53,18 +53,7 @@ impl Recording {
             self.repetitions_found += 1;
             (self.repetitions_found, rep)
         });
-        let exercise = self.exercise.as_mut().map(|c| {
-            let event = c.update(j.t, stored, j.trusted());
-            ExerciseNow {
-                target: c.target,
-                phase: c.phase,
-                held_s: c.held_s,
-                repetitions: c.repetitions,
-                attempts_not_held: c.attempts_not_held,
-                best_deg: c.best_deg,
-                event,
-            }
-        });
+        let event = self.exercise.as_mut().and_then(|c| c.update(j.t, stored, j.trusted()));
         let rec = JointRecord {
             t: j.t,
             angle_deg: j.angle_deg as f32,
@@ -73,7 +62,13 @@ impl Recording {
             flags: j.flags,
         };
         self.recorder.row(Stream::Joint, Record::Joint(rec));
-        (exercise, repetition)
+        (event, repetition)
+    }
+
+    /// The exercise's counter for the live feed (while angles are recorded).
+    pub(super) fn exercise_now(&self, event: Option<Event>) -> Option<ExerciseNow<'_>> {
+        let counter = self.exercise.as_ref().filter(|_| self.joints_started)?;
+        Some(ExerciseNow { counter, event })
     }
 }
 

@@ -61,6 +61,8 @@ pub struct Counter {
     pub best_deg: Option<f64>,
     /// Seconds held so far in this reach.
     pub held_s: f64,
+    /// The last angle's time (the counter's own, not reported).
+    #[serde(skip)]
     last_t: Option<f64>,
 }
 

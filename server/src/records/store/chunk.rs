@@ -48,12 +48,38 @@ impl Stream {
         }
     }
 
+    /// Every stream's name, for a message: "upper, forearm, encoder, joint".
+    pub fn names() -> String {
+        Stream::ALL.map(Stream::name).join(", ")
+    }
+
     /// The stream of `name`, or what the names are.
     pub fn parse(name: &str) -> Result<Stream, String> {
-        Stream::ALL.into_iter().find(|s| s.name() == name).ok_or_else(|| {
-            let names: Vec<&str> = Stream::ALL.iter().map(|s| s.name()).collect();
-            format!("unknown stream `{name}` ({})", names.join(", "))
-        })
+        Stream::ALL
+            .into_iter()
+            .find(|s| s.name() == name)
+            .ok_or_else(|| format!("unknown stream `{name}` ({})", Stream::names()))
+    }
+
+    /// The raw stream a board in `role` records, if it records one.
+    pub fn of_board(role: gonio_firmware::protocol::Role) -> Option<Stream> {
+        use gonio_firmware::protocol::Role;
+        match role {
+            Role::UpperArm => Some(Stream::Upper),
+            Role::Forearm => Some(Stream::Forearm),
+            Role::Encoder | Role::Unassigned => None,
+        }
+    }
+
+    /// The role of the board that records this stream (none for the
+    /// encoder's and the joint angles').
+    pub fn board_role(self) -> Option<gonio_firmware::protocol::Role> {
+        use gonio_firmware::protocol::Role;
+        match self {
+            Stream::Upper => Some(Role::UpperArm),
+            Stream::Forearm => Some(Role::Forearm),
+            Stream::Encoder | Stream::Joint => None,
+        }
     }
 }
 
