@@ -146,14 +146,16 @@ async fn login_cookie_logout_and_expiry() {
     assert!(h["set-cookie"].to_str().unwrap().contains("Max-Age=0"));
     assert_eq!(as_(&r, &cookie, "GET", "/api/patients", None).await.0, StatusCode::UNAUTHORIZED, "logged out");
 
-    // A login ends at its expiry.
-    let (r, store, _t) = setup_with(Auth::new(Lifetimes { absolute_s: 1, ..Default::default() }, true)).await;
+    // A login ends at its expiry. Times are whole Unix seconds, so a
+    // 1-second lifetime can already be over at the next request (a login
+    // at 100.95 s expires at 101): 3 s leaves the first request 2 s.
+    let (r, store, _t) = setup_with(Auth::new(Lifetimes { absolute_s: 3, ..Default::default() }, true)).await;
     gonio::auth::create_user(&store, "ana", PASSWORD, "therapist").await.unwrap();
     let (_, h, _) = send(&r, "POST", "/api/login", &[], Some(json!({ "username": "ana", "password": PASSWORD }))).await;
     assert!(h["set-cookie"].to_str().unwrap().contains("; Secure"), "Secure behind a TLS proxy");
     let cookie = h["set-cookie"].to_str().unwrap().split(';').next().unwrap().to_string();
     assert_eq!(as_(&r, &cookie, "GET", "/api/me", None).await.0, StatusCode::OK);
-    tokio::time::sleep(std::time::Duration::from_millis(2100)).await;
+    tokio::time::sleep(std::time::Duration::from_millis(3100)).await;
     let (st, v) = as_(&r, &cookie, "GET", "/api/me", None).await;
     assert_eq!(st, StatusCode::UNAUTHORIZED, "{v}");
     assert!(v["error"].as_str().unwrap().contains("expired"), "{v}");
