@@ -438,12 +438,21 @@ try {
   // the top of whatever view is shown, and gone once the server answers.
   await page.route("**/api/audit**", (r) => r.abort("connectionrefused"));
   await page.click("#btn-audit");
-  await page.waitForSelector("#notice:not([hidden])");
-  check((await page.textContent("#notice")).includes("does not answer"), `a server that does not answer is said so in the account view: "${(await page.textContent("#notice")).slice(0, 50)}…"`);
+  // Read while shown: the station list's poll (every 3 s) gets an answer
+  // and rightly clears it.
+  const notice = await (await page.waitForFunction(() => {
+    const n = document.querySelector("#notice");
+    return !n.hidden && n.textContent;
+  })).jsonValue();
+  check(notice.includes("does not answer"), `a server that does not answer is said so in the account view: "${notice.slice(0, 50)}…"`);
   await page.unroute("**/api/audit**");
-  await page.click("#btn-audit");
+  // Wait for this click's own answer (the table already holds the log, so
+  // its content cannot tell; a CI run under load read the notice before it).
+  await Promise.all([page.waitForResponse((r) => r.url().includes("/api/audit")), page.click("#btn-audit")]);
   await page.waitForFunction(() => document.querySelector("#audit").textContent.includes("session.update"));
-  check(await page.$eval("#notice", (e) => e.hidden), "the notice is gone once the server answers again");
+  const gone = await page.waitForFunction(() => document.querySelector("#notice").hidden, null, { timeout: 5000 })
+    .then(() => true, () => false);
+  check(gone, "the notice is gone once the server answers again");
   const audit = await page.textContent("#audit");
   check(audit.includes("therapist2") && audit.includes("session.export") && audit.includes("patient.create"),
     "the audit log lists the views, exports and edits with who made them");

@@ -129,9 +129,15 @@ async function walk(browser, width) {
     await page.fill("#audit-patient", "");
     await page.route("**/api/audit**", (r) => r.abort("connectionrefused"));
     await page.click("#btn-audit");
-    await page.waitForSelector("#notice:not([hidden])");
-    const top = await page.$eval("#notice", (e) => e.getBoundingClientRect().top);
-    check((await page.textContent("#notice")).includes("does not answer") && top >= 0 && top < SIZES[width] / 2,
+    // Read where it is while it is shown: the station list's poll (every
+    // 3 s) gets an answer and rightly clears it, which a CI run under load
+    // once did between a wait and a read.
+    const { top } = await (await page.waitForFunction(() => {
+      const n = document.querySelector("#notice");
+      // An object: a top of 0 is falsy, and the wait would go on.
+      return !n.hidden && n.textContent.includes("does not answer") ? { top: n.getBoundingClientRect().top } : null;
+    })).jsonValue();
+    check(top >= 0 && top < SIZES[width] / 2,
       `${at} a server that does not answer is said at the top of the view (${Math.round(top)} px down)`);
     await page.unroute("**/api/audit**");
     await page.click("#btn-audit");
