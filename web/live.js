@@ -121,6 +121,13 @@ function trustMessage(flags) {
     return "A board restarted: checking the angle again — keep flexing and extending the elbow. Grey values are provisional.";
   }
   const moved = st.movement_s ? ` (${st.movement_s.toFixed(0)} s of movement so far)` : "";
+  // The forearm-rotation angle (server/src/pipeline/pronation.rs, status).
+  if (st.zero_set === false) {
+    return "Pronation–supination: upper arm against the side, elbow bent to 90°, thumb up — hold still a second (that is 0°).";
+  }
+  if (st.zero_set === true) {
+    return `Learning the forearm's axis: turn the palm down and up as far as it goes${moved}. Grey values are provisional.`;
+  }
   return `Learning the elbow's axis: flex and extend the elbow fully a few times${moved}. Grey values are provisional.`;
 }
 

@@ -5,7 +5,7 @@
 import { $, emptyRow, fill, h } from "./dom.js";
 import { call, getJson, post, say } from "./api.js";
 import { defs, fillOptions } from "./definitions.js";
-import { count, exerciseCounts, extensionText, fmt, label, localTime, movementName, TIME_ZONE } from "./words.js";
+import { assessmentSummary, assessmentTurns, exerciseCounts, fmt, isPronation, label, localTime, movementName, pronationFigures, TIME_ZONE } from "./words.js";
 import { go } from "./views.js";
 import { plotSize, secondsAxis } from "./plots.js";
 
@@ -35,7 +35,7 @@ export function fillPatientOptions() {
   for (const id of ["np-side", "side", "ga-side"]) fillOptions($(id), defs.sides, (v) => label("sides", v));
   fillOptions($("movement"), defs.movements, (v) => label("movements", v));
   // The guided assessment finds flexion–extension repetitions only.
-  fillOptions($("ga-movement"), defs.movements, (v) => label("movements", v) + (v === "flexion_extension" ? "" : " (recorded, not assessed yet)"));
+  fillOptions($("ga-movement"), defs.movements, (v) => label("movements", v));
 }
 
 $("btn-add-patient").onclick = async () => {
@@ -225,12 +225,15 @@ async function showAssessment(id) {
     out.textContent = r.status === 422 ? `Nothing to assess: ${v.error}.` : `The assessment could not be loaded (${v.error || r.status}).`;
     return;
   }
-  out.textContent = `${count(v.repetitions.length, "repetition")} · maximum flexion ${fmt(v.max_flexion_deg, 0)}° · ${extensionText(v)} · arc ${fmt(v.arc_deg, 0)}°` +
+  out.textContent = assessmentSummary(v) +
     (v.untrusted_share > 0 ? ` · ${fmt(100 * v.untrusted_share, 0)} % of the session untrusted, not counted` : "");
-  fill($("sv-reps"), v.repetitions.map((x, i) => h("tr", {},
-    [i + 1, fmt(x.start_deg, 0), fmt(x.peak_deg, 0), fmt(x.end_deg, 0), fmt(x.peak_deg - Math.min(x.start_deg, x.end_deg), 0)].map((c) => h("td", {}, c)))));
-  norms.textContent = "Maximum flexion against normal: " +
-    v.flexion_vs_normal.map((c) => `${fmt(c.percent_of_normal, 0)} % of ${fmt(c.normal_deg, 0)}° (${c.source})`).join("; ") + ".";
+  const pron = isPronation(v);
+  fill($("sv-reps"), assessmentTurns(v).map(([kind, x], i) => h("tr", {},
+    [pron ? `${i + 1} (${kind})` : i + 1, fmt(x.start_deg, 0), fmt(x.peak_deg, 0), fmt(x.end_deg, 0), fmt(x.peak_deg - Math.min(x.start_deg, x.end_deg), 0)].map((c) => h("td", {}, c)))));
+  const against = (list) => list.map((c) => `${fmt(c.percent_of_normal, 0)} % of ${fmt(c.normal_deg, 0)}° (${c.source})`).join("; ");
+  norms.textContent = pron
+    ? pronationFigures(v).map(([name, , list]) => `${name} against normal: ${against(list)}.`).join(" ")
+    : `Maximum flexion against normal: ${against(v.flexion_vs_normal)}.`;
 }
 
 $("sv-close").onclick = () => { $("session-view").hidden = true; openId = null; go("#/records"); };
@@ -286,9 +289,14 @@ export async function loadProgress() {
     // allows no inline style attributes.
     const bar = r ? h("span", { class: "bar" }) : null;
     if (bar) bar.style.width = `${(100 * r.rom_deg) / best}%`;
+    // Forearm rotation's range runs from supination (negative) to
+    // pronation: said so in the extension and flexion columns.
+    const rot = x.movement === "pronation_supination";
+    const low = r ? (rot ? `supination ${fmt(-r.min_deg, 0)}°` : `${fmt(r.min_deg, 0)}°`) : "–";
+    const high = r ? (rot ? `pronation ${fmt(r.max_deg, 0)}°` : `${fmt(r.max_deg, 0)}°`) : "–";
     return h("tr", {}, h("td", {}, x.session_id), h("td", {}, localTime(x.started_at, false)),
-      h("td", {}, `${x.configuration} ${x.inclination_deg}°`), h("td", {}, r ? `${fmt(r.min_deg, 0)}°` : "–"),
-      h("td", {}, r ? `${fmt(r.max_deg, 0)}°` : "–"), h("td", { class: "rom-cell" }, r ? `${fmt(r.rom_deg, 0)}°` : "–", " ", bar));
+      h("td", {}, `${x.configuration} ${x.inclination_deg}°`), h("td", {}, low),
+      h("td", {}, high), h("td", { class: "rom-cell" }, r ? `${fmt(r.rom_deg, 0)}°` : "–", " ", bar));
   });
   fill($("progress"), rows.length ? rows : emptyRow(6, "No sessions yet."));
 }
@@ -307,4 +315,15 @@ async function showSides(pid) {
   const y = r.asymmetry;
   out.textContent = `Left and right, maximum flexion: ${part("left")} · ${part("right")}` +
     (y ? ` · asymmetry ${fmt(y.max_flexion_percent, 0)} % in flexion, ${fmt(y.arc_percent, 0)} % in arc.` : ".");
+  // Pronation–supination, once either side has been assessed in it.
+  const rot = (side) => [...r.sessions].reverse().find((s) => s.side === side && s.assessment && s.movement === "pronation_supination");
+  const turned = (side) => {
+    const s = rot(side);
+    return s ? `${side} pronation ${fmt(s.assessment.max_pronation_deg, 0)}°, supination ${fmt(s.assessment.max_supination_deg, 0)}° (${localTime(s.started_at, false)})` : `${side} not assessed yet`;
+  };
+  const z = r.pronation_asymmetry;
+  $("pv-rotation").textContent = rot("left") || rot("right")
+    ? `Left and right, forearm rotation: ${turned("left")} · ${turned("right")}` +
+      (z ? ` · asymmetry ${fmt(z.max_pronation_percent, 0)} % in pronation, ${fmt(z.max_supination_percent, 0)} % in supination.` : ".")
+    : "";
 }

@@ -10,7 +10,7 @@
 // The DOM is built with textContent only: nothing from the server is
 // parsed as HTML.
 
-import { count, exerciseCounts, extensionText, fmt as fmtDecimals, localTime, movementName, TIME_ZONE as ZONE } from "./words.js";
+import { assessmentSummary, assessmentTurns, exerciseCounts, extensionText, fmt as fmtDecimals, isPronation, localTime, movementName, pronationFigures, TIME_ZONE as ZONE } from "./words.js";
 import { h as el } from "./dom.js";
 
 const params = new URLSearchParams(location.search);
@@ -66,6 +66,16 @@ function patientBlock(p, age) {
 function figuresTable(a, sources) {
   const body = el("tbody", {});
   const pct = (c) => el("td", { class: `num${c.percent_of_normal < 90 ? " low" : ""}` }, `${fmt(c.percent_of_normal)} %`);
+  if (isPronation(a)) {
+    for (const [name, measured, list] of pronationFigures(a)) {
+      list.forEach((c, i) => body.append(el("tr", {},
+        el("td", {}, i === 0 ? name : ""), el("td", { class: "num" }, i === 0 ? `${fmt(measured)}°` : ""),
+        el("td", { class: "num" }, `${fmt(c.normal_deg)}° ${sources.cite(c.source)}`), pct(c))));
+    }
+    return el("table", { id: "r-figures" },
+      el("thead", {}, el("tr", {}, el("th", {}, "Figure"), el("th", { class: "num" }, "Measured"),
+        el("th", { class: "num" }, "Normal"), el("th", { class: "num" }, "% of normal"))), body);
+  }
   a.flexion_vs_normal.forEach((c, i) => body.append(el("tr", {},
     el("td", {}, i === 0 ? "Maximum flexion" : ""), el("td", { class: "num" }, i === 0 ? `${fmt(a.max_flexion_deg)}°` : ""),
     el("td", { class: "num" }, `${fmt(c.normal_deg)}° ${sources.cite(c.source)}`), pct(c))));
@@ -80,10 +90,11 @@ function figuresTable(a, sources) {
 }
 
 function repetitionsTable(a) {
+  const pron = isPronation(a);
   return el("table", { id: "r-reps" },
-    el("thead", {}, el("tr", {}, ["Repetition", "Start", "Peak", "Return", "Arc"].map((h, i) => el("th", { class: i ? "num" : null }, h)))),
-    el("tbody", {}, a.repetitions.map((r, i) => el("tr", {},
-      el("td", {}, String(i + 1)),
+    el("thead", {}, el("tr", {}, [pron ? "Turn" : "Repetition", "Start", "Peak", "Return", "Arc"].map((h, i) => el("th", { class: i ? "num" : null }, h)))),
+    el("tbody", {}, assessmentTurns(a).map(([kind, r], i) => el("tr", {},
+      el("td", {}, pron ? `${i + 1} (${kind})` : String(i + 1)),
       [r.start_deg, r.peak_deg, r.end_deg, r.peak_deg - Math.min(r.start_deg, r.end_deg)].map((v) => el("td", { class: "num" }, `${fmt(v)}°`))))));
 }
 
@@ -164,8 +175,7 @@ async function sessionReport(id) {
   const a = s.assessment;
   const assessed = el("section", { id: "r-assessment" }, el("h2", {}, "Assessment"));
   if (a) {
-    assessed.append(el("p", { id: "r-summary" }, `${count(a.repetitions.length, "repetition")} · maximum flexion ${fmt(a.max_flexion_deg)}° · ` +
-      `${extensionText(a)} · arc ${fmt(a.arc_deg)}°` +
+    assessed.append(el("p", { id: "r-summary" }, assessmentSummary(a) +
       (a.untrusted_share > 0.005 ? ` · ${fmt(100 * a.untrusted_share)} % of the recording untrusted, not counted` : "")));
     assessed.append(figuresTable(a, sources), repetitionsTable(a));
   } else {
@@ -200,7 +210,8 @@ async function patientReport(id) {
   const sources = new Sources();
   const parts = header("Elbow range of motion — progress report", `${r.patient.name} · ${r.sessions.length} session(s)`);
   parts.push(patientBlock(r.patient, r.sessions.length ? r.sessions[r.sessions.length - 1].age_years : null));
-  const assessed = r.sessions.filter((s) => s.assessment);
+  // The chart follows flexion; the table lists every session.
+  const assessed = r.sessions.filter((s) => s.assessment && !isPronation(s.assessment));
   const chart = el("section", { id: "r-progress", class: "keep" }, el("h2", {}, "Progress"));
   if (assessed.length) {
     // One column per assessed session, oldest left, labelled with its
@@ -221,19 +232,21 @@ async function patientReport(id) {
   }
   parts.push(chart);
   const row = (s) => {
-    const a = s.assessment, pct = a && a.flexion_vs_normal[0];
+    const a = s.assessment, rot = a && isPronation(a), pct = a && (rot ? a.pronation_vs_normal[0] : a.flexion_vs_normal[0]);
     return el("tr", {}, el("td", {}, `${local(s.started_at)}`), el("td", {}, s.side || "–"), el("td", {}, movementName(s.movement)),
-      el("td", { class: "num" }, a ? `${fmt(a.max_flexion_deg)}°` : "–"), el("td", { class: "num" }, a ? extensionText(a) : "–"),
+      el("td", { class: "num" }, a ? (rot ? `pronation ${fmt(a.max_pronation_deg)}°` : `${fmt(a.max_flexion_deg)}°`) : "–"),
+      el("td", { class: "num" }, a ? (rot ? `supination ${fmt(a.max_supination_deg)}°` : extensionText(a)) : "–"),
       el("td", { class: "num" }, a ? `${fmt(a.arc_deg)}°` : "–"),
       el("td", { class: "num" }, pct ? `${fmt(pct.percent_of_normal)} % ${sources.cite(pct.source)}` : (s.not_assessed ? "not assessed" : "–")));
   };
   parts.push(el("section", {}, el("h2", {}, `Sessions (times in ${ZONE})`), el("table", { id: "r-sessions" },
-    el("thead", {}, el("tr", {}, ["Date", "Side", "Movement", "Max flexion", "Extension", "Arc", "Flexion, % of normal"].map((h, i) => el("th", { class: i > 2 ? "num" : null }, h)))),
+    el("thead", {}, el("tr", {}, ["Date", "Side", "Movement", "Max flexion (pronation)", "Extension (supination)", "Arc", "Flexion (pronation), % of normal"].map((h, i) => el("th", { class: i > 2 ? "num" : null }, h)))),
     el("tbody", {}, r.sessions.map(row)))));
   const y = r.asymmetry;
   parts.push(el("section", { id: "r-asymmetry" }, el("h2", {}, "Left and right"),
     el("p", {}, y ? `Maximum flexion differs by ${fmt(y.max_flexion_percent)} % and the arc by ${fmt(y.arc_percent)} % between the latest left (session ${y.left_session_id}) and right (session ${y.right_session_id}) assessments.`
-      : "Both sides need an assessed flexion–extension session for a comparison.")));
+      : "Both sides need an assessed flexion–extension session for a comparison."),
+    r.pronation_asymmetry ? el("p", { id: "r-rotation-asymmetry" }, `Maximum pronation differs by ${fmt(r.pronation_asymmetry.max_pronation_percent)} %, supination by ${fmt(r.pronation_asymmetry.max_supination_percent)} % and the arc by ${fmt(r.pronation_asymmetry.arc_percent)} % between the latest left (session ${r.pronation_asymmetry.left_session_id}) and right (session ${r.pronation_asymmetry.right_session_id}) pronation–supination assessments.`) : null));
   const last = r.sessions[r.sessions.length - 1];
   parts.push(sources.section(), signature(last ? last.therapist : ""), footer(r));
   document.title = `Gonio progress report — ${r.patient.name}`;

@@ -21,6 +21,33 @@ export function extensionText(a) {
 /// "1 repetition", "3 repetitions".
 export const count = (n, word) => `${n} ${word}${n === 1 ? "" : "s"}`;
 
+/// Whether an assessment (the server's figures) is of pronation–supination.
+export const isPronation = (a) => a.movement === "pronation_supination";
+
+/// An assessment's figures in one line (without the untrusted share).
+export function assessmentSummary(a) {
+  if (isPronation(a)) {
+    return `${count(a.pronations.length, "turn")} into pronation, ${count(a.supinations.length, "turn")} into supination · ` +
+      `maximum pronation ${fmt(a.max_pronation_deg, 0)}° · maximum supination ${fmt(a.max_supination_deg, 0)}° · arc ${fmt(a.arc_deg, 0)}°`;
+  }
+  return `${count(a.repetitions.length, "repetition")} · maximum flexion ${fmt(a.max_flexion_deg, 0)}° · ${extensionText(a)} · arc ${fmt(a.arc_deg, 0)}°`;
+}
+
+/// The figures a pronation–supination assessment compares with norms.
+export function pronationFigures(a) {
+  return [["Maximum pronation", a.max_pronation_deg, a.pronation_vs_normal],
+    ["Maximum supination", a.max_supination_deg, a.supination_vs_normal],
+    ["Arc (pronation to supination)", a.arc_deg, a.arc_vs_normal]];
+}
+
+/// An assessment's repetitions in time order, each with its kind:
+/// [["flexion" | "pronation" | "supination", repetition]].
+export function assessmentTurns(a) {
+  if (!isPronation(a)) return a.repetitions.map((r) => ["flexion", r]);
+  return [...a.pronations.map((r) => ["pronation", r]), ...a.supinations.map((r) => ["supination", r])]
+    .sort((x, y) => x[1].peak_t - y[1].peak_t);
+}
+
 /// A stored exercise's counts (they exist once the recording stopped).
 export function exerciseCounts(x) {
   if (x.repetitions === undefined) return "not counted (the recording did not stop normally)";
@@ -47,7 +74,7 @@ export function localTime(iso, withTime = true, dateStyle = "medium") {
 const LABELS = {
   sexes: { unspecified: "not recorded" },
   algorithms: { gonio: "Gonio (default)", madgwick: "Madgwick", complementary: "Complementary", ekf: "EKF" },
-  methods: { flexion: "Flexion (anatomical, drift-free)", total: "Total (thesis)" },
+  methods: { flexion: "Flexion (anatomical, drift-free)", total: "Total (thesis)", pronation: "Pronation–supination (forearm board on the back of the hand)" },
   movements: MOVEMENT,
 };
 /// How one value of a vocabulary (`sexes`, `sides`, `movements`,

@@ -8,7 +8,8 @@
 //! * [`auth`] — accounts, logins, API tokens;
 //! * [`sim`] — the simulated subject and the virtual devices;
 //! * [`clock`] — the host's time base every stream is placed on;
-//! * [`json`] — JSON spellings the API and the stored types both accept.
+//! * [`json`] — JSON spellings the API and the stored types both accept;
+//! * [`vocabulary`] — closed sets of names (the arm's side) every layer may use.
 //!
 //! The `gonio` binary's subcommands are in `src/cli/`.
 #![allow(clippy::needless_range_loop)]
@@ -22,3 +23,4 @@ pub mod pipeline;
 pub mod records;
 pub mod sim;
 pub mod station;
+pub mod vocabulary;

@@ -2,8 +2,9 @@
 //! (Playwright driving Debian's Chromium) against this build's
 //! `gonio serve --simulate`: `dashboard.mjs`, a therapist's whole day at a
 //! desktop's width, and `widths.mjs`, setup to export at 390, 768, 1024 and
-//! 1440 px with every error case next to its field, and `stations.mjs`, two
-//! rooms of one server recording two patients at once. They need `node`,
+//! 1440 px with every error case next to its field, `stations.mjs`, two
+//! rooms of one server recording two patients at once, and
+//! `pronation.mjs`, both forearms assessed in pronation–supination. They need `node`,
 //! `tests/browser/node_modules` (`npm ci` there), `/usr/bin/chromium` and
 //! `pdftotext` (Debian's poppler-utils, to read the printed report back);
 //! without them they say so and pass locally, but fail under CI
@@ -61,4 +62,9 @@ fn setup_to_export_at_a_phones_a_tablets_a_laptops_and_a_desktops_width() {
 #[test]
 fn two_stations_of_one_server_record_two_patients_at_once() {
     run("stations.mjs");
+}
+
+#[test]
+fn pronation_and_supination_of_both_forearms_from_the_dashboard() {
+    run("pronation.mjs");
 }

@@ -608,10 +608,12 @@ async fn clinical_fields_and_the_reports() {
     assert!((a["extension_deficit_deg"].as_f64().unwrap() - 5.0).abs() < 0.1, "{a}");
     assert_eq!(a["extension_norm"]["degrees"], 0.0);
     assert!(rep["session"]["validation"].as_array().unwrap().is_empty(), "not validated");
-    // Pronation–supination is not assessed, and says why instead of a number.
+    // Pronation–supination recorded with the flexion angle is not assessed
+    // (its figure is the `pronation` angle's), and says why instead of a
+    // number.
     let (_, rep) = call(&r, "GET", &format!("/api/sessions/{pron}/report"), None).await;
     assert!(rep["session"]["assessment"].is_null(), "{rep}");
-    assert!(rep["session"]["not_assessed"].as_str().unwrap().contains("pronation"), "{rep}");
+    assert!(rep["session"]["not_assessed"].as_str().unwrap().contains("joint angle `pronation`"), "{rep}");
     let (st, e) = call(&r, "GET", &format!("/api/sessions/{pron}/assessment"), None).await;
     assert!(is_error(&e, StatusCode::UNPROCESSABLE_ENTITY), "{st} {e}");
 
@@ -647,4 +649,8 @@ async fn the_definitions_a_client_needs_are_the_servers_own() {
     assert_eq!(v["sides"], json!(["left", "right"]));
     assert_eq!(v["methods"], json!(gonio::pipeline::METHODS));
     assert_eq!(v["trust_deg"]["stays_trusted_up_to"], json!(gonio::pipeline::flexion::LOSE_TRUST_DEG));
+    assert_eq!(
+        v["trust_deg_by_method"]["pronation"]["becomes_trusted_at_most"],
+        json!(gonio::pipeline::pronation::MAX_TRUSTED_DEG)
+    );
 }

@@ -18,6 +18,12 @@
 //! every 3 s of a session (seed 0, the default: `gonio serve --simulate`'s
 //! subject) and says how soon the angle is trusted again and how right.
 //!
+//! `… -- pronation-tune [N]` and `… -- pronation-holdout [N]` score the
+//! `pronation` method on simulated pronation–supination tests
+//! (`gonio::sim::arm::pronation_scenario`: seeds 1…N, looked at while
+//! developing; seeds 600 001…, run to report); `… -- pronation-trace SEED`
+//! prints one.
+//!
 //! Options, before the part: `--algorithm NAME` (the orientation filter,
 //! default `gonio`: run the same sessions on `ekf` to tell a filter's error
 //! from the method's) and `--soft-tissue X` (every session's soft-tissue
@@ -27,7 +33,9 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 
-use gonio::analysis::joint_accuracy::{hinge_dir, hinge_trials, mean_worst, score_hinge, score_recording, Score};
+use gonio::analysis::joint_accuracy::{
+    hinge_dir, hinge_trials, mean_worst, score_hinge, score_pronation, score_recording, Score,
+};
 use gonio::sim::arm::{wide_rate, wide_scenario};
 use gonio::sim::record::{record, HostSetup};
 use gonio_firmware::fusion::Algorithm;
@@ -97,12 +105,28 @@ fn options() -> &'static Options {
     OPTIONS.get_or_init(|| Options { algorithm: Algorithm::Gonio, soft_tissue: None })
 }
 
-fn scenario(seed: u64) -> gonio::sim::arm::Scenario {
-    let mut sc = wide_scenario(seed);
+/// Which simulated sessions a split draws.
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    /// The widened flexion cohort (`wide_scenario`).
+    Flexion,
+    /// Pronation–supination tests (`pronation_scenario`).
+    Pronation,
+}
+
+fn scenario_of(kind: Kind, seed: u64) -> gonio::sim::arm::Scenario {
+    let mut sc = match kind {
+        Kind::Flexion => wide_scenario(seed),
+        Kind::Pronation => gonio::sim::arm::pronation_scenario(seed),
+    };
     if let Some(s) = options().soft_tissue {
         sc.soft_tissue_scale = s;
     }
     sc
+}
+
+fn scenario(seed: u64) -> gonio::sim::arm::Scenario {
+    scenario_of(Kind::Flexion, seed)
 }
 
 fn host_for(seed: u64) -> HostSetup {
@@ -111,13 +135,18 @@ fn host_for(seed: u64) -> HostSetup {
     HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() }
 }
 
-fn trace(seed: u64, method: &str) {
-    let sc = scenario(seed);
+fn trace(kind: Kind, seed: u64, method: &str) {
+    let sc = scenario_of(kind, seed);
     println!("{sc:?}");
     let rec = record(seed, sc, host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
     let run = gonio::analysis::joint_accuracy::recording_run(&rec, options().algorithm, method)
         .unwrap_or_else(|e| panic!("{e}"));
-    print_trace(&rec, run.samples.iter(), 0.5);
+    if kind == Kind::Pronation {
+        let truth = gonio::analysis::joint_accuracy::pronation_truth(&rec, run.status["zero_at_s"].as_f64());
+        print_trace_with(&truth, run.samples.iter(), 0.5);
+    } else {
+        print_trace(&rec, run.samples.iter(), 0.5);
+    }
     println!("{}", run.status);
 }
 
@@ -127,11 +156,19 @@ fn print_trace<'a>(
     samples: impl Iterator<Item = &'a gonio::pipeline::JointSample>,
     every: f64,
 ) {
+    print_trace_with(&|t| gonio::analysis::joint_accuracy::recording_truth(rec, t), samples, every)
+}
+
+fn print_trace_with<'a>(
+    truth: &dyn Fn(f64) -> Option<f64>,
+    samples: impl Iterator<Item = &'a gonio::pipeline::JointSample>,
+    every: f64,
+) {
     let mut next = f64::MIN;
     for j in samples {
         if j.t >= next {
             next = j.t + every;
-            let truth = gonio::analysis::joint_accuracy::recording_truth(rec, j.t);
+            let truth = truth(j.t);
             println!(
                 "{:7.2} truth {:>7} angle {:7.2} ± {:5.2} {} euler [{:6.1} {:6.1}]",
                 j.t,
@@ -147,6 +184,10 @@ fn print_trace<'a>(
 }
 
 fn split(label: &str, first_seed: u64, n: usize, method: &str) {
+    split_of(Kind::Flexion, label, first_seed, n, method)
+}
+
+fn split_of(kind: Kind, label: &str, first_seed: u64, n: usize, method: &str) {
     let next = AtomicUsize::new(0);
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
     let mut scores: Vec<(usize, Result<Score, String>)> = std::thread::scope(|s| {
@@ -160,7 +201,7 @@ fn split(label: &str, first_seed: u64, n: usize, method: &str) {
                             return out;
                         }
                         let seed = first_seed + i as u64;
-                        let sc = scenario(seed);
+                        let sc = scenario_of(kind, seed);
                         let host = host_for(seed);
                         let name = format!(
                             "{label}-{seed} ({:.0}° in plane {:.0}°, carrying {:.0}°, {}, {} Hz)",
@@ -170,8 +211,10 @@ fn split(label: &str, first_seed: u64, n: usize, method: &str) {
                             if sc.free_movement { "free" } else { "protocol" },
                             gonio_firmware::lsm6dso32::registers::DataRate::from_bits(host.odr).map_or(0.0, |r| r.hz())
                         );
-                        let r = record(seed, sc, host)
-                            .and_then(|rec| score_recording(&name, &rec, options().algorithm, method));
+                        let r = record(seed, sc, host).and_then(|rec| match kind {
+                            Kind::Flexion => score_recording(&name, &rec, options().algorithm, method),
+                            Kind::Pronation => score_pronation(&name, &rec, options().algorithm),
+                        });
                         eprintln!("{label}: {} of {n} done", i + 1);
                         out.push((i, r));
                     }
@@ -318,7 +361,11 @@ fn main() {
     let part = args.first().map(String::as_str).unwrap_or("all");
     if part == "trace" {
         let method = args.get(2).map_or("flexion", String::as_str);
-        return trace(args.get(1).and_then(|a| a.parse().ok()).expect("trace SEED [METHOD]"), method);
+        return trace(Kind::Flexion, args.get(1).and_then(|a| a.parse().ok()).expect("trace SEED [METHOD]"), method);
+    }
+    if part == "pronation-trace" {
+        let seed = args.get(1).and_then(|a| a.parse().ok()).expect("pronation-trace SEED");
+        return trace(Kind::Pronation, seed, "pronation");
     }
     if part == "replug-hinge" {
         return replug_hinge(&args.get(1).map(Into::into).unwrap_or_else(hinge_dir));
@@ -328,6 +375,13 @@ fn main() {
         return replug(if seeds.is_empty() { &[0] } else { &seeds });
     }
     let n: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(40);
+    if part == "pronation-tune" {
+        return split_of(Kind::Pronation, "pronation-tune", 1, n, "pronation");
+    }
+    // Never looked at before it was run to report (see docs/accuracy.md).
+    if part == "pronation-holdout" {
+        return split_of(Kind::Pronation, "pronation-holdout", 600_001, n, "pronation");
+    }
     if part == "all" || part == "hinge" {
         let dir = args.get(2).map(Into::into).unwrap_or_else(hinge_dir);
         println!("### real hinge recordings ({})\n\n{HEADER}", dir.display());

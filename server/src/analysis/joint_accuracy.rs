@@ -258,6 +258,37 @@ pub fn score_recording(
     Ok(s)
 }
 
+/// The true pronation relative to the pose the `pronation` method took as
+/// its zero (`zero_at_s`; the subject's thumb-up pose when it found none),
+/// at `t`, inside the test's blocks only.
+pub fn pronation_truth(
+    rec: &crate::sim::record::Recording,
+    zero_at_s: Option<f64>,
+) -> impl Fn(f64) -> Option<f64> + '_ {
+    let at = |t: f64| -> Option<(f64, i32)> {
+        let truth = &rec.truth;
+        let i = truth.partition_point(|r| r.t < t);
+        let (a, b) = (truth.get(i.checked_sub(1)?)?, truth.get(i)?);
+        let s = (t - a.t) / (b.t - a.t).max(1e-9);
+        Some((a.pronation_deg + s * (b.pronation_deg - a.pronation_deg), a.block.min(b.block)))
+    };
+    let first_block = rec.meta.blocks.first().map_or(0.0, |b| b.start_s);
+    let zero = at(zero_at_s.unwrap_or(first_block - 0.5)).map_or(0.0, |z| z.0);
+    move |t| at(t).filter(|v| v.1 >= 0).map(|v| v.0 - zero)
+}
+
+/// A simulated pronation–supination test scored against its truth over
+/// the test's blocks.
+pub fn score_pronation(name: &str, rec: &crate::sim::record::Recording, algorithm: Algorithm) -> Result<Score, String> {
+    let run = recording_run(rec, algorithm, "pronation").map_err(|e| format!("{name}: {e}"))?;
+    let moved = rec.truth.iter().find(|r| r.block >= 0).map_or(0.0, |r| r.t);
+    let zero = run.status["zero_at_s"].as_f64();
+    let mut s = score(name, &run.samples, pronation_truth(rec, zero), moved, 0)?;
+    s.trusted_after_reps =
+        s.trusted_after_s.map(|after| rec.meta.repetitions.iter().filter(|r| r.start_s < moved + after).count());
+    Ok(s)
+}
+
 /// Summary of several scores: (mean, worst) of a figure.
 pub fn mean_worst(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     let v: Vec<f64> = values.collect();

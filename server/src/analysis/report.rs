@@ -9,7 +9,7 @@
 
 use serde::Serialize;
 
-use crate::analysis::assessment::FlexionAssessment;
+use crate::analysis::assessment::Assessment;
 use crate::records::store::{Patient, ResultRow, Session, Store, StoreResult};
 use crate::records::summary::RangeOfMotion;
 
@@ -74,7 +74,7 @@ pub struct SessionPart {
     pub notes: String,
     pub range_of_motion: Option<RangeOfMotion>,
     /// The figures, or `None` with `not_assessed` saying why.
-    pub assessment: Option<FlexionAssessment>,
+    pub assessment: Option<Assessment>,
     pub not_assessed: Option<String>,
     pub validation: Vec<Validation>,
     /// An exercise's target and, once stopped, its counts (as stored).
@@ -99,6 +99,17 @@ pub struct PatientReport {
     /// Left against right, from each side's latest assessed session of
     /// flexion–extension (none until both sides have one).
     pub asymmetry: Option<Asymmetry>,
+    /// The same for pronation–supination.
+    pub pronation_asymmetry: Option<PronationAsymmetry>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct PronationAsymmetry {
+    pub left_session_id: i64,
+    pub right_session_id: i64,
+    pub max_pronation_percent: Option<f64>,
+    pub max_supination_percent: Option<f64>,
+    pub arc_percent: Option<f64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -186,27 +197,48 @@ pub async fn patient_report(store: &Store, patient: &Patient, sessions: &[Sessio
         generated_at: crate::records::store::now(),
         patient: ReportPatient::from(patient),
         asymmetry: asymmetry(&parts),
+        pronation_asymmetry: pronation_asymmetry(&parts),
         sessions: parts,
     })
 }
 
-/// Each side's latest assessed flexion–extension session, compared.
-fn asymmetry(parts: &[SessionPart]) -> Option<Asymmetry> {
-    use crate::records::store::clinical::{Movement, Side};
+/// Each side's latest session assessed in `movement`.
+fn latest_each_side(
+    parts: &[SessionPart],
+    movement: crate::records::store::clinical::Movement,
+) -> Option<(&SessionPart, &SessionPart)> {
+    use crate::records::store::clinical::Side;
     let latest = |side: Side| {
         parts.iter().rev().find(|p| {
-            p.side.as_deref() == Some(side.as_str())
-                && p.assessment.is_some()
-                && p.movement == Movement::FlexionExtension.as_str()
+            p.side.as_deref() == Some(side.as_str()) && p.assessment.is_some() && p.movement == movement.as_str()
         })
     };
-    let (l, r) = (latest(Side::Left)?, latest(Side::Right)?);
-    let (la, ra) = (l.assessment.as_ref()?, r.assessment.as_ref()?);
+    Some((latest(Side::Left)?, latest(Side::Right)?))
+}
+
+/// Each side's latest assessed flexion–extension session, compared.
+fn asymmetry(parts: &[SessionPart]) -> Option<Asymmetry> {
+    let (l, r) = latest_each_side(parts, crate::records::store::clinical::Movement::FlexionExtension)?;
+    let (la, ra) = (l.assessment.as_ref()?.flexion()?, r.assessment.as_ref()?.flexion()?);
     Some(Asymmetry {
         left_session_id: l.id,
         right_session_id: r.id,
         max_flexion_percent: crate::analysis::assessment::asymmetry_percent(la.max_flexion_deg, ra.max_flexion_deg),
         arc_percent: crate::analysis::assessment::asymmetry_percent(la.arc_deg, ra.arc_deg),
+    })
+}
+
+/// Each side's latest assessed pronation–supination session, compared.
+fn pronation_asymmetry(parts: &[SessionPart]) -> Option<PronationAsymmetry> {
+    let (l, r) = latest_each_side(parts, crate::records::store::clinical::Movement::PronationSupination)?;
+    let (la, ra) = (l.assessment.as_ref()?.pronation()?, r.assessment.as_ref()?.pronation()?);
+    let pct = crate::analysis::assessment::asymmetry_percent;
+    Some(PronationAsymmetry {
+        left_session_id: l.id,
+        right_session_id: r.id,
+        max_pronation_percent: pct(la.max_pronation_deg, ra.max_pronation_deg),
+        max_supination_percent: pct(la.max_supination_deg, ra.max_supination_deg),
+        arc_percent: pct(la.arc_deg, ra.arc_deg),
     })
 }
 

@@ -343,9 +343,20 @@ async fn definitions() -> Json<Value> {
         "movements": Movement::ALL.iter().map(|v| v.as_str()).collect::<Vec<_>>(),
         "methods": crate::pipeline::METHODS,
         "algorithms": gonio_firmware::fusion::Algorithm::ALL.iter().map(|a| a.name()).collect::<Vec<_>>(),
+        // `flexion`'s (the default method), and each method's own.
         "trust_deg": {
             "becomes_trusted_at_most": crate::pipeline::flexion::MAX_TRUSTED_DEG,
             "stays_trusted_up_to": crate::pipeline::flexion::LOSE_TRUST_DEG,
+        },
+        "trust_deg_by_method": {
+            "flexion": {
+                "becomes_trusted_at_most": crate::pipeline::flexion::MAX_TRUSTED_DEG,
+                "stays_trusted_up_to": crate::pipeline::flexion::LOSE_TRUST_DEG,
+            },
+            "pronation": {
+                "becomes_trusted_at_most": crate::pipeline::pronation::MAX_TRUSTED_DEG,
+                "stays_trusted_up_to": crate::pipeline::pronation::LOSE_TRUST_DEG,
+            },
         },
     }))
 }

@@ -438,7 +438,7 @@ pub async fn summary(
     Ok(Json(json!(crate::records::summary::session_summary(&s.store, id, points).await?)))
 }
 
-#[utoipa::path(get, path = "/sessions/{id}/assessment", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "Flexion–extension assessment over the trusted angles: every repetition found (start, peak, return, with hysteresis), maximum flexion, extension (deficit or hyperextension), arc, each against published norms with their sources", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Nothing to assess: no trusted angle, or no complete repetition (the reason)", body = super::error::ErrorBody)))]
+#[utoipa::path(get, path = "/sessions/{id}/assessment", tag = "records", params(("id" = i64, Path, description = "Session id")), responses((status = 200, description = "The assessment over the trusted angles for the session's movement: flexion–extension (every repetition found — start, peak, return, with hysteresis —, maximum flexion, extension deficit or hyperextension, arc) or, recorded with the joint angle `pronation`, pronation–supination (`movement`, each turn into pronation and into supination, their maxima, the arc), each against published norms with their sources", body = serde_json::Value), (status = 404, description = "Unknown id", body = super::error::ErrorBody), (status = 422, description = "Nothing to assess: no trusted angle, no complete repetition, or a movement its joint angle does not measure (the reason)", body = super::error::ErrorBody)))]
 pub async fn assessment(
     State(s): State<AppState>,
     Extension(who): Extension<Principal>,
@@ -473,6 +473,8 @@ pub async fn progress(
             "configuration": x.configuration,
             "inclination_deg": x.inclination_deg,
             "method": x.method,
+            "side": x.side,
+            "movement": x.movement,
             "range_of_motion": rom,
         }));
     }

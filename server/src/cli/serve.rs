@@ -23,6 +23,11 @@ pub struct ServeArgs {
     /// on each of N stations (`--simulate` alone: one).
     #[arg(long, value_name = "N", num_args = 0..=1, default_missing_value = "1")]
     simulate: Option<usize>,
+    /// What the simulated subject does: `flexion_extension` (the thesis'
+    /// protocol) or `pronation_supination` (the clinical test, the forearm
+    /// board on the back of the hand).
+    #[arg(long, value_name = "MOVEMENT", default_value = "flexion_extension", value_parser = parse_movement)]
+    simulate_movement: gonio::records::store::clinical::Movement,
     /// A station's name ("Room 2"), once per station, in order (ids from
     /// 1). Default: as many as --simulate asks for, or one, named
     /// "Station 1", "Station 2", …
@@ -54,6 +59,13 @@ pub struct ServeArgs {
     /// sessions frees it), instead of filling the computer's disk.
     #[arg(long, value_name = "MIB")]
     max_db_mib: Option<u64>,
+}
+
+fn parse_movement(s: &str) -> Result<gonio::records::store::clinical::Movement, String> {
+    use gonio::records::store::clinical::Movement;
+    Movement::parse(s).ok_or_else(|| {
+        format!("unknown movement `{s}` ({})", Movement::ALL.iter().map(|m| m.as_str()).collect::<Vec<_>>().join(", "))
+    })
 }
 
 pub fn run(args: ServeArgs) -> Result<(), String> {
@@ -96,7 +108,10 @@ pub fn run(args: ServeArgs) -> Result<(), String> {
             if k < simulated {
                 let dir = std::env::temp_dir().join(format!("gonio-sim-{}-{}", std::process::id(), k + 1));
                 // A long rest first, so a 30 s relative calibration fits in it.
-                let scenario = gonio::sim::arm::Scenario { rest_start_s: 40.0, ..Default::default() };
+                let scenario = gonio::sim::arm::Scenario {
+                    rest_start_s: 40.0,
+                    ..gonio::sim::arm::demonstration(args.simulate_movement)
+                };
                 let rig = gonio::sim::pty::VirtualRig::start(&dir, 1 + k as u64, scenario).map_err(|e| e.to_string())?;
                 for d in [&rig.upper, &rig.forearm, &rig.encoder] {
                     ports.push(d.link.to_string_lossy().into_owned());

@@ -9,9 +9,11 @@
 //!    thesis' method (relative quaternion q_upper⁻¹ ⊗ q_forearm, total angle
 //!    2·acos|w| minus the relative-calibration offset, Euler angles, yaw
 //!    de-drift at rest); [`flexion::Flexion`] is the anatomical flexion
-//!    angle on the estimated hinge axis, drift-free.
+//!    angle on the estimated hinge axis, drift-free;
+//!    [`pronation::Pronation`] the forearm's rotation about its own axis.
 
 pub mod flexion;
+pub mod pronation;
 pub mod stream;
 pub mod sync;
 pub mod total;
@@ -89,6 +91,10 @@ pub trait JointMethod: Send {
     fn reference_deg(&self) -> Option<f64>;
     /// A recording starts: drop half-finished windows, keep the reference.
     fn begin_recording(&mut self);
+    /// The arm a recording measures, told before [`begin_recording`]
+    /// (`JointMethod::begin_recording`): a method whose sign is anatomical
+    /// mirrors for a left arm. Without it, a right arm.
+    fn set_side(&mut self, _side: crate::vocabulary::Side) {}
     /// Everything that decides the next outputs, for re-processing.
     fn state(&self) -> serde_json::Value;
     fn restore(&mut self, state: &serde_json::Value) -> Result<(), String>;
@@ -100,6 +106,17 @@ pub trait JointMethod: Send {
     fn status(&self) -> serde_json::Value {
         serde_json::Value::Null
     }
+}
+
+/// A method's whole state as JSON, for a method that is plain serde data
+/// (its [`JointMethod::state`]), and back ([`JointMethod::restore`]).
+fn serde_state<T: serde::Serialize>(method: &T) -> serde_json::Value {
+    serde_json::to_value(method).unwrap_or_default()
+}
+
+fn serde_restore<T: serde::de::DeserializeOwned>(method: &mut T, state: &serde_json::Value) -> Result<(), String> {
+    *method = serde_json::from_value(state.clone()).map_err(|e| format!("method state: {e}"))?;
+    Ok(())
 }
 
 /// The mean of orientations (their quaternions averaged on one hemisphere):
@@ -230,11 +247,12 @@ pub fn method_by_name(name: &str) -> Option<Box<dyn JointMethod>> {
     match name {
         "total" => Some(Box::new(total::Total::default())),
         "flexion" => Some(Box::new(flexion::Flexion::default())),
+        "pronation" => Some(Box::new(pronation::Pronation::default())),
         _ => None,
     }
 }
 
-pub const METHODS: [&str; 2] = ["total", "flexion"];
+pub const METHODS: [&str; 3] = ["total", "flexion", "pronation"];
 
 /// A reference pose needs the arm still: at most a tenth of the samples
 /// may move.

@@ -73,6 +73,13 @@ pub struct Scenario {
     /// down to a third of it and up to three times it) and pause.
     #[serde(default)]
     pub free_movement: bool,
+    /// The clinical pronation–supination test instead of the flexion
+    /// protocol: after the hanging rest the elbow bends to about 90°, the
+    /// thumb up, holds still, and each repetition turns the palm down as far
+    /// as it goes, back, up as far as it goes and back ([`PronationTest`]).
+    /// The forearm board sits on the back of the hand.
+    #[serde(default)]
+    pub pronation_test: bool,
 }
 
 /// The widened cohort (issue 17): every parameter drawn per session over a
@@ -99,6 +106,46 @@ pub fn wide_scenario(seed: u64) -> Scenario {
         elevation_plane_deg: Some(r.range(-30.0, 120.0)),
         carrying_deg: Some(r.range(0.0, 25.0)),
         free_movement: r.range(0.0, 1.0) < 0.5,
+        pronation_test: false,
+    }
+}
+
+/// A pronation–supination test drawn widely (issue 19): any mounting of
+/// the boards, carrying angle 0–25°, 2–6 repetitions at 20–200 °/s, rests
+/// of 1–10 s, protocol or free movement (each repetition its own range,
+/// speed and pause), soft tissue and drift ×0–3; the rate by
+/// [`wide_rate`]. The upper arm at the side, as the test asks.
+pub fn pronation_scenario(seed: u64) -> Scenario {
+    let mut r = Rng::new(seed).fork(19);
+    let blocks = 1 + (r.range(0.0, 2.0) as usize).min(1);
+    Scenario {
+        placement: if r.range(0.0, 1.0) < 0.5 { Placement::P1 } else { Placement::P2 },
+        mounting: if r.range(0.0, 1.0) < 0.3 { Mounting::Protocol } else { Mounting::Free },
+        inclination_deg: r.range(0.0, 15.0),
+        plane: Plane::Sagittal,
+        reps: 2 + r.range(0.0, 5.0) as usize,
+        velocities_dps: (0..blocks).map(|_| (r.range(20f64.ln(), 200f64.ln())).exp()).collect(),
+        rest_start_s: r.range(3.0, 12.0),
+        rest_after_block_s: r.range(1.0, 10.0),
+        soft_tissue_scale: r.range(0.0, 3.0),
+        gyro_drift_scale: r.range(0.0, 3.0),
+        elevation_plane_deg: Some(r.range(-30.0, 90.0)),
+        carrying_deg: Some(r.range(0.0, 25.0)),
+        free_movement: r.range(0.0, 1.0) < 0.5,
+        pronation_test: true,
+    }
+}
+
+/// What `gonio serve --simulate` demonstrates: the thesis' protocol, or
+/// the clinical pronation–supination test (4 repetitions at 60 and at
+/// 90 °/s, 5 s apart, the boards as the protocol places them).
+pub fn demonstration(movement: crate::records::store::clinical::Movement) -> Scenario {
+    use crate::records::store::clinical::Movement;
+    match movement {
+        Movement::FlexionExtension => Scenario::default(),
+        Movement::PronationSupination => {
+            Scenario { reps: 4, velocities_dps: vec![60.0, 90.0], pronation_test: true, ..Scenario::default() }
+        }
     }
 }
 
@@ -132,6 +179,7 @@ impl Default for Scenario {
             elevation_plane_deg: None,
             carrying_deg: None,
             free_movement: false,
+            pronation_test: false,
         }
     }
 }
@@ -178,9 +226,14 @@ pub struct Repetition {
     pub block: usize,
     pub start_s: f64,
     pub end_s: f64,
+    /// The flexion (or, in a pronation test, the pronation) reached from
+    /// the start, degrees.
     pub rom_deg: f64,
-    /// Fraction of the repetition spent flexing (the rest extends).
+    /// Fraction of the repetition spent flexing (the rest extends); in a
+    /// pronation test, pronating and back (the rest supinates and back).
     pub flex_fraction: f64,
+    /// In a pronation test, the supination reached, degrees (0 otherwise).
+    pub supination_deg: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -228,6 +281,34 @@ pub struct Arm {
     offset: [V; 2],
     /// Fraction of pronation the forearm board's skin follows.
     skin_pronation: f64,
+    pronation_test: Option<PronationTest>,
+}
+
+/// The script of a pronation–supination test (see
+/// [`Scenario::pronation_test`]). Pronation is positive (ISB).
+#[derive(Clone, Debug)]
+pub struct PronationTest {
+    /// The elbow bends from the hanging rest to the test pose here, s.
+    pub bend_from_s: f64,
+    pub bend_to_s: f64,
+    /// The arm is lowered back to hanging here, s (so that a looping
+    /// demonstration starts again where it began).
+    pub lower_from_s: f64,
+    pub lower_to_s: f64,
+    /// The elbow's flexion in the test pose, degrees.
+    pub hold_flexion_deg: f64,
+    /// Pronation with the palm against the thigh (hanging) and with the
+    /// thumb up (the test's zero as the subject holds it), degrees.
+    pub hang_deg: f64,
+    pub hold_deg: f64,
+    /// The elbow's wander during the test, degrees, and how much it follows
+    /// the forearm's rotation (degrees per degree).
+    wobble_deg: f64,
+    coupling: f64,
+    wobble: Smooth,
+    /// The wrist's flexion and deviation as the hand turns, degrees.
+    wrist_deg: f64,
+    wrist: [Smooth; 2],
 }
 
 fn axis_angle(axis: V, deg: f64) -> Q {
@@ -246,8 +327,58 @@ impl Arm {
         let mut reps = Vec::new();
         let mut blocks = Vec::new();
         let mut t = scenario.rest_start_s;
+        // The pronation test's own draws come from a stream of their own, so
+        // that every flexion session stays what it was.
+        let mut p = Rng::new(subject.seed).fork(3);
+        let mut pronation_test = scenario.pronation_test.then(|| {
+            let bend = p.range(1.2, 2.5);
+            let hold = p.range(2.0, 4.0);
+            let test = PronationTest {
+                bend_from_s: t,
+                bend_to_s: t + bend,
+                lower_from_s: f64::INFINITY,
+                lower_to_s: f64::INFINITY,
+                hold_flexion_deg: p.range(80.0, 100.0),
+                hang_deg: p.range(-5.0, 5.0),
+                hold_deg: p.range(-5.0, 5.0),
+                wobble_deg: p.range(1.0, 8.0),
+                coupling: p.range(-0.08, 0.08),
+                wobble: Smooth::new(&mut p, 0.1, 0.6),
+                wrist_deg: p.range(2.0, 12.0),
+                wrist: [Smooth::new(&mut p, 0.1, 0.8), Smooth::new(&mut p, 0.1, 0.8)],
+            };
+            t += bend + hold;
+            test
+        });
+        let (pron_max, sup_max) = (p.range(60.0, 90.0), p.range(70.0, 100.0));
         for (b, &v) in scenario.velocities_dps.iter().enumerate() {
             let start = t;
+            if pronation_test.is_some() {
+                for _ in 0..scenario.reps {
+                    let (mut pron, mut sup) =
+                        (pron_max * (1.0 + 0.04 * p.normal()), sup_max * (1.0 + 0.04 * p.normal()));
+                    let mut speed = v * subject.speed_factor * (1.0 + 0.03 * p.normal());
+                    if scenario.free_movement {
+                        pron = pron_max * p.range(0.3, 1.0);
+                        sup = sup_max * p.range(0.3, 1.0);
+                        speed = (v * p.range(0.5, 2.0)).clamp(15.0, 300.0);
+                        t += p.range(0.0, 2.0);
+                    }
+                    let dur = 2.0 * (pron + sup) / speed;
+                    reps.push(Repetition {
+                        block: b,
+                        start_s: t,
+                        end_s: t + dur,
+                        rom_deg: pron,
+                        flex_fraction: pron / (pron + sup),
+                        supination_deg: sup,
+                    });
+                    t += dur;
+                }
+                blocks.push(Block { velocity_dps: v, start_s: start, end_s: t });
+                t += scenario.rest_after_block_s;
+                continue;
+            }
             for _ in 0..scenario.reps {
                 let (mut rom, mut speed) =
                     (subject.rom_deg * (1.0 + 0.04 * r.normal()), v * subject.speed_factor * (1.0 + 0.03 * r.normal()));
@@ -264,6 +395,7 @@ impl Arm {
                     end_s: t + dur,
                     rom_deg: rom,
                     flex_fraction: r.range(0.45, 0.55),
+                    supination_deg: 0.0,
                 });
                 t += dur;
             }
@@ -291,8 +423,10 @@ impl Arm {
         let mount = [Segment::Upper, Segment::Forearm].map(|seg| {
             // Nominal: board z out of the skin, x down the segment.
             // Lateral sides for P1, anterior muscle bellies for P2.
-            let _ = seg;
+            // In a pronation test the forearm board is on the back of the
+            // hand, which faces laterally with the thumb forward.
             let nominal = match scenario.placement {
+                _ if seg == Segment::Forearm && scenario.pronation_test => nominal_mount(V::new(0.0, 0.0, 1.0)),
                 Placement::P1 => nominal_mount(V::new(0.0, 0.0, 1.0)),
                 Placement::P2 => nominal_mount(V::new(1.0, 0.0, 0.0)),
             };
@@ -309,7 +443,20 @@ impl Arm {
             };
             nominal * mis
         });
+        if let Some(p) = pronation_test.as_mut() {
+            p.lower_from_s = t;
+            t += p.bend_to_s - p.bend_from_s;
+            p.lower_to_s = t;
+            t += 2.0;
+        }
         let duration_s = t;
+        let (mut offset, mut skin_pronation) = (offset, skin_pronation);
+        if pronation_test.is_some() {
+            // On the back of the hand, which turns with the radius; the
+            // strap lets it lag by a few per cent.
+            offset[1] = V::new(0.0, -(subject.forearm_m + 0.06), 0.025);
+            skin_pronation = p.range(0.93, 1.0);
+        }
         Arm {
             incline: axis_angle(incline_axis, scenario.inclination_deg),
             scenario,
@@ -325,6 +472,7 @@ impl Arm {
             mount,
             offset,
             skin_pronation,
+            pronation_test,
         }
     }
 
@@ -332,6 +480,9 @@ impl Arm {
     /// ~1 in fast movement). Both are smooth in time: activity scales soft
     /// tissue and shoulder motion, and a jump in it would be a jump in pose.
     pub fn flexion(&self, t: f64) -> (f64, f64) {
+        if let Some(p) = &self.pronation_test {
+            return self.test_flexion(p, t);
+        }
         let rest = self.subject.rest_flexion_deg;
         let i = self.reps.partition_point(|r| r.end_s <= t);
         let (theta, up) = match self.reps.get(i) {
@@ -346,8 +497,14 @@ impl Arm {
             }
             _ => (rest, 0.0),
         };
-        // Effort of the block (faster = more), faded in and out over 1 s
-        // around the block; plus holding the forearm up against gravity.
+        // Effort of the block (faster = more); plus holding the forearm up
+        // against gravity.
+        (theta, self.effort(t) * (0.5 + 0.5 * up))
+    }
+
+    /// The block's effort at `t` (faster = more; 0 outside the blocks,
+    /// faded in and out over 1 s around each).
+    fn effort(&self, t: f64) -> f64 {
         let mut envelope = 0.0f64;
         let mut effort = 0.0;
         for b in &self.blocks {
@@ -357,7 +514,59 @@ impl Arm {
                 effort = 0.4 + 0.6 * (b.velocity_dps / 100.0).min(1.5);
             }
         }
-        (theta, envelope * effort * (0.5 + 0.5 * up))
+        envelope * effort
+    }
+
+    /// Pronation in a pronation test, degrees, and how far through its
+    /// excursion the repetition is (0 at the thumb-up pose, 1 at an end).
+    pub fn test_pronation(&self, p: &PronationTest, t: f64) -> (f64, f64) {
+        if t < p.bend_from_s {
+            return (p.hang_deg, 0.0);
+        }
+        if t < p.bend_to_s || t >= p.lower_from_s {
+            let s = if t < p.bend_to_s {
+                min_jerk((t - p.bend_from_s) / (p.bend_to_s - p.bend_from_s))
+            } else {
+                1.0 - min_jerk((t - p.lower_from_s) / (p.lower_to_s - p.lower_from_s))
+            };
+            return (p.hang_deg + (p.hold_deg - p.hang_deg) * s, 0.0);
+        }
+        // Out and back: up to 1 at half of the span, 0 at both ends.
+        let bump = |x: f64| if x < 0.5 { min_jerk(2.0 * x) } else { 1.0 - min_jerk(2.0 * x - 1.0) };
+        let i = self.reps.partition_point(|r| r.end_s <= t);
+        match self.reps.get(i) {
+            Some(r) if t >= r.start_s => {
+                let s = (t - r.start_s) / (r.end_s - r.start_s);
+                let (deg, up) = if s < r.flex_fraction {
+                    let u = bump(s / r.flex_fraction);
+                    (r.rom_deg * u, u)
+                } else {
+                    let u = bump((s - r.flex_fraction) / (1.0 - r.flex_fraction));
+                    (-r.supination_deg * u, u)
+                };
+                (p.hold_deg + deg, up)
+            }
+            _ => (p.hold_deg, 0.0),
+        }
+    }
+
+    fn test_flexion(&self, p: &PronationTest, t: f64) -> (f64, f64) {
+        let rest = self.subject.rest_flexion_deg;
+        let (psi, up) = self.test_pronation(p, t);
+        let activity = self.effort(t) * (0.5 + 0.5 * up);
+        let theta = if t < p.bend_from_s || t >= p.lower_to_s {
+            rest
+        } else if t < p.bend_to_s {
+            rest + (p.hold_flexion_deg - rest) * min_jerk((t - p.bend_from_s) / (p.bend_to_s - p.bend_from_s))
+        } else if t >= p.lower_from_s {
+            rest + (p.hold_flexion_deg - rest)
+                * (1.0 - min_jerk((t - p.lower_from_s) / (p.lower_to_s - p.lower_from_s)))
+        } else {
+            let settle = min_jerk((t - p.bend_to_s) / 1.0);
+            p.hold_flexion_deg
+                + settle * (p.wobble_deg * (0.3 + activity) * p.wobble.at(t) + p.coupling * (psi - p.hold_deg))
+        };
+        (theta, activity)
     }
 
     fn upper_orientation(&self, t: f64, activity: f64, rel_flex: f64) -> Q {
@@ -390,16 +599,29 @@ impl Arm {
     pub fn pose_on(&self, t: f64, timeline_t: f64) -> Pose {
         let (theta, activity) = self.flexion(timeline_t);
         let rel = (theta - self.subject.rest_flexion_deg) / self.subject.rom_deg;
-        let psi = self.subject.pronation_rest_deg
-            + self.subject.pronation_coupling_deg * rel
-            + 5.0 * activity * self.pronation.at(t);
+        let (psi, wrist) = match &self.pronation_test {
+            Some(p) => {
+                let w = p.wrist_deg * activity;
+                let wrist = V::new(p.wrist[0].at(t), 0.0, p.wrist[1].at(t)) * w;
+                (self.test_pronation(p, timeline_t).0 + activity * self.pronation.at(t), wrist)
+            }
+            None => (
+                self.subject.pronation_rest_deg
+                    + self.subject.pronation_coupling_deg * rel
+                    + 5.0 * activity * self.pronation.at(t),
+                V::zeros(),
+            ),
+        };
         let q_u = self.upper_orientation(t, activity, rel);
         let carrying = self.scenario.carrying_deg.unwrap_or(self.subject.carrying_deg);
         let elbow = axis_angle(V::z(), theta) * axis_angle(V::x(), -carrying);
         let q_f = q_u * elbow;
         let skin = axis_angle(V::y(), self.skin_pronation * psi);
         let upper_sensor = q_u * self.sta(0, t, activity) * self.mount[0];
-        let forearm_sensor = q_f * skin * self.sta(1, t, activity) * self.mount[1];
+        // The hand's wrist flexion (about X) and deviation (about Z): none
+        // but in a pronation test.
+        let wrist = UnitQuaternion::from_scaled_axis(wrist * std::f64::consts::PI / 180.0);
+        let forearm_sensor = q_f * skin * wrist * self.sta(1, t, activity) * self.mount[1];
         let shoulder = V::new(0.0, 0.0, 1.3)
             + V::new(self.wander[1].at(t), self.wander[2].at(t), self.wander[0].at(t)) * 0.003 * (0.02 + activity);
         let elbow_pos = shoulder + q_u * V::new(0.0, -self.subject.upper_arm_m, 0.0);

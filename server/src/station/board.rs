@@ -87,8 +87,8 @@ impl Hub {
                 recording: self.recording.as_ref().is_some_and(|r| r.joints_started),
                 exercise,
             });
-            if let (Some((number, rep)), Some(r)) = (repetition, &self.recording) {
-                self.publish(Live::Repetition { session_id: r.session_id, number, repetition: &rep });
+            if let (Some((number, turn, rep)), Some(r)) = (repetition, &self.recording) {
+                self.publish(Live::Repetition { session_id: r.session_id, number, turn, repetition: &rep });
             }
         }
         self.joints = joints;

@@ -8,7 +8,7 @@ use serde_json::Value;
 
 use super::Snapshot;
 use crate::analysis::assessment::exercise::{Counter, Event};
-use crate::analysis::assessment::Repetition;
+use crate::analysis::assessment::{Repetition, Turn};
 
 #[derive(Serialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
@@ -57,7 +57,10 @@ pub enum Live<'a> {
     /// assessment will find it.
     Repetition {
         session_id: i64,
+        /// Counting every turn of the recording (pronation and supination
+        /// each count).
         number: u32,
+        turn: Turn,
         repetition: &'a Repetition,
     },
     /// This client fell behind and `missed` messages were skipped for it.

@@ -11,7 +11,7 @@ use super::error::{HubError, Reply};
 use super::live::{ExerciseNow, Live, RecordingState};
 use super::{Hub, HubCmd};
 use crate::analysis::assessment::exercise::{Counter, Event};
-use crate::analysis::assessment::{Finder, Hysteresis, Repetition};
+use crate::analysis::assessment::{Repetition, SessionFinder, Turn};
 use crate::device::role_name;
 use crate::pipeline::JointSample;
 use crate::records::recorder::{self, Ending, Finished, Recorder, SessionWrite};
@@ -32,15 +32,17 @@ pub(super) struct Recording {
     /// The exercise's counter, fed the recorded angles (stored at Stop).
     exercise: Option<Counter>,
     /// The repetitions found so far, as the session's assessment finds them.
-    repetitions: Finder,
+    repetitions: SessionFinder,
     repetitions_found: u32,
+    /// The arm measured (a right one when the session did not say).
+    side: crate::vocabulary::Side,
 }
 
 impl Recording {
     /// A joint angle of the recording: stored, counted towards its range of
     /// motion, its repetitions and its exercise. Returns what it did to the
     /// exercise, and the repetition it completed (numbered).
-    pub(super) fn joint(&mut self, j: &JointSample) -> (Option<Event>, Option<(u32, Repetition)>) {
+    pub(super) fn joint(&mut self, j: &JointSample) -> (Option<Event>, Option<(u32, Turn, Repetition)>) {
         if !self.joints_started {
             return (None, None);
         }
@@ -49,9 +51,9 @@ impl Recording {
         if j.trusted() {
             self.rom = Some(RangeOfMotion::take(self.rom.take(), stored));
         }
-        let repetition = self.repetitions.update(j.t, stored, j.trusted()).map(|rep| {
+        let repetition = self.repetitions.update(j.t, stored, j.trusted()).map(|(turn, rep)| {
             self.repetitions_found += 1;
-            (self.repetitions_found, rep)
+            (self.repetitions_found, turn, rep)
         });
         let event = self.exercise.as_mut().and_then(|c| c.update(j.t, stored, j.trusted()));
         let rec = JointRecord {
@@ -166,8 +168,9 @@ impl Hub {
             joints_started: false,
             rom: None,
             exercise: session.exercise.map(Counter::new),
-            repetitions: Finder::new(Hysteresis::default(), true),
+            repetitions: SessionFinder::new(session.movement, &self.method),
             repetitions_found: 0,
+            side: session.side.unwrap_or(crate::vocabulary::Side::Right),
         });
         self.publish(Live::Recording { state: RecordingState::Started, session_id: id });
         let _ = reply.send(Ok(json!({ "session_id": id })));
@@ -182,6 +185,7 @@ impl Hub {
             return false;
         }
         self.pipeline.pairer = Default::default();
+        self.pipeline.method.set_side(r.side);
         self.pipeline.method.begin_recording();
         // What re-processing needs to start where the live pipeline did:
         // how many of each board's recorded samples came before this one

@@ -690,11 +690,10 @@ impl JointMethod for Flexion {
     }
 
     fn state(&self) -> serde_json::Value {
-        serde_json::to_value(self).unwrap_or_default()
+        super::serde_state(self)
     }
 
     fn restore(&mut self, state: &serde_json::Value) -> Result<(), String> {
-        *self = serde_json::from_value(state.clone()).map_err(|e| format!("method state: {e}"))?;
-        Ok(())
+        super::serde_restore(self, state)
     }
 }

@@ -4,44 +4,8 @@
 //! same names, so a wrong value is refused where it enters (422) instead of
 //! being stored as free text.
 
-macro_rules! vocabulary {
-    ($(#[$m:meta])* $name:ident { $($(#[$vm:meta])* $variant:ident = $text:literal),+ $(,)? }) => {
-        $(#[$m])*
-        // The variants' snake_case names are the stored ones (`as_str`; a
-        // test checks they agree): a literal `rename_all` here, because a
-        // per-variant rename from the macro's fragment is lost on utoipa's
-        // derive, which then documented `Right` for `right`.
-        #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
-        #[serde(rename_all = "snake_case")]
-        pub enum $name {
-            $($(#[$vm])* $variant),+
-        }
-
-        impl $name {
-            pub const ALL: &'static [$name] = &[$($name::$variant),+];
-
-            pub fn as_str(self) -> &'static str {
-                match self { $($name::$variant => $text),+ }
-            }
-
-            /// The stored name back; `None` for anything else.
-            pub fn parse(s: &str) -> Option<Self> {
-                match s { $($text => Some($name::$variant),)+ _ => None }
-            }
-        }
-
-        impl std::fmt::Display for $name {
-            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                f.write_str(self.as_str())
-            }
-        }
-    };
-}
-
-vocabulary! {
-    /// Left or right arm.
-    Side { Left = "left", Right = "right" }
-}
+use crate::vocabulary::vocabulary;
+pub use crate::vocabulary::Side;
 
 vocabulary! {
     /// As recorded by the clinic; `unspecified` where it was not.
