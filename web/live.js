@@ -186,7 +186,7 @@ export function showStatus(s) {
   $("rec-info").textContent = r ? `session ${r.session_id}` : "";
   $("btn-start").disabled = !!r;
   $("btn-stop").disabled = !r;
-  $("method-label").textContent = s.method === "flexion" ? "elbow flexion" : "total angle (thesis)";
+  $("method-label").textContent = { flexion: "elbow flexion", pronation: "forearm rotation (pronation +, supination −)" }[s.method] || "total angle (thesis)";
   if (document.activeElement !== $("algorithm")) $("algorithm").value = s.algorithm;
   if (document.activeElement !== $("joint-method")) $("joint-method").value = s.method;
 }

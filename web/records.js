@@ -5,7 +5,7 @@
 import { $, emptyRow, fill, h } from "./dom.js";
 import { call, getJson, post, say } from "./api.js";
 import { defs, fillOptions } from "./definitions.js";
-import { assessmentSummary, assessmentTurns, exerciseCounts, fmt, isPronation, label, localTime, movementName, pronationFigures, TIME_ZONE } from "./words.js";
+import { assessmentSummary, assessmentTurns, exerciseCounts, fmt, isPronation, label, localTime, measured, movementName, pronationFigures, TIME_ZONE } from "./words.js";
 import { go } from "./views.js";
 import { plotSize, secondsAxis } from "./plots.js";
 
@@ -163,7 +163,7 @@ async function openSession(id) {
   $("sv-exercise").hidden = !s.exercise;
   if (s.exercise) $("sv-exercise").textContent = exerciseText(s.exercise);
   const movement = movementName(s.movement);
-  $("sv-info").textContent = `${localTime(s.started_at)} (${TIME_ZONE})${s.station ? ` at ${s.station}` : ""} · ${s.side ? `${s.side} elbow` : "side not recorded"}, ${movement} · ` +
+  $("sv-info").textContent = `${localTime(s.started_at)} (${TIME_ZONE})${s.station ? ` at ${s.station}` : ""} · ${measured(s)}, ${movement} · ` +
     `${s.configuration} at ${s.inclination_deg}° · ` +
     `${s.algorithm} / ${s.method} · ${s.status}` + (r ? ` · range of motion ${fmt(r.rom_deg, 0)}° (${fmt(r.min_deg, 0)}° to ${fmt(r.max_deg, 0)}°)` : "") +
     (s.notes ? ` · ${s.notes}` : "");

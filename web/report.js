@@ -10,7 +10,7 @@
 // The DOM is built with textContent only: nothing from the server is
 // parsed as HTML.
 
-import { assessmentSummary, assessmentTurns, exerciseCounts, extensionText, fmt as fmtDecimals, isPronation, localTime, movementName, pronationFigures, TIME_ZONE as ZONE } from "./words.js";
+import { assessmentSummary, assessmentTurns, exerciseCounts, extensionText, fmt as fmtDecimals, isPronation, localTime, measured, movementName, pronationFigures, TIME_ZONE as ZONE } from "./words.js";
 import { h as el } from "./dom.js";
 
 const params = new URLSearchParams(location.search);
@@ -159,8 +159,9 @@ function header(title, sub) {
 async function sessionReport(id) {
   const [r, sum] = await Promise.all([getJson(`/api/sessions/${id}/report`), getJson(`/api/sessions/${id}/summary?points=800`)]);
   const s = r.session, sources = new Sources();
-  const side = s.side ? `${s.side} elbow` : "side not recorded";
-  const parts = header("Elbow range of motion — session report",
+  const side = measured(s);
+  const what = s.movement === "pronation_supination" ? "Forearm rotation" : "Elbow range of motion";
+  const parts = header(`${what} — session report`,
     `Session ${s.id} · ${local(s.started_at)} (${ZONE}) · ${side} · ${movementName(s.movement)}`);
   parts.push(patientBlock(r.patient, s.age_years));
   const rom = s.range_of_motion;

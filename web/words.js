@@ -12,6 +12,11 @@ export function fmt(v, d = 1) {
 const MOVEMENT = { flexion_extension: "flexion–extension", pronation_supination: "pronation–supination" };
 export const movementName = (m) => MOVEMENT[m] || m;
 
+/// What a session measured: "left elbow", "right forearm" (pronation–
+/// supination is the forearm's), or that the side was not recorded.
+export const measured = (s) =>
+  s.side ? `${s.side} ${s.movement === "pronation_supination" ? "forearm" : "elbow"}` : "side not recorded";
+
 /// Full extension, a deficit or hyperextension (an assessment's).
 export function extensionText(a) {
   if (Math.abs(a.extension_deg) < 0.5) return "full extension";

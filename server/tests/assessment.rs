@@ -119,6 +119,7 @@ fn check_pronation(seed: u64) {
             let i = truth.iter().position(|r| f.peak_t >= r.0 && f.peak_t <= r.1);
             let Some(i) = i else { panic!("seed {seed}: {what} {f:?} is no turn the subject made") };
             matched[i] += 1;
+            eprintln!("seed {seed}: {what} found {:.1}°, truth {:.1}°", f.peak_deg, truth[i].2);
             assert!(
                 (f.peak_deg - truth[i].2).abs() < tol(truth[i].2),
                 "seed {seed}: {what} {:.1}° vs {:.1}°",

@@ -47,7 +47,7 @@ async function assess(side, n) {
   check(kinds("pronation") >= 2 && kinds("supination") >= 2 && turns.every((t) => /^Turn \d+: (pronation|supination) to \d+° and back to -?\d+°$/.test(t)),
     `${side}: the turns found live: ${turns.join("; ")}`);
   await page.waitForSelector("#rec", { state: "hidden", timeout: 15000 });
-  await page.waitForFunction((s) => document.querySelector("#sv-info").textContent.includes(`${s} elbow, pronation–supination`), side, { timeout: 15000 });
+  await page.waitForFunction((s) => document.querySelector("#sv-info").textContent.includes(`${s} forearm, pronation–supination`), side, { timeout: 15000 });
   await page.waitForFunction(() => /maximum pronation \d+° · maximum supination \d+°/.test(document.querySelector("#sv-assessment").textContent), null, { timeout: 15000 });
   const id = Number((await page.evaluate(() => location.hash)).match(/sessions\/(\d+)/)[1]);
   const a = await page.evaluate(async (i) => (await fetch(`/api/sessions/${i}/assessment`)).json(), id);
@@ -117,7 +117,7 @@ try {
   await reportPage.pdf({ path: pdf, format: "A4", printBackground: true });
   const text = spawnSync("pdftotext", ["-layout", pdf, "-"], { encoding: "utf8" });
   check(text.status === 0, `pdftotext reads the report's PDF (${text.stderr || "ok"})`);
-  for (const want of ["Rotation patient 002", "pronation–supination", "Maximum pronation", "Maximum supination",
+  for (const want of ["Forearm rotation — session report", "right forearm", "Rotation patient 002", "pronation–supination", "Maximum pronation", "Maximum supination",
     `${Math.round(r.max_pronation_deg)}°`, `${Math.round(r.max_supination_deg)}°`, "80°", "87°", "Zwerus", "American Academy of Orthopaedic Surgeons"]) {
     check(text.stdout.includes(want), `the PDF's text holds "${want}"`);
   }

@@ -329,6 +329,11 @@ mod tests {
         let s = rotation_script(&[70.0, 78.0, 74.0], &[85.0, 80.0, 88.0]);
         let a = pronation(&s, Hysteresis::default()).unwrap();
         let peaks = |r: &[Repetition]| r.iter().map(|x| x.peak_deg.round()).collect::<Vec<_>>();
+        eprintln!(
+            "scripted 70/78/74° pronation, 85/80/88° supination, ±4° jitter: found {:?} and {:?}",
+            peaks(&a.pronations),
+            peaks(&a.supinations)
+        );
         assert_eq!(a.pronations.len(), 3, "{:?}", peaks(&a.pronations));
         assert_eq!(a.supinations.len(), 3, "{:?}", peaks(&a.supinations));
         assert!((a.max_pronation_deg - 78.0).abs() <= 4.0 && (a.max_supination_deg - 88.0).abs() <= 4.0);
