@@ -264,3 +264,40 @@ fn gonio_does_not_take_a_slow_turn_at_rest_for_bias() {
         assert!(err < 1.0, "{axis:?}: {err:.2}° off");
     }
 }
+
+/// A board switched on (or replugged) while the arm swings: its first
+/// accelerometer reading is gravity plus the swing's acceleration, and the
+/// filter must not take the one for the other for long. A pendulum 0.3 m
+/// long swinging ±40° at 0.5 Hz, switched on at the end of a swing (the
+/// tangential acceleration leans the reading 12°); the inclination against
+/// the truth 1.5 s and 10 s later. Gonio started its low-pass from that
+/// one reading and leaned 7.8° after 1.5 s and up to 1.4° after 10 s; it
+/// now averages its first τ, as VQF does (3.4° and 1.1°: a swing's
+/// acceleration does not average out within less than one swing).
+#[test]
+fn gonio_switched_on_in_motion_finds_the_vertical_within_seconds() {
+    let (r, amp, w) = (0.3f32, 40f32.to_radians(), core::f32::consts::PI);
+    let mut f = Gonio::new(gonio_firmware::fusion::gonio::DEFAULT_PARAMS);
+    let (mut at_1_5, mut worst_after_10) = (f32::NAN, 0.0f32);
+    let start = 0.5; // s: the swing's end, θ = amp
+    for k in 0..2000 {
+        let t = start + k as f32 * DT;
+        let (th, dth, ddth) = (amp * (w * t).sin(), amp * w * (w * t).cos(), -amp * w * w * (w * t).sin());
+        let truth = Quat::from_axis_angle([0.0, 1.0, 0.0], th);
+        // The board at (−r sin θ, 0, −r cos θ) below the pivot: its
+        // acceleration, and the specific force the accelerometer reads.
+        let acc = [-r * (ddth * th.cos() - dth * dth * th.sin()), 0.0, r * (ddth * th.sin() + dth * dth * th.cos())];
+        let force = [acc[0], acc[1], acc[2] + G];
+        f.update([0.0, dth, 0.0], truth.rotate_inv(force), DT);
+        let e = inclination_error_deg(f.quaternion(), truth.rotate_inv([0.0, 0.0, 1.0]));
+        if k == 150 {
+            at_1_5 = e;
+        }
+        if k >= 1000 {
+            worst_after_10 = worst_after_10.max(e);
+        }
+    }
+    eprintln!("inclination error: {at_1_5:.2}° after 1.5 s, at most {worst_after_10:.2}° after 10 s");
+    assert!(at_1_5 < 5.0, "{at_1_5:.2}° off 1.5 s after switching on in motion");
+    assert!(worst_after_10 < 1.25, "{worst_after_10:.2}° off 10 s after");
+}

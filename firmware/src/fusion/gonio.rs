@@ -67,22 +67,57 @@ const MAX_BIAS_RAD_S: f32 = 0.2;
 #[derive(Clone, Debug)]
 struct Lowpass2 {
     w0: f32,
+    tau: f32,
     y: Vec3,
     v: Vec3,
+    /// While the filter warms up (its first τ): the inputs' sum, their
+    /// count and the time they span (count 0: warm).
+    sum: Vec3,
+    count: f32,
+    warm_s: f32,
 }
 
 impl Lowpass2 {
     fn new(tau: f32) -> Self {
-        Lowpass2 { w0: core::f32::consts::SQRT_2 / tau, y: [0.0; 3], v: [0.0; 3] }
+        Lowpass2 {
+            w0: core::f32::consts::SQRT_2 / tau,
+            tau,
+            y: [0.0; 3],
+            v: [0.0; 3],
+            sum: [0.0; 3],
+            count: 0.0,
+            warm_s: 0.0,
+        }
     }
 
-    /// Starts the filter at a steady value (no start-up transient).
+    /// Starts the filter from `x`: for its first τ it puts out the mean of
+    /// what it has seen, then starts there with no transient (as VQF's
+    /// filters do). Started from the first sample alone, a board switched
+    /// on while it moves took that sample's body acceleration for gravity
+    /// and needed twice τ to forget it: on the real hinge recordings cut
+    /// to start in motion the forearm board leaned 15° at first and was
+    /// still 2° off 6 s later, long after the joint angle was trusted.
     fn reset_to(&mut self, x: Vec3) {
         self.y = x;
         self.v = [0.0; 3];
+        self.sum = x;
+        self.count = 1.0;
+        self.warm_s = 0.0;
     }
 
     fn step(&mut self, x: Vec3, dt: f32) -> Vec3 {
+        if self.count > 0.0 {
+            self.count += 1.0;
+            self.warm_s += dt;
+            for i in 0..3 {
+                self.sum[i] += x[i];
+                self.y[i] = self.sum[i] / self.count;
+            }
+            if self.warm_s >= self.tau {
+                self.count = 0.0;
+            }
+            return self.y;
+        }
         let k = self.w0 * self.w0 * dt;
         // 2ζω₀ with ζ = 1/√2.
         let d = (core::f32::consts::SQRT_2 * self.w0 * dt).min(1.0);
