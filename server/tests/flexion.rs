@@ -63,6 +63,20 @@ impl Hinge {
         (qu, qf, qu, heading * qf)
     }
 
+    /// What the two boards report at t: their filters' orientations, the
+    /// gyroscopes (with the forearm's bias), gravity.
+    fn samples(&self, t: f64) -> (BoardSample, BoardSample) {
+        let (qu0, qf0, qu, qf) = self.pose(t);
+        let (qu1, qf1, _, _) = self.pose(t + 1e-4);
+        let wu = (qu0.inverse() * qu1).scaled_axis() / 1e-4;
+        let wf = (qf0.inverse() * qf1).scaled_axis() / 1e-4 + self.gyro_bias_dps.map(f64::to_radians);
+        let g = V::new(0.0, 0.0, 9.81);
+        (
+            BoardSample { t, q: qu, gyro: wu, accel: qu0.inverse() * g },
+            BoardSample { t, q: qf, gyro: wf, accel: qf0.inverse() * g },
+        )
+    }
+
     fn run(&self, seconds: f64) -> (Vec<(f64, f64, u8)>, Flexion) {
         let dt = 1.0 / 104.0;
         let mut m = Flexion::default();
@@ -70,13 +84,7 @@ impl Hinge {
         let mut reference = Vec::new();
         let mut t = 0.0;
         while t < seconds {
-            let (qu0, qf0, qu, qf) = self.pose(t);
-            let (qu1, qf1, _, _) = self.pose(t + 1e-4);
-            let wu = (qu0.inverse() * qu1).scaled_axis() / 1e-4;
-            let wf = (qf0.inverse() * qf1).scaled_axis() / 1e-4 + self.gyro_bias_dps.map(f64::to_radians);
-            let g = V::new(0.0, 0.0, 9.81);
-            let u = BoardSample { t, q: qu, gyro: wu, accel: qu0.inverse() * g };
-            let f = BoardSample { t, q: qf, gyro: wf, accel: qf0.inverse() * g };
+            let (u, f) = self.samples(t);
             if t < 8.0 {
                 reference.push((u, f));
             } else if reference.len() > 1 {
@@ -91,6 +99,28 @@ impl Hinge {
             t += dt;
         }
         (out, m)
+    }
+}
+
+impl Hinge {
+    /// As offline re-processing does with a reference found later on: the
+    /// reference pose is the pairs of `window` (s), set before the stream
+    /// begins (a functional one: the upper arm never rests), and then every
+    /// sample from the start.
+    fn run_referenced_at(&self, seconds: f64, window: std::ops::Range<f64>) -> Vec<(f64, f64, u8)> {
+        let dt = 1.0 / 104.0;
+        let mut pairs = Vec::new();
+        let mut t = 0.0;
+        while t < seconds {
+            pairs.push(self.samples(t));
+            t += dt;
+        }
+        let mut m = Flexion::default();
+        let reference: Vec<_> = pairs.iter().copied().filter(|p| window.contains(&p.0.t)).collect();
+        // The upper arm wobbles all along: a moving reference, the joint
+        // itself at rest in it.
+        m.set_moving_reference(&reference).unwrap();
+        pairs.iter().map(|(u, f)| (u.t, m.update(u, f).angle_deg - Self::flexion(u.t), 0)).collect()
     }
 }
 
@@ -189,6 +219,24 @@ fn vertical_axis_with_heading_drift_and_gyro_bias() {
     let (out, _) = h.run(120.0);
     let (rms, worst, _) = errors(&out, 40.0);
     assert!(rms < 0.75 && worst < 1.5, "rms {rms:.3}° worst {worst:.3}°");
+}
+
+/// A reference pose from later in a recording (offline: a later still
+/// moment, or a functional one as here), the axis vertical and the forearm
+/// filter's heading drifting: the pose is measured with the heading
+/// correction as it stands when the stream reaches it, not as it stood at
+/// the start (mean error after it 0.86°, RMS 0.99° as measured; with the
+/// start's correction −2.45° and 2.50°).
+#[test]
+fn a_reference_from_later_on_takes_the_heading_of_its_own_time() {
+    let h = Hinge { axis: V::z(), heading_drift_dps: 0.1, ..default_hinge() };
+    // The rest after the second set of four cycles: 53–56 s.
+    let out = h.run_referenced_at(120.0, 53.5..55.5);
+    let late: Vec<f64> = out.iter().filter(|s| s.0 >= 60.0).map(|s| s.1).collect();
+    let mean = late.iter().sum::<f64>() / late.len() as f64;
+    let rms = (late.iter().map(|e| e * e).sum::<f64>() / late.len() as f64).sqrt();
+    eprintln!("mean {mean:.2}°, rms {rms:.2}°");
+    assert!(mean.abs() < 1.5 && rms < 1.5, "error after the reference: mean {mean:.2}°, rms {rms:.2}°");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! `gonio joint`'s offline path on a recording that starts in motion: the
 //! reference pose is the first still moment later on, not a refusal.
 
-use gonio::analysis::validation::joint_angles;
+use gonio::analysis::validation::{joint_angles, ReferencePose};
 use gonio::sim::arm::Scenario;
 use gonio::sim::record::{record, HostSetup};
 use gonio_firmware::fusion::Algorithm;
@@ -24,14 +24,15 @@ fn a_recording_that_starts_in_motion_takes_its_reference_at_the_first_pause() {
     let run = joint_angles(&rows(&rec.upper), &rows(&rec.forearm), Algorithm::Gonio, "flexion", 8.0).unwrap();
     // The first pause is the rest after the first block.
     let pause = rec.meta.blocks[0].end_s - from;
+    assert!(matches!(run.reference, ReferencePose::LaterStill { .. }), "{:?}", run.reference);
     assert!(
-        run.reference_from_s >= pause - 0.5 && run.reference_from_s < pause + 5.0,
+        run.reference.at_s() >= pause - 0.5 && run.reference.at_s() < pause + 5.0,
         "reference at {:.2} s, the first pause at {pause:.2} s",
-        run.reference_from_s
+        run.reference.at_s()
     );
     // Scored from the second block on, against the truth relative to the
     // pose at that pause (the arm rests extended, as at Start).
-    let zero = gonio::analysis::joint_accuracy::recording_truth(&rec, from + run.reference_from_s).unwrap_or(0.0);
+    let zero = gonio::analysis::joint_accuracy::recording_truth(&rec, from + run.reference.at_s()).unwrap_or(0.0);
     let errs: Vec<f64> = run
         .samples
         .iter()
@@ -44,12 +45,18 @@ fn a_recording_that_starts_in_motion_takes_its_reference_at_the_first_pause() {
 }
 
 #[test]
-fn no_still_moment_at_all_is_refused_with_the_reason() {
-    // Both boards turning all the time.
+fn no_still_moment_at_all_is_refused_by_a_method_that_needs_one() {
+    // Both boards turning all the time: `flexion` measures from the
+    // quietest moment (`tests/hinge.rs`); `total` and `pronation` learn
+    // from the stillness itself and say so.
     let rows: Vec<[f64; 7]> =
         (0..2000).map(|k| [k as f64 / 100.0, 0.5, 0.3 * (k as f64 / 50.0).sin(), 0.2, 0.0, 0.0, 9.81]).collect();
-    let e = joint_angles(&rows, &rows, Algorithm::Gonio, "flexion", 2.0).err().expect("refused");
-    assert!(e.contains("moved") && e.contains("no still"), "{e}");
+    for method in ["total", "pronation"] {
+        let e = joint_angles(&rows, &rows, Algorithm::Gonio, method, 2.0).err().expect("refused");
+        assert!(e.contains("moved") && e.contains("no still") && e.contains("needs a still reference"), "{e}");
+    }
+    let run = joint_angles(&rows, &rows, Algorithm::Gonio, "flexion", 2.0).unwrap();
+    assert!(matches!(run.reference, ReferencePose::Functional { .. }), "{:?}", run.reference);
 }
 
 /// Two sessions of the widened cohort (tune split) whose trusted angle was

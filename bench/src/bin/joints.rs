@@ -18,6 +18,10 @@
 //! every 3 s of a session (seed 0, the default: `gonio serve --simulate`'s
 //! subject) and says how soon the angle is trusted again and how right.
 //!
+//! `… -- hinge-moving [HINGE_DIR]` cuts the real hinge recordings so that
+//! they are never still (rows from 1.5–30 s to 2 or 15 s before the end)
+//! and scores each from its functional reference (`validation::joint_angles`).
+//!
 //! `… -- pronation-tune [N]` and `… -- pronation-holdout [N]` score the
 //! `pronation` method on simulated pronation–supination tests
 //! (`gonio::sim::arm::pronation_scenario`: seeds 1…N, looked at while
@@ -308,6 +312,52 @@ fn replug(seeds: &[u64]) {
     );
 }
 
+/// The real hinge recordings cut so that they are never still: rows from
+/// `from` s (1.5–30 s: the still first second and then some) to 2 s or
+/// 15 s before the end (`02` ends with a still second). Each is measured
+/// from its functional reference (the moment the arm moves least) and
+/// scored against the optical angle relative to its mean there; each cut
+/// starts every board's filter in motion.
+fn hinge_moving(dir: &std::path::Path) {
+    use gonio::analysis::joint_accuracy::score_hinge_part;
+    use gonio::analysis::validation::ReferencePose;
+    println!("| recording | rows from – to (s) | reference | samples | RMSE all (°) | RMSE trusted (°) | untrusted | outside ±180° |");
+    println!("|---|---|---|---|---|---|---|---|");
+    let mut scores = Vec::new();
+    for d in hinge_trials(dir).unwrap_or_else(|e| panic!("{e}")) {
+        let rows = gonio::analysis::validation::read_imu_csv(&d.join("forearm.csv")).unwrap_or_else(|e| panic!("{e}"));
+        let end = rows.last().map_or(0.0, |r| r[0]);
+        for from in [1.5, 4.0, 8.0, 12.0, 16.0, 20.0, 25.0, 30.0] {
+            for to in [end - 2.0, end - 15.0] {
+                let (s, r) = match score_hinge_part(&d, options().algorithm, None, from..to) {
+                    Ok(x) => x,
+                    Err(e) => {
+                        println!("| error | {e} |");
+                        continue;
+                    }
+                };
+                let reference = match r {
+                    ReferencePose::Functional { at_s, turning_deg_s } => {
+                        format!("moving, at {:.1} s ({turning_deg_s:.1} °/s)", from + at_s)
+                    }
+                    other => format!("{other:?}"),
+                };
+                println!(
+                    "| {} | {from:.1} – {to:.1} | {reference} | {} | {:.2} | {} | {:.1} % | {} |",
+                    s.name,
+                    s.samples,
+                    s.rmse_all_deg,
+                    s.rmse_trusted_deg.map_or("never trusted".into(), |v| format!("{v:.2}")),
+                    100.0 * s.untrusted_share,
+                    s.outside
+                );
+                scores.push(s);
+            }
+        }
+    }
+    summary("hinge, never still", &scores);
+}
+
 /// The real hinge recordings with the forearm board replugged (1.5 s)
 /// at every 5 s from 10 s to 45 s: each run's trusted RMSE and untrusted
 /// share against the same recording without a replug. The recordings
@@ -366,6 +416,9 @@ fn main() {
     if part == "pronation-trace" {
         let seed = args.get(1).and_then(|a| a.parse().ok()).expect("pronation-trace SEED");
         return trace(Kind::Pronation, seed, "pronation");
+    }
+    if part == "hinge-moving" {
+        return hinge_moving(&args.get(1).map(Into::into).unwrap_or_else(hinge_dir));
     }
     if part == "replug-hinge" {
         return replug_hinge(&args.get(1).map(Into::into).unwrap_or_else(hinge_dir));

@@ -137,33 +137,61 @@ pub fn score_hinge_replugged(
     algorithm: Algorithm,
     replug: Option<crate::analysis::validation::Replug>,
 ) -> Result<Score, String> {
+    score_hinge_part(dir, algorithm, replug, 0.0..f64::INFINITY).map(|(s, _)| s)
+}
+
+/// [`score_hinge`] on the rows whose time is in `keep` only (s): with the
+/// still start cut away, a recording that is never still, whose reference
+/// pose is found in its movement (see `validation::joint_angles`). The
+/// optical reference's zero is its mean over the very window the method
+/// took as its zero.
+pub fn score_hinge_part(
+    dir: &Path,
+    algorithm: Algorithm,
+    replug: Option<crate::analysis::validation::Replug>,
+    keep: std::ops::Range<f64>,
+) -> Result<(Score, crate::analysis::validation::ReferencePose), String> {
+    use crate::analysis::validation::{ReferencePose, FUNCTIONAL_REFERENCE_S, LATER_REFERENCE_S};
     const REST_S: f64 = 0.8;
     let name = dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let upper = read_imu_csv(&dir.join("upper.csv"))?;
-    let forearm = read_imu_csv(&dir.join("forearm.csv"))?;
+    let cut = |rows: Vec<[f64; 7]>| -> Vec<[f64; 7]> { rows.into_iter().filter(|r| keep.contains(&r[0])).collect() };
+    let upper = cut(read_imu_csv(&dir.join("upper.csv"))?);
+    let forearm = cut(read_imu_csv(&dir.join("forearm.csv"))?);
     let reference = read_angle_csv(&dir.join("reference.csv"))?;
     let run =
         crate::analysis::validation::joint_angles_replugged(&upper, &forearm, algorithm, "flexion", REST_S, replug)
             .map_err(|e| format!("{name}: {e}"))?;
+    let t0 = forearm.first().map_or(0.0, |r| r[0]);
+    let (zero_from, zero_s, score_from) = match run.reference {
+        // The reference period itself is not scored.
+        ReferencePose::Start => (t0, REST_S, t0 + REST_S),
+        ReferencePose::LaterStill { at_s } => (t0 + at_s, LATER_REFERENCE_S, t0),
+        ReferencePose::Functional { at_s, .. } => (t0 + at_s, FUNCTIONAL_REFERENCE_S, t0),
+    };
     let glitch = reference_glitches(&reference);
-    let at_rest: Vec<f64> = reference.iter().filter(|r| r.0 < REST_S).map(|r| r.1).collect();
+    let at_rest: Vec<f64> = reference
+        .iter()
+        .zip(&glitch)
+        .filter(|(r, g)| !**g && r.0 >= zero_from && r.0 < zero_from + zero_s)
+        .map(|(r, _)| r.1)
+        .collect();
     if at_rest.is_empty() {
-        return Err(format!("{name}: no reference sample in the first {REST_S} s"));
+        return Err(format!("{name}: no reference sample in the reference pose's {zero_s} s from {zero_from:.2} s"));
     }
     let zero = at_rest.iter().sum::<f64>() / at_rest.len() as f64;
     let lookup = |sign: f64| {
         let (reference, glitch) = (&reference, &glitch);
         move |t: f64| {
             let i = reference.partition_point(|r| r.0 < t - 1e-4);
-            (i < reference.len() && (reference[i].0 - t).abs() < 1e-4 && !glitch[i] && t >= REST_S)
+            (i < reference.len() && (reference[i].0 - t).abs() < 1e-4 && !glitch[i] && t >= score_from)
                 .then(|| sign * wrap_deg(reference[i].1 - zero))
         }
     };
-    let moved = first_movement(&forearm, REST_S);
+    let moved = first_movement(&forearm, score_from);
     let excluded = glitch.iter().filter(|g| **g).count();
     let plus = score(&name, &run.samples, lookup(1.0), moved, excluded)?;
     let minus = score(&name, &run.samples, lookup(-1.0), moved, excluded)?;
-    Ok(if plus.rmse_all_deg <= minus.rmse_all_deg { plus } else { minus })
+    Ok((if plus.rmse_all_deg <= minus.rmse_all_deg { plus } else { minus }, run.reference))
 }
 
 /// When the forearm first turns faster than the movement threshold.

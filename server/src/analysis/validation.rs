@@ -60,10 +60,32 @@ pub fn fuse(rows: &[[f64; 7]], algorithm: Algorithm) -> Result<Vec<BoardSample>,
 pub struct JointRun {
     pub samples: Vec<JointSample>,
     pub status: serde_json::Value,
-    /// When the reference pose was taken, s from the first sample: 0 when
-    /// the first seconds were still, later when they were not (see
-    /// [`joint_angles`]).
-    pub reference_from_s: f64,
+    /// Where the reference pose came from (see [`joint_angles`]).
+    pub reference: ReferencePose,
+}
+
+/// The pose a run's angles are measured from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ReferencePose {
+    /// The still first seconds, as asked.
+    Start,
+    /// The first still moment later on, `at_s` from the first sample.
+    LaterStill { at_s: f64 },
+    /// No still moment anywhere: the moment the arm moved least, `at_s`
+    /// from the first sample, `turning_deg_s` the joint's rate plus the
+    /// faster board's there, on average. The zero is that pose, not an
+    /// anatomical one.
+    Functional { at_s: f64, turning_deg_s: f64 },
+}
+
+impl ReferencePose {
+    /// When it was taken, s from the first sample.
+    pub fn at_s(&self) -> f64 {
+        match *self {
+            ReferencePose::Start => 0.0,
+            ReferencePose::LaterStill { at_s } | ReferencePose::Functional { at_s, .. } => at_s,
+        }
+    }
 }
 
 impl JointRun {
@@ -77,7 +99,10 @@ impl JointRun {
 /// base, relative to the pose of the first `rest_s` seconds — or, when the
 /// arm moved then (a recording that starts in motion), of the first still
 /// [`LATER_REFERENCE_S`] later on, as the therapist would have calibrated
-/// at the first pause. Only when no such moment exists is it refused.
+/// at the first pause. When the arm is never still (an arm swinging while
+/// walking), a method that can ([`crate::pipeline::JointMethod::set_moving_reference`])
+/// measures from the quietest [`FUNCTIONAL_REFERENCE_S`] of the movement;
+/// one that cannot refuses, with the reason.
 pub fn joint_angles(
     upper: &[[f64; 7]],
     forearm: &[[f64; 7]],
@@ -147,14 +172,24 @@ pub fn joint_angles_replugged(
     pairer.drain(&mut pairs);
     let t0 = pairs.first().ok_or("no overlapping samples from the two boards")?.1.t;
     let first: Vec<_> = pairs.iter().copied().filter(|p| p.1.t < t0 + rest_s).collect();
-    let reference_from_s = match m.set_reference(&first) {
-        Ok(_) => 0.0,
+    let reference = match m.set_reference(&first) {
+        Ok(_) => ReferencePose::Start,
         Err(e) => {
-            let later = first_still(&pairs, LATER_REFERENCE_S).ok_or_else(|| {
-                format!("reference pose (first {rest_s} s): {e}; and no still {LATER_REFERENCE_S} s later on")
-            })?;
-            m.set_reference(later).map_err(|e| format!("reference pose: {e}"))?;
-            later[0].1.t - t0
+            match first_still(&pairs, LATER_REFERENCE_S) {
+                Some(later) => {
+                    m.set_reference(later).map_err(|e| format!("reference pose: {e}"))?;
+                    ReferencePose::LaterStill { at_s: later[0].1.t - t0 }
+                }
+                None => {
+                    let refused = |why: String| {
+                        format!("reference pose (first {rest_s} s): {e}; no still {LATER_REFERENCE_S} s later on; and {why}")
+                    };
+                    let (window, turning) = quietest(&pairs, FUNCTIONAL_REFERENCE_S)
+                        .ok_or_else(|| refused(format!("the recording is shorter than {FUNCTIONAL_REFERENCE_S} s")))?;
+                    m.set_moving_reference(window).map_err(refused)?;
+                    ReferencePose::Functional { at_s: window[0].1.t - t0, turning_deg_s: turning.to_degrees() }
+                }
+            }
         }
     };
     let samples = pairs
@@ -167,7 +202,7 @@ pub fn joint_angles_replugged(
             m.update(u, f)
         })
         .collect();
-    Ok(JointRun { samples, status: m.status(), reference_from_s })
+    Ok(JointRun { samples, status: m.status(), reference })
 }
 
 /// How long a still moment must last to serve as a later reference, s.
@@ -191,6 +226,49 @@ fn first_still(pairs: &[(BoardSample, BoardSample)], seconds: f64) -> Option<&[(
         start += pairs[start..].partition_point(|p| p.1.t < t_start + seconds / 4.0).max(1);
     }
     None
+}
+
+/// How long a functional reference is, s: short, as its pose is moving.
+pub const FUNCTIONAL_REFERENCE_S: f64 = 0.25;
+
+/// The stretch of `seconds` in which the arm moves least, the first second
+/// left out: each board's filter settles there from whatever pose the
+/// recording began in. Least is the joint's own rate (a pose taken while
+/// the joint turns is blurred by as much) plus the faster board's (a
+/// board's filter tilts while it accelerates). On the real hinge
+/// recordings cut to be never still (`joints hinge-moving`, 48 cuts) the
+/// joint's rate alone, the sum, and the sum with the boards' rate twice
+/// gave trusted RMSE 1.69 / 1.61 / 1.64° (worst 3.5 / 3.3 / 3.3°): the
+/// sum, for the reason above, not for the figure. Returns the window and
+/// that rate, rad/s.
+fn quietest(pairs: &[(BoardSample, BoardSample)], seconds: f64) -> Option<(&[(BoardSample, BoardSample)], f64)> {
+    let t0 = pairs.first()?.1.t;
+    let skip = pairs.partition_point(|p| p.1.t < t0 + 1.0);
+    let rest = &pairs[skip..];
+    let pairs = if rest.last().is_some_and(|l| l.1.t - rest[0].1.t >= seconds) { rest } else { pairs };
+    // The joint's rate (the forearm's less the upper arm's, in the
+    // forearm's frame) plus the faster board's.
+    let rate = |(u, f): &(BoardSample, BoardSample)| {
+        (f.gyro - (f.q.inverse() * u.q) * u.gyro).norm() + u.gyro.norm().max(f.gyro.norm())
+    };
+    let mut best: Option<(usize, usize, f64)> = None;
+    let (mut sum, mut end) = (0.0, 0);
+    for start in 0..pairs.len() {
+        // A sliding window: add what enters, below subtract what leaves.
+        while end < pairs.len() && pairs[end].1.t < pairs[start].1.t + seconds {
+            sum += rate(&pairs[end]);
+            end += 1;
+        }
+        if end >= pairs.len() && pairs[end - 1].1.t - pairs[start].1.t < seconds * 0.9 {
+            break;
+        }
+        let turning = sum / (end - start) as f64;
+        if best.is_none_or(|b| turning < b.2) {
+            best = Some((start, end, turning));
+        }
+        sum -= rate(&pairs[start]);
+    }
+    best.filter(|b| b.1 - b.0 >= 2).map(|(a, b, turning)| (&pairs[a..b], turning))
 }
 
 /// Linear interpolation of `series` (sorted by t) at `t`.

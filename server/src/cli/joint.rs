@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use gonio::analysis::validation::ReferencePose;
 use gonio_firmware::fusion::Algorithm;
 
 use super::{parse_algorithm, write_stdout};
@@ -25,11 +26,15 @@ pub fn run(Args { upper, forearm, algorithm, method, rest_seconds }: Args) -> Re
     let u = gonio::analysis::validation::read_imu_csv(&upper)?;
     let f = gonio::analysis::validation::read_imu_csv(&forearm)?;
     let run = gonio::analysis::validation::joint_angles(&u, &f, algorithm, &method, rest_seconds)?;
-    if run.reference_from_s > 0.0 {
-        eprintln!(
-            "the arm moved in the first {rest_seconds} s: the reference pose is the first still moment, {:.2} s in",
-            run.reference_from_s
-        );
+    match run.reference {
+        ReferencePose::Start => {}
+        ReferencePose::LaterStill { at_s } => {
+            eprintln!("the arm moved in the first {rest_seconds} s: the reference pose is the first still moment, {at_s:.2} s in")
+        }
+        ReferencePose::Functional { at_s, turning_deg_s } => eprintln!(
+            "the arm is never still: the reference pose is the moment it moved least, {at_s:.2} s in \
+             ({turning_deg_s:.1} °/s); 0° is that pose, not a calibrated one"
+        ),
     }
     // Euler angles: the method's three components (for `flexion`, ISB
     // flexion, carrying, pronation); trusted 0 marks values the method does

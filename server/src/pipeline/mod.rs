@@ -86,6 +86,15 @@ pub trait JointMethod: Send {
     /// The reference pose: the subject is still in it now. Called with the
     /// pairs of the still period (the thesis used 30 s).
     fn set_reference(&mut self, pairs: &[(BoardSample, BoardSample)]) -> Result<f64, String>;
+    /// A functional reference, for a recording with no still moment at all
+    /// (an arm swinging while walking): a pose the arm passed through while
+    /// moving, which becomes the angle's zero. Only a method whose zero is
+    /// all the reference gives it can take one; a method that learns from
+    /// the stillness itself (`total`'s drift points, `pronation`'s hanging
+    /// forearm) refuses, as here.
+    fn set_moving_reference(&mut self, _pairs: &[(BoardSample, BoardSample)]) -> Result<f64, String> {
+        Err(format!("the `{}` angle needs a still reference pose", self.name()))
+    }
     fn update(&mut self, upper: &BoardSample, forearm: &BoardSample) -> JointSample;
     /// The reference offset in degrees, if set.
     fn reference_deg(&self) -> Option<f64>;

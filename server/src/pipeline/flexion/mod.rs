@@ -108,7 +108,23 @@ struct Reference {
     /// longer follows the heading estimate, which starts afresh.
     #[serde(default)]
     frozen: Option<Q>,
+    /// A pose from ahead of the stream (a recording re-processed from a
+    /// later still moment, or a functional one): the heading correction
+    /// at that time is not known when it is set, and follows the current
+    /// one until the stream reaches it (then it is the correction there).
+    #[serde(default)]
+    pending_until: Option<f64>,
+    /// How far the zero itself may be off, degrees: 0 for a still pose; for
+    /// one taken in movement (a functional reference), what the joint
+    /// turned within its window, and the filters' tilt error while the
+    /// boards accelerate. Every angle measured from it carries it.
+    #[serde(default)]
+    zero_u_deg: f64,
 }
+
+/// A moving pose's tilt error at best, degrees: each board's filter leans
+/// on its accelerometer, which reads the movement's acceleration too.
+const MOVING_ZERO_FLOOR_DEG: f64 = 1.0;
 
 /// A restart's fit that took over: when, and what it did to the carried
 /// angle (undone if it fails its probation).
@@ -397,6 +413,57 @@ impl Flexion {
         self.converged() && confirmed && !guessed && self.carry.is_some_and(|c| c.uncertainty_deg() <= limit)
     }
 
+    /// The pose of `pairs` as the angle's zero; a still one also measures
+    /// the heading drift rate, unless one is known already.
+    fn take_reference(&mut self, pairs: &[(BoardSample, BoardSample)], still: bool) -> Result<f64, String> {
+        let qu = mean_q(pairs.iter().map(|p| p.0.q)).ok_or("no samples from both boards")?;
+        let qf = mean_q(pairs.iter().map(|p| p.1.q)).ok_or("no samples from both boards")?;
+        // The reference period is a long still period: the best measure of
+        // the drift rate there is.
+        if still && self.drift.rate.is_none() {
+            let mut d = HeadingDrift::default();
+            for (u, f) in pairs {
+                d.update(u.t, &u.q, &f.q, true);
+            }
+            if let Some((u, f)) = pairs.last() {
+                d.update(u.t, &u.q, &f.q, false);
+            }
+            self.drift.adopt(&d);
+        }
+        let middle = pairs[pairs.len() / 2].1.t;
+        let pending_until = self.last_t.is_none_or(|t| t < middle).then_some(middle);
+        let zero_u_deg = if still {
+            0.0
+        } else {
+            // The joint's spread about its mean pose in the window.
+            let rel = qu.inverse() * qf;
+            let n = pairs.len() as f64;
+            let ms =
+                pairs.iter().map(|(u, f)| (u.q.inverse() * f.q).angle_to(&rel).to_degrees().powi(2)).sum::<f64>() / n;
+            ms.sqrt().hypot(MOVING_ZERO_FLOOR_DEG)
+        };
+        self.reference = Some(Reference {
+            qu,
+            qf,
+            correction: self.drift.correction + self.tracked,
+            confirmed: true,
+            frozen: None,
+            pending_until,
+            zero_u_deg,
+        });
+        self.agreement = 0.0;
+        self.agreement_s = 0.0;
+        self.range = None;
+        // The reference pose is 0° from now on; a converged fit keeps its
+        // sign (it was fixed before anything was trusted).
+        let sense = self.fit.filter(|_| self.converged_after_s.is_some()).map(|f| f.j1);
+        self.provisional.restart(sense);
+        if let Some(c) = &mut self.carry {
+            *c = Carry::with_bias(0.0, carry::FLOOR_DEG, zero_u_deg);
+        }
+        Ok(0.0)
+    }
+
     /// The rotation from the reference pose to now, upper sensor frame,
     /// with the heading correction but no fitted heading.
     fn since_reference(&self, u: &BoardSample, f: &BoardSample, correction: f64) -> Q {
@@ -425,33 +492,15 @@ impl JointMethod for Flexion {
 
     fn set_reference(&mut self, pairs: &[(BoardSample, BoardSample)]) -> Result<f64, String> {
         super::check_still(pairs)?;
-        let qu = mean_q(pairs.iter().map(|p| p.0.q)).ok_or("no samples from both boards")?;
-        let qf = mean_q(pairs.iter().map(|p| p.1.q)).ok_or("no samples from both boards")?;
-        // The reference period is a long still period: the best measure of
-        // the drift rate there is, unless one is known already.
-        if self.drift.rate.is_none() {
-            let mut d = HeadingDrift::default();
-            for (u, f) in pairs {
-                d.update(u.t, &u.q, &f.q, true);
-            }
-            if let Some((u, f)) = pairs.last() {
-                d.update(u.t, &u.q, &f.q, false);
-            }
-            self.drift.adopt(&d);
-        }
-        self.reference =
-            Some(Reference { qu, qf, correction: self.drift.correction + self.tracked, confirmed: true, frozen: None });
-        self.agreement = 0.0;
-        self.agreement_s = 0.0;
-        self.range = None;
-        // The reference pose is 0° from now on; a converged fit keeps its
-        // sign (it was fixed before anything was trusted).
-        let sense = self.fit.filter(|_| self.converged_after_s.is_some()).map(|f| f.j1);
-        self.provisional.restart(sense);
-        if let Some(c) = &mut self.carry {
-            *c = Carry::new(0.0, carry::FLOOR_DEG);
-        }
-        Ok(0.0)
+        self.take_reference(pairs, true)
+    }
+
+    /// The mean pose of a moving window is as good a zero as a still one:
+    /// the fit, the sign and the heading are all learnt from the movement,
+    /// not from the reference. Only the drift rate a still period measures
+    /// is not there to take.
+    fn set_moving_reference(&mut self, pairs: &[(BoardSample, BoardSample)]) -> Result<f64, String> {
+        self.take_reference(pairs, false)
     }
 
     fn update(&mut self, u: &BoardSample, f: &BoardSample) -> JointSample {
@@ -475,7 +524,21 @@ impl JointMethod for Flexion {
         }
         let correction = correction + self.tracked;
         if self.reference.is_none() {
-            self.reference = Some(Reference { qu: u.q, qf: f.q, correction, confirmed: false, frozen: None });
+            self.reference = Some(Reference {
+                qu: u.q,
+                qf: f.q,
+                correction,
+                confirmed: false,
+                frozen: None,
+                pending_until: None,
+                zero_u_deg: 0.0,
+            });
+        }
+        if let Some(r) = self.reference.as_mut().filter(|r| r.pending_until.is_some()) {
+            r.correction = correction;
+            if r.pending_until.is_some_and(|at| t >= at) {
+                r.pending_until = None;
+            }
         }
         let mut refitted = false;
         if moving {
@@ -496,7 +559,9 @@ impl JointMethod for Flexion {
             flags |= joint_flags::REFERENCED;
         }
         let upper_turn = self.reference.map_or(0.0, |r| (r.qu.inverse() * u.q).angle().to_degrees());
+        let zero_u = self.reference.map_or(0.0, |r| r.zero_u_deg);
         let provisional = self.provisional.update(&self.since_reference(u, f, correction), moving, upper_turn);
+        let provisional = (provisional.0, provisional.1.hypot(zero_u));
         self.provisional_u = provisional.1;
         // The gyroscopes carry the angle once an axis has been trusted.
         if let Some(axes) = self.carry_axes.or(self.fit.map(|f| (f.j1, f.j2))) {
@@ -586,6 +651,11 @@ impl JointMethod for Flexion {
             } else {
                 Carry::new(from, wrap_deg(measured - from).abs().max(provisional.1).max(2.0))
             });
+            if let Some(c) = self.carry.as_mut().filter(|_| zero_u > 0.0) {
+                // Measured from a zero that is itself uncertain, for good.
+                c.bias_deg = c.bias_deg.hypot(zero_u);
+                c.p = c.p.max(c.bias_deg * c.bias_deg);
+            }
         }
         let on_probation = self.on_probation();
         let mut withdraw = false;
