@@ -58,7 +58,7 @@ if [ "${CI:-}" = true ]; then seed=(--seed "${API_FUZZ_SEED:-20261213}"); fi
 echo "[api-fuzz] schemathesis, $examples examples per operation, against $base ${seed[*]}"
 fuzz() {
   "$venv/bin/schemathesis" --config-file "$work/schemathesis.toml" run "$base/api/openapi.json" \
-    --checks all --max-examples "$examples" --request-timeout 20 --workers 2 \
+    --checks all --max-examples "$examples" --request-timeout 20 --workers 1 \
     --exclude-path /api/logout --exclude-path /api/me/password --exclude-path '/api/users/{id}' \
     --exclude-path /api/login --exclude-path /api/setup --exclude-path '/api/stations/{station}/live' \
     --exclude-path '/api/stations/{station}/acquisition/frequency' \
@@ -70,11 +70,13 @@ fuzz() {
 set +e
 fuzz
 rc=$?
-# schemathesis itself (CPython) has crashed once in a fresh install with
-# "SystemError: AST constructor recursion depth mismatch" while compiling
-# its own generated code, every request having passed; the same seed then
-# passed twice. A crash of the tool with no finding is run once more, and
-# says so; a finding never is.
+# One worker: hypothesis (inside schemathesis) parses lambdas' source with
+# `ast.parse`, and two worker threads doing that at once on CPython before
+# 3.11.8/3.12.1 corrupt the AST constructor's recursion count (CPython
+# gh-106905: "SystemError: AST constructor recursion depth mismatch"). This
+# machine's Python is 3.11.7; with --workers 2 a CI run crashed so on both
+# tries, every request having passed. Should the tool still crash with no
+# finding, it is run once more, and says so; a finding never is.
 if [ "$rc" -ne 0 ] && grep -q "SystemError" target/api-fuzz-report.txt && ! grep -q "^Failures:" target/api-fuzz-report.txt; then
   echo "[api-fuzz] schemathesis crashed (a Python SystemError, not a finding about the API): running it once more"
   fuzz
