@@ -116,3 +116,42 @@ fn later_refits_replace_an_early_fit_whatever_their_sense() {
     let trusted = s.rmse_trusted_deg.expect("some trusted values");
     assert!(trusted < 3.0, "RMSE trusted {trusted:.2}°");
 }
+
+/// Soft tissue moves the boards on the skin about the flexion axis, where
+/// nothing can see it, as much as across it, where the hinge's two axes
+/// wobble apart. Two sessions of the widened cohort (tune split) with the
+/// skin's motion at ×2.7 and ×1.1 of the model's (P2, on the muscle
+/// bellies) were 3–5° off while their uncertainty said 1–2° (75 % and 72 %
+/// of their errors within two uncertainties); the same sessions with the
+/// skin still are right, and must stay trusted.
+#[test]
+fn the_skin_s_wobble_widens_the_uncertainty_and_only_the_skin_s() {
+    use gonio::sim::arm::{wide_rate, wide_scenario};
+    for seed in [47, 80] {
+        let rate = wide_rate(seed);
+        let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
+        let score = |soft_tissue: Option<f64>| {
+            let mut sc = wide_scenario(seed);
+            if let Some(s) = soft_tissue {
+                sc.soft_tissue_scale = s;
+            }
+            let rec = record(seed, sc, host.clone()).unwrap();
+            gonio::analysis::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap()
+        };
+        let skin = score(None);
+        let within = skin.within_2u.expect("scored samples");
+        assert!(
+            within >= 0.9,
+            "seed {seed}: {:.0} % of the errors within 2u (RMSE all {:.2}°)",
+            100.0 * within,
+            skin.rmse_all_deg
+        );
+        let still_skin = score(Some(0.0));
+        assert!(
+            still_skin.untrusted_share < 0.2 && still_skin.rmse_trusted_deg.is_some_and(|r| r < 2.0),
+            "seed {seed} without soft tissue: {:.0} % untrusted, RMSE trusted {:?}",
+            100.0 * still_skin.untrusted_share,
+            still_skin.rmse_trusted_deg
+        );
+    }
+}

@@ -7,7 +7,8 @@
 //! likewise; `holdout-c`, seeds 300 001…, run once on session 6's final
 //! build, then looked at; `holdout-d`, seeds 400 001…, run once in
 //! session 7 and seen before a last change; `holdout-e`, seeds 500 001…,
-//! run once on session 7's final build).
+//! run once on session 7's final build; `holdout-f`, seeds 700 001…, run
+//! once on session 14's final build).
 //!
 //! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
 //! (default: every part, N = 40 sessions per split; `total-tune`,
@@ -17,6 +18,16 @@
 //! status at the end; `… -- replug [SEED…]` replugs the forearm board at
 //! every 3 s of a session (seed 0, the default: `gonio serve --simulate`'s
 //! subject) and says how soon the angle is trusted again and how right.
+//!
+//! `… -- lag SEED…` and `… -- hinge-lag [HINGE_DIR]` say how far the
+//! angle leads or lags its truth: the RMSE over trusted samples against the
+//! truth shifted by −40…40 ms (a minimum at −10 ms: the angle at t is the
+//! truth at t + 10 ms).
+//!
+//! `… -- tilt SEED` prints each board's orientation error against the
+//! simulator's truth every 25 s, on the `gonio` filter and the EKF: its
+//! tilt and its turn about the vertical (degrees), to tell a filter's
+//! drift from the method's.
 //!
 //! `… -- hinge-moving [HINGE_DIR]` cuts the real hinge recordings so that
 //! they are never still (rows from 1.5–30 s to 2 or 15 s before the end)
@@ -413,6 +424,106 @@ fn main() {
         let method = args.get(2).map_or("flexion", String::as_str);
         return trace(Kind::Flexion, args.get(1).and_then(|a| a.parse().ok()).expect("trace SEED [METHOD]"), method);
     }
+    if part == "tilt" {
+        use gonio::sim::arm::{Arm, Subject};
+        let seed: u64 = args.get(1).and_then(|a| a.parse().ok()).expect("tilt SEED");
+        let sc = scenario(seed);
+        let rec = record(seed, sc.clone(), host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
+        let arm = Arm::new(sc, Subject::generate(seed));
+        let rows = |r: &[gonio::sim::record::ImuRow]| -> Vec<[f64; 7]> {
+            r.iter()
+                .map(|s| {
+                    let (g, a) = (s.gyro.map(f64::from), s.accel.map(f64::from));
+                    [s.t, g[0], g[1], g[2], a[0], a[1], a[2]]
+                })
+                .collect()
+        };
+        let z = nalgebra::Vector3::z();
+        for alg in [Algorithm::Gonio, Algorithm::Ekf] {
+            for (k, board) in [&rec.upper, &rec.forearm].into_iter().enumerate() {
+                let fused = gonio::analysis::validation::fuse(&rows(board), alg).unwrap();
+                let mut line = format!("{alg:?} {}:", ["upper", "forearm"][k]);
+                let mut next = 0.0;
+                for s in &fused {
+                    if s.t < next {
+                        continue;
+                    }
+                    next = s.t + 25.0;
+                    let pose = arm.pose(s.t);
+                    let truth = if k == 0 { pose.upper_sensor } else { pose.forearm_sensor };
+                    let tilt = (s.q.inverse() * z).angle(&(truth.inverse() * z)).to_degrees();
+                    // The error's turn about the vertical (world frame).
+                    let e = s.q * truth.inverse();
+                    let x = e * nalgebra::Vector3::x();
+                    let yaw = x.y.atan2(x.x).to_degrees();
+                    line += &format!(" {:.0}s:{tilt:.1}/{yaw:.0}", s.t);
+                }
+                println!("{line}");
+            }
+        }
+        return;
+    }
+    if part == "hinge-lag" {
+        let dir = args.get(1).map(std::path::PathBuf::from).unwrap_or_else(hinge_dir);
+        for trial in hinge_trials(&dir).expect("hinge trials") {
+            let up = gonio::analysis::validation::read_imu_csv(&trial.join("upper.csv")).unwrap();
+            let fo = gonio::analysis::validation::read_imu_csv(&trial.join("forearm.csv")).unwrap();
+            let reference = gonio::analysis::validation::read_angle_csv(&trial.join("reference.csv")).unwrap();
+            let run = gonio::analysis::validation::joint_angles_replugged(
+                &up,
+                &fo,
+                options().algorithm,
+                "flexion",
+                0.8,
+                None,
+            )
+            .unwrap();
+            let r0 = reference.iter().find(|r| r.0 >= fo[0][0] + 0.4).map_or(0.0, |r| r.1);
+            let interp = |t: f64| {
+                let i = reference.partition_point(|r| r.0 < t);
+                let (a, b) = (reference.get(i.checked_sub(1)?)?, reference.get(i)?);
+                Some(a.1 + (t - a.0) / (b.0 - a.0) * (b.1 - a.1) - r0)
+            };
+            let mut line = format!("{}:", trial.display());
+            for sign in [1.0, -1.0] {
+                for ms in (-30..=30).step_by(5) {
+                    let (mut s2, mut n) = (0.0, 0);
+                    for j in run.samples.iter().filter(|j| j.trusted() && j.t > fo[0][0] + 1.0) {
+                        if let Some(tr) = interp(j.t - ms as f64 / 1000.0) {
+                            if (sign * tr - j.angle_deg).abs() < 20.0 {
+                                s2 += (j.angle_deg - sign * tr).powi(2);
+                                n += 1;
+                            }
+                        }
+                    }
+                    line += &format!(" {ms}:{:.2}/{n}", (s2 / n.max(1) as f64).sqrt());
+                }
+                line += " |";
+            }
+            println!("{line}");
+        }
+        return;
+    }
+    if part == "lag" {
+        for seed in args[1..].iter().filter_map(|a| a.parse::<u64>().ok()) {
+            let rec = record(seed, scenario(seed), host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
+            let run = gonio::analysis::joint_accuracy::recording_run(&rec, options().algorithm, "flexion")
+                .unwrap_or_else(|e| panic!("{e}"));
+            let mut line = format!("{seed} {:?}:", wide_rate(seed));
+            for ms in (-40..=40).step_by(5) {
+                let (mut s2, mut n) = (0.0, 0);
+                for j in run.samples.iter().filter(|j| j.trusted()) {
+                    if let Some(tr) = gonio::analysis::joint_accuracy::recording_truth(&rec, j.t - ms as f64 / 1000.0) {
+                        s2 += (j.angle_deg - tr).powi(2);
+                        n += 1;
+                    }
+                }
+                line += &format!(" {ms}:{:.2}", (s2 / n.max(1) as f64).sqrt());
+            }
+            println!("{line}");
+        }
+        return;
+    }
     if part == "pronation-trace" {
         let seed = args.get(1).and_then(|a| a.parse().ok()).expect("pronation-trace SEED");
         return trace(Kind::Pronation, seed, "pronation");
@@ -478,5 +589,8 @@ fn main() {
     }
     if part == "all" || part == "holdout-e" {
         split("holdout-e", 500_001, n, method);
+    }
+    if part == "all" || part == "holdout-f" {
+        split("holdout-f", 700_001, n, method);
     }
 }

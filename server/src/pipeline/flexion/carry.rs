@@ -15,7 +15,8 @@
 //! disagreement the filter actually sees between its two sources (the
 //! innovations' mean square, low-passed): soft tissue, a slipped strap or a
 //! wrong heading show up there even where the model's variances do not
-//! foresee them. It is what trust is decided on.
+//! foresee them; plus the skin's wobble ([`super::wobble`]), which both
+//! sources share and so never disagree on. It is what trust is decided on.
 
 use super::wrap_deg;
 
@@ -69,6 +70,11 @@ pub struct Carry {
     /// sample, not noise that averages out).
     #[serde(default)]
     pub bias_deg: f64,
+    /// What the boards' wobble on the skin says about the angle now, °²
+    /// (see [`super::wobble`]): no filter removes it, so it only widens the
+    /// uncertainty.
+    #[serde(default)]
+    pub wobble: f64,
 }
 
 fn one() -> f64 {
@@ -79,7 +85,15 @@ impl Carry {
     /// Starts at `theta` with standard deviation `sigma_deg`.
     pub fn new(theta: f64, sigma_deg: f64) -> Self {
         let theta = wrap_deg(theta);
-        Carry { theta, p: sigma_deg * sigma_deg, disagreement: 0.0, anchor: theta, horizontal: 1.0, bias_deg: 0.0 }
+        Carry {
+            theta,
+            p: sigma_deg * sigma_deg,
+            disagreement: 0.0,
+            anchor: theta,
+            horizontal: 1.0,
+            bias_deg: 0.0,
+            wobble: 0.0,
+        }
     }
 
     /// Starts at `theta`, as sure as `sigma_deg`, its orientation-based
@@ -121,7 +135,7 @@ impl Carry {
     /// The angle's uncertainty, degrees (one standard deviation).
     pub fn uncertainty_deg(&self) -> f64 {
         let scale = RATE_ERROR * (1.0 - self.horizontal) * wrap_deg(self.theta - self.anchor);
-        (self.p + scale * scale + self.disagreement + FLOOR_DEG * FLOOR_DEG).sqrt()
+        (self.p + scale * scale + self.disagreement + self.wobble + FLOOR_DEG * FLOOR_DEG).sqrt()
     }
 }
 

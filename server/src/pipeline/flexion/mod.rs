@@ -20,7 +20,10 @@
 //! 5. [`provisional`]: before the first fit, the rotation from the
 //!    reference projected on its own mean axis; it fixes the sign (the
 //!    direction of the first movement is positive), which the fit then
-//!    takes and never flips.
+//!    takes and never flips;
+//! 6. [`wobble`]: the boards' motion on the skin, seen across the axis,
+//!    taken as as large about it: it widens the carried angle's
+//!    uncertainty while the muscles work.
 //!
 //! Every value is in (−180°, 180°]. A value is trusted only when its
 //! uncertainty is at most [`MAX_TRUSTED_DEG`] and: before the fit, the
@@ -37,6 +40,7 @@ pub mod carry;
 pub mod heading;
 pub mod provisional;
 pub mod rejoin;
+pub mod wobble;
 
 use nalgebra::Matrix3;
 
@@ -46,6 +50,7 @@ use self::carry::Carry;
 use self::heading::HeadingDrift;
 use self::provisional::Provisional;
 use self::rejoin::{Kept, Rejoin};
+use self::wobble::Wobble;
 use super::{joint_flags, mean_q, BoardSample, JointMethod, JointSample, Q, V};
 
 /// A forearm faster than this, rad/s, is a movement sample for the fit.
@@ -200,6 +205,9 @@ pub struct Flexion {
     /// (how far a restart's fit may move the carried angle).
     #[serde(default)]
     hidden_var: f64,
+    /// The boards' wobble on the skin about the fitted axes.
+    #[serde(default)]
+    wobble: Wobble,
 }
 
 /// A unit vector perpendicular to `axis`, built from sensor axis `seed`.
@@ -523,6 +531,14 @@ impl JointMethod for Flexion {
             self.track(&fit, &u.q, &f.q, correction, dt);
         }
         let correction = correction + self.tracked;
+        let wobble = match self.fit {
+            Some(fit) => {
+                let a = u.q * fit.j1;
+                let b = Q::from_axis_angle(&V::z_axis(), fit.delta + correction) * f.q * fit.j2;
+                self.wobble.update(&a, &b, dt)
+            }
+            None => 0.0,
+        };
         if self.reference.is_none() {
             self.reference = Some(Reference {
                 qu: u.q,
@@ -550,6 +566,7 @@ impl JointMethod for Flexion {
             if self.since_fit_s >= every {
                 self.since_fit_s = 0.0;
                 self.refit();
+                self.wobble.refitted();
                 refitted = true;
             }
         }
@@ -671,6 +688,7 @@ impl JointMethod for Flexion {
                     let axis = u.q * fit.j1;
                     c.correct(a[0], axis.x * axis.x + axis.y * axis.y, dt);
                 }
+                c.wobble = wobble;
                 (c.theta, c.uncertainty_deg())
             }
             (_, Some(c), _) => (c.theta, c.uncertainty_deg()),
@@ -710,6 +728,7 @@ impl JointMethod for Flexion {
             r.frozen = frozen;
         }
         self.sums = HingeSums::default();
+        self.wobble.reset();
         // The carried angle keeps its sense and its value (the axes in the
         // boards' own frames do not change with a filter's restart, and the
         // gyroscopes go on): what it missed is only what the data's gap
