@@ -506,6 +506,12 @@ pub fn analyse(
     method: &str,
     time_base: TimeBase,
 ) -> Result<SessionFigures, String> {
+    if !crate::pipeline::FLEXION_METHODS.contains(&method) {
+        return Err(format!(
+            "the encoder reads the elbow's flexion, which the `{method}` angle is not: validate `{}` against it",
+            crate::pipeline::FLEXION_METHODS.join("` or `")
+        ));
+    }
     // With no movement there is nothing to score, and nothing to measure a
     // lag on (cross-correlating two flat lines finds any lag at all): say
     // that, not that the streams are misaligned.
@@ -774,6 +780,23 @@ mod tests {
         let e =
             analyse(&imu, &still, "gonio", "flexion", TimeBase::Shared { max_lag_s: MAX_SESSION_LAG_S }).unwrap_err();
         assert!(e.contains("no repetition") && !e.contains("aligned"), "{e}");
+    }
+
+    #[test]
+    fn the_encoder_checks_only_the_angles_it_reads() {
+        // A session's forearm rotation against the elbow's encoder would be
+        // scored as wildly wrong (or, untrusted, as nothing): refuse it, and
+        // say which methods can be validated.
+        let (sig, _) = synthetic();
+        let imu: Vec<(f64, f64, bool)> = sig.iter().map(|&(t, a)| (t, a, false)).collect();
+        let e =
+            analyse(&imu, &sig, "gonio", "pronation", TimeBase::Shared { max_lag_s: MAX_SESSION_LAG_S }).unwrap_err();
+        assert!(e.contains("`pronation`") && e.contains("`total` or `flexion`"), "{e}");
+        let imu: Vec<(f64, f64, bool)> = sig.iter().map(|&(t, a)| (t, a, true)).collect();
+        for method in crate::pipeline::FLEXION_METHODS {
+            let f = analyse(&imu, &sig, "gonio", method, TimeBase::Shared { max_lag_s: MAX_SESSION_LAG_S }).unwrap();
+            assert!(f.session.rmse_deg < 1e-9, "{method}: {}", f.session.rmse_deg);
+        }
     }
 
     #[test]

@@ -14,7 +14,8 @@ pub struct Args {
     /// One algorithm, or `all`.
     #[arg(long, default_value = "all")]
     algorithm: String,
-    /// A joint-angle method, several (comma-separated), or `all`.
+    /// A joint-angle method, several (comma-separated), or `all` (every
+    /// method the encoder can check: `total` and `flexion`).
     #[arg(long, default_value = "all")]
     method: String,
     #[arg(long = "rest-seconds", default_value_t = 8.0)]
@@ -65,8 +66,11 @@ fn folders(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: Op
     use std::collections::BTreeMap;
     let algorithms: Vec<Algorithm> =
         if algorithm == "all" { Algorithm::ALL.to_vec() } else { vec![parse_algorithm(algorithm)?] };
-    let methods: Vec<&str> =
-        if method == "all" { gonio::pipeline::METHODS.to_vec() } else { method.split(',').map(str::trim).collect() };
+    let methods: Vec<&str> = if method == "all" {
+        gonio::pipeline::FLEXION_METHODS.to_vec()
+    } else {
+        method.split(',').map(str::trim).collect()
+    };
     /// Per cell: each subject's RMSE, untrusted share and convergence.
     #[derive(Default)]
     struct Cell {

@@ -263,6 +263,11 @@ pub fn method_by_name(name: &str) -> Option<Box<dyn JointMethod>> {
 
 pub const METHODS: [&str; 3] = ["total", "flexion", "pronation"];
 
+/// The methods whose angle is the elbow's flexion: what the encoder reads,
+/// so what validation against it can score (`pronation` measures the
+/// forearm's rotation, which no encoder of the rig sees).
+pub const FLEXION_METHODS: [&str; 2] = ["total", "flexion"];
+
 /// A reference pose needs the arm still: at most a tenth of the samples
 /// may move.
 pub fn check_still(pairs: &[(BoardSample, BoardSample)]) -> Result<(), String> {
