@@ -8,7 +8,8 @@
 //! build, then looked at; `holdout-d`, seeds 400 001…, run once in
 //! session 7 and seen before a last change; `holdout-e`, seeds 500 001…,
 //! run once on session 7's final build; `holdout-f`, seeds 700 001…, run
-//! once on session 14's final build).
+//! once on session 13's build and once on session 14's, which added the
+//! skin's wobble).
 //!
 //! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
 //! (default: every part, N = 40 sessions per split; `total-tune`,
@@ -400,6 +401,29 @@ fn replug_hinge(dir: &std::path::Path) {
     println!("\nworst trusted RMSE of a replugged recording: {worst:.2}°");
 }
 
+/// The RMSE of `samples` against `truth` shifted by each of `ms` (every
+/// 5 ms): " ms:RMSE" for each shift, and the least RMSE. A shift that
+/// scores no sample says so ("—"), not 0.
+fn shifted_rmse(
+    samples: &[&gonio::pipeline::JointSample],
+    truth: impl Fn(f64) -> Option<f64>,
+    ms: std::ops::RangeInclusive<i32>,
+) -> (String, f64) {
+    let (mut line, mut least) = (String::new(), f64::INFINITY);
+    for ms in ms.step_by(5) {
+        let errors: Vec<f64> =
+            samples.iter().filter_map(|j| truth(j.t - f64::from(ms) / 1000.0).map(|tr| j.angle_deg - tr)).collect();
+        if errors.is_empty() {
+            line += &format!(" {ms}:—");
+            continue;
+        }
+        let rmse = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+        least = least.min(rmse);
+        line += &format!(" {ms}:{rmse:.2}");
+    }
+    (line, least)
+}
+
 fn main() {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
     let mut opts = Options { algorithm: Algorithm::Gonio, soft_tissue: None };
@@ -430,14 +454,7 @@ fn main() {
         let sc = scenario(seed);
         let rec = record(seed, sc.clone(), host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
         let arm = Arm::new(sc, Subject::generate(seed));
-        let rows = |r: &[gonio::sim::record::ImuRow]| -> Vec<[f64; 7]> {
-            r.iter()
-                .map(|s| {
-                    let (g, a) = (s.gyro.map(f64::from), s.accel.map(f64::from));
-                    [s.t, g[0], g[1], g[2], a[0], a[1], a[2]]
-                })
-                .collect()
-        };
+        let rows = |r: &[gonio::sim::record::ImuRow]| -> Vec<[f64; 7]> { r.iter().map(|s| s.row()).collect() };
         let z = nalgebra::Vector3::z();
         for alg in [Algorithm::Gonio, Algorithm::Ekf] {
             for (k, board) in [&rec.upper, &rec.forearm].into_iter().enumerate() {
@@ -464,43 +481,31 @@ fn main() {
         return;
     }
     if part == "hinge-lag" {
+        use gonio::analysis::joint_accuracy::reference_glitches;
+        use gonio::analysis::validation::{joint_angles, read_angle_csv, read_imu_csv};
         let dir = args.get(1).map(std::path::PathBuf::from).unwrap_or_else(hinge_dir);
         for trial in hinge_trials(&dir).expect("hinge trials") {
-            let up = gonio::analysis::validation::read_imu_csv(&trial.join("upper.csv")).unwrap();
-            let fo = gonio::analysis::validation::read_imu_csv(&trial.join("forearm.csv")).unwrap();
-            let reference = gonio::analysis::validation::read_angle_csv(&trial.join("reference.csv")).unwrap();
-            let run = gonio::analysis::validation::joint_angles_replugged(
-                &up,
-                &fo,
-                options().algorithm,
-                "flexion",
-                0.8,
-                None,
-            )
-            .unwrap();
-            let r0 = reference.iter().find(|r| r.0 >= fo[0][0] + 0.4).map_or(0.0, |r| r.1);
-            let interp = |t: f64| {
+            let up = read_imu_csv(&trial.join("upper.csv")).unwrap_or_else(|e| panic!("{e}"));
+            let fo = read_imu_csv(&trial.join("forearm.csv")).unwrap_or_else(|e| panic!("{e}"));
+            let reference = read_angle_csv(&trial.join("reference.csv")).unwrap_or_else(|e| panic!("{e}"));
+            let run = joint_angles(&up, &fo, options().algorithm, "flexion", 0.8).unwrap_or_else(|e| panic!("{e}"));
+            // The optical reference relative to the still start, between
+            // its samples, leaving out its tracking glitches.
+            let glitch = reference_glitches(&reference);
+            let zero = reference.iter().find(|r| r.0 >= fo[0][0] + 0.4).map_or(0.0, |r| r.1);
+            let at = |t: f64| {
                 let i = reference.partition_point(|r| r.0 < t);
-                let (a, b) = (reference.get(i.checked_sub(1)?)?, reference.get(i)?);
-                Some(a.1 + (t - a.0) / (b.0 - a.0) * (b.1 - a.1) - r0)
+                let (k, a, b) = (i.checked_sub(1)?, reference.get(i.checked_sub(1)?)?, reference.get(i)?);
+                (!glitch[k] && !glitch[i]).then(|| a.1 + (t - a.0) / (b.0 - a.0) * (b.1 - a.1) - zero)
             };
-            let mut line = format!("{}:", trial.display());
-            for sign in [1.0, -1.0] {
-                for ms in (-30..=30).step_by(5) {
-                    let (mut s2, mut n) = (0.0, 0);
-                    for j in run.samples.iter().filter(|j| j.trusted() && j.t > fo[0][0] + 1.0) {
-                        if let Some(tr) = interp(j.t - ms as f64 / 1000.0) {
-                            if (sign * tr - j.angle_deg).abs() < 20.0 {
-                                s2 += (j.angle_deg - sign * tr).powi(2);
-                                n += 1;
-                            }
-                        }
-                    }
-                    line += &format!(" {ms}:{:.2}/{n}", (s2 / n.max(1) as f64).sqrt());
-                }
-                line += " |";
-            }
-            println!("{line}");
+            let scored: Vec<_> = run.samples.iter().filter(|j| j.trusted() && j.t > fo[0][0] + 1.0).collect();
+            // The reference's sign is arbitrary: the one that fits.
+            let line = [1.0, -1.0]
+                .map(|sign| shifted_rmse(&scored, |t| at(t).map(|v| sign * v), -30..=30))
+                .into_iter()
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map_or(String::new(), |l| l.0);
+            println!("{}:{line}", trial.display());
         }
         return;
     }
@@ -509,18 +514,9 @@ fn main() {
             let rec = record(seed, scenario(seed), host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
             let run = gonio::analysis::joint_accuracy::recording_run(&rec, options().algorithm, "flexion")
                 .unwrap_or_else(|e| panic!("{e}"));
-            let mut line = format!("{seed} {:?}:", wide_rate(seed));
-            for ms in (-40..=40).step_by(5) {
-                let (mut s2, mut n) = (0.0, 0);
-                for j in run.samples.iter().filter(|j| j.trusted()) {
-                    if let Some(tr) = gonio::analysis::joint_accuracy::recording_truth(&rec, j.t - ms as f64 / 1000.0) {
-                        s2 += (j.angle_deg - tr).powi(2);
-                        n += 1;
-                    }
-                }
-                line += &format!(" {ms}:{:.2}", (s2 / n.max(1) as f64).sqrt());
-            }
-            println!("{line}");
+            let scored: Vec<_> = run.samples.iter().filter(|j| j.trusted()).collect();
+            let truth = |t| gonio::analysis::joint_accuracy::recording_truth(&rec, t);
+            println!("{seed} {:?}:{}", wide_rate(seed), shifted_rmse(&scored, truth, -40..=40).0);
         }
         return;
     }

@@ -221,14 +221,7 @@ pub fn recording_run_replugged(
     method: &str,
     replug: Option<crate::analysis::validation::Replug>,
 ) -> Result<crate::analysis::validation::JointRun, String> {
-    let rows = |r: &[crate::sim::record::ImuRow]| -> Vec<[f64; 7]> {
-        r.iter()
-            .map(|s| {
-                let (g, a) = (s.gyro.map(f64::from), s.accel.map(f64::from));
-                [s.t, g[0], g[1], g[2], a[0], a[1], a[2]]
-            })
-            .collect()
-    };
+    let rows = |r: &[crate::sim::record::ImuRow]| -> Vec<[f64; 7]> { r.iter().map(|s| s.row()).collect() };
     let rest = (rec.meta.scenario.rest_start_s - 1.0).max(1.0);
     crate::analysis::validation::joint_angles_replugged(
         &rows(&rec.upper),

@@ -483,7 +483,21 @@ pub struct SessionFigures {
 /// The whole analysis of one recording folder (`gonio sim --record` layout).
 /// Its devices' clocks were not synchronised, so the encoder is aligned
 /// within ±0.5 s (and the figures say by how much).
+/// Whether the encoder reads what `method` measures (the elbow's flexion):
+/// else validation against it has nothing to score, and says why.
+fn encoder_reads(method: &str) -> Result<(), String> {
+    if crate::pipeline::FLEXION_METHODS.contains(&method) {
+        return Ok(());
+    }
+    Err(format!(
+        "the encoder reads the elbow's flexion, which the `{method}` angle is not: validate `{}` against it",
+        crate::pipeline::FLEXION_METHODS.join("` or `")
+    ))
+}
+
 pub fn validate_folder(dir: &Path, algorithm: Algorithm, method: &str, rest_s: f64) -> Result<SessionFigures, String> {
+    // Refused before the recording is processed, not after.
+    encoder_reads(method)?;
     let upper = read_imu_csv(&dir.join("upper.csv"))?;
     let forearm = read_imu_csv(&dir.join("forearm.csv"))?;
     let encoder = read_angle_csv(&dir.join("encoder.csv"))?;
@@ -506,12 +520,7 @@ pub fn analyse(
     method: &str,
     time_base: TimeBase,
 ) -> Result<SessionFigures, String> {
-    if !crate::pipeline::FLEXION_METHODS.contains(&method) {
-        return Err(format!(
-            "the encoder reads the elbow's flexion, which the `{method}` angle is not: validate `{}` against it",
-            crate::pipeline::FLEXION_METHODS.join("` or `")
-        ));
-    }
+    encoder_reads(method)?;
     // With no movement there is nothing to score, and nothing to measure a
     // lag on (cross-correlating two flat lines finds any lag at all): say
     // that, not that the streams are misaligned.

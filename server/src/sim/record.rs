@@ -56,6 +56,15 @@ pub struct ImuRow {
     pub accel: [f32; 3],
 }
 
+impl ImuRow {
+    /// `t, gx, gy, gz, ax, ay, az`: a row of an `upper.csv`/`forearm.csv`,
+    /// as `validation::fuse` and `joint_angles` take it.
+    pub fn row(&self) -> [f64; 7] {
+        let (g, a) = (self.gyro.map(f64::from), self.accel.map(f64::from));
+        [self.t, g[0], g[1], g[2], a[0], a[1], a[2]]
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TruthRow {
     pub t: f64,

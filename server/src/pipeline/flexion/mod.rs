@@ -220,6 +220,12 @@ fn least_aligned(axis: &V) -> usize {
     (0..3).min_by(|&i, &j| axis[i].abs().total_cmp(&axis[j].abs())).unwrap_or(0)
 }
 
+/// The fitted axes of both boards in the earth frame, the forearm's turned
+/// by the fitted heading and `correction`: one vector for a rigid hinge.
+fn world_axes(fit: &HingeFit, qu: &Q, qf: &Q, correction: f64) -> (V, V) {
+    (qu * fit.j1, Q::from_axis_angle(&V::z_axis(), fit.delta + correction) * qf * fit.j2)
+}
+
 /// An angle in (−180°, 180°].
 pub fn wrap_deg(a: f64) -> f64 {
     180.0 - (180.0 - a).rem_euclid(360.0)
@@ -268,8 +274,7 @@ impl Flexion {
     /// would bring the forearm's axis onto the upper arm's, weighted by how
     /// horizontal both are (a vertical axis says nothing about heading).
     fn track(&mut self, fit: &HingeFit, qu: &Q, qf: &Q, correction: f64, dt: f64) {
-        let a = qu * fit.j1;
-        let b = Q::from_axis_angle(&V::z_axis(), fit.delta + correction + self.tracked) * qf * fit.j2;
+        let (a, b) = world_axes(fit, qu, qf, correction + self.tracked);
         let (ah, bh) = (V::new(a.x, a.y, 0.0), V::new(b.x, b.y, 0.0));
         let w = ah.norm() * bh.norm();
         if w < 1e-6 {
@@ -531,14 +536,10 @@ impl JointMethod for Flexion {
             self.track(&fit, &u.q, &f.q, correction, dt);
         }
         let correction = correction + self.tracked;
-        let wobble = match self.fit {
-            Some(fit) => {
-                let a = u.q * fit.j1;
-                let b = Q::from_axis_angle(&V::z_axis(), fit.delta + correction) * f.q * fit.j2;
-                self.wobble.update(&a, &b, dt)
-            }
-            None => 0.0,
-        };
+        let wobble = self.fit.map_or(0.0, |fit| {
+            let (a, b) = world_axes(&fit, &u.q, &f.q, correction);
+            self.wobble.update(&a, &b, dt)
+        });
         if self.reference.is_none() {
             self.reference = Some(Reference {
                 qu: u.q,
