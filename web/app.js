@@ -67,7 +67,9 @@ function connect() {
         $("reference-progress").hidden = false;
         $("reference-progress").max = total;
         $("reference-progress").value = total - m.remaining_s;
-        $("guidance").textContent = `Keep the arm still and fully extended… ${Math.ceil(m.remaining_s)} s`;
+        $("guidance").textContent = m.waiting_s === undefined
+          ? `Keep the arm still and fully extended… ${Math.ceil(m.remaining_s)} s`
+          : `The arm moved: waiting for it to be still for a second (at most ${Math.ceil(m.waiting_s)} s more)…`;
         break;
       }
       case "device_fault": showMessage(`${m.port}: ${m.fault}`, true); break;

@@ -39,9 +39,10 @@ $("btn-reference").onclick = async () => {
   $("btn-reference").disabled = true;
   $("guidance").textContent = `Keep the arm still and fully extended… ${seconds} s`;
   referenceUntil = Date.now() + seconds * 1000;
+  const ifMoving = $("reference-if-moving").value;
   try {
-    await post(at("/acquisition/relative-calibration"), { seconds });
-    showMessage("Reference pose set: 0° is the pose just held.");
+    const v = await post(at("/acquisition/relative-calibration"), { seconds, if_moving: ifMoving });
+    showMessage(referenceSaid(v));
   } finally {
     referenceUntil = 0;
     $("btn-reference").disabled = false;
@@ -49,6 +50,19 @@ $("btn-reference").onclick = async () => {
     $("reference-progress").hidden = true;
   }
 };
+
+/// What the therapist is told of an accepted reference pose.
+function referenceSaid(v) {
+  const at = v.pose ? v.pose.at_s : 0;
+  switch (v.pose && v.pose.kind) {
+    case "later_still":
+      return `Reference pose set: the arm moved at first, so 0° is the pose held still ${at.toFixed(0)} s in (the pose it is in now).`;
+    case "functional":
+      return `Reference pose set from the movement: 0° is the pose the arm passed through most slowly, ${at.toFixed(1)} s in (not a still pose${v.encoder_zeroed ? "" : "; the encoder was not zeroed"}).`;
+    default:
+      return "Reference pose set: 0° is the pose just held.";
+  }
+}
 
 /// Starts a recording with the session fields on the page, `over` taking
 /// precedence (the guided assessment's side, movement and protocol); null

@@ -3,7 +3,7 @@
 //! by `gonio::analysis::joint_accuracy` against figures issue 17 sets.
 
 use gonio::analysis::joint_accuracy::{hinge_dir, hinge_trials, score_hinge, score_hinge_part};
-use gonio::analysis::validation::ReferencePose;
+use gonio::pipeline::reference::ReferencePose;
 use gonio_firmware::fusion::Algorithm;
 
 #[test]

@@ -1,7 +1,8 @@
 //! `gonio joint`'s offline path on a recording that starts in motion: the
 //! reference pose is the first still moment later on, not a refusal.
 
-use gonio::analysis::validation::{joint_angles, ReferencePose};
+use gonio::analysis::validation::joint_angles;
+use gonio::pipeline::reference::ReferencePose;
 use gonio::sim::arm::Scenario;
 use gonio::sim::record::{record, HostSetup};
 use gonio_firmware::fusion::Algorithm;

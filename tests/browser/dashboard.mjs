@@ -79,11 +79,14 @@ try {
   // whether the reference pose is set, before and after.
   check((await page.textContent("#reference-state")).startsWith("Reference pose: not set"), "before it the page says the reference pose is not set");
   await page.selectOption("#reference-seconds", "10");
+  // Told to wait if the arm moves; it is still, so the pose is the period's.
+  await page.selectOption("#reference-if-moving", "wait");
   await page.click("#btn-reference");
   await page.waitForFunction(() => /Keep the arm still and fully extended… \d+ s/.test(document.querySelector("#guidance").textContent), null, { timeout: 5000 });
   await page.waitForFunction(() => Number(document.querySelector("#reference-progress").value) > 2, null, { timeout: 8000 });
   await shot(page, "02-relative-calibration", "relative calibration: the 'keep still' countdown and its progress bar");
   await page.waitForFunction(() => document.querySelector("#message").textContent.includes("Reference pose set"), null, { timeout: 20000 });
+  check((await page.textContent("#message")).includes("the pose just held"), "a still period's pose is the one just held, whatever was asked for a moving arm");
   await page.waitForFunction(() => document.querySelector("#reference-state").textContent.startsWith("Reference pose: set"), null, { timeout: 5000 });
   check(true, "the reference pose is set, and the calibration state says so");
 

@@ -332,7 +332,7 @@ fn replug(seeds: &[u64]) {
 /// starts every board's filter in motion.
 fn hinge_moving(dir: &std::path::Path) {
     use gonio::analysis::joint_accuracy::score_hinge_part;
-    use gonio::analysis::validation::ReferencePose;
+    use gonio::pipeline::reference::ReferencePose;
     println!("| recording | rows from – to (s) | reference | samples | RMSE all (°) | RMSE trusted (°) | untrusted | outside ±180° |");
     println!("|---|---|---|---|---|---|---|---|");
     let mut scores = Vec::new();

@@ -87,7 +87,8 @@ async fn main() {
     );
     // The reference pose in the first rest (the encoder is zeroed with it).
     until_phase(&rig, 5.0).await;
-    let r = hub.call(|reply| HubCmd::RelativeCalibration { seconds: 20.0, reply }).await;
+    let if_moving = gonio::pipeline::reference::IfMoving::Refuse;
+    let r = hub.call(|reply| HubCmd::RelativeCalibration { seconds: 20.0, if_moving, reply }).await;
     println!("relative calibration: {r:?}");
     println!();
     println!("| # | uptime (min) | event | lag upper (ms) | lag forearm (ms) | lag encoder (ms) | max between streams (ms) | validation: encoder lag (ms) | validation RMSE (°) | trusted samples |");

@@ -150,8 +150,8 @@ pub fn score_hinge_part(
     algorithm: Algorithm,
     replug: Option<crate::analysis::validation::Replug>,
     keep: std::ops::Range<f64>,
-) -> Result<(Score, crate::analysis::validation::ReferencePose), String> {
-    use crate::analysis::validation::{ReferencePose, FUNCTIONAL_REFERENCE_S, LATER_REFERENCE_S};
+) -> Result<(Score, crate::pipeline::reference::ReferencePose), String> {
+    use crate::pipeline::reference::{ReferencePose, FUNCTIONAL_REFERENCE_S, LATER_REFERENCE_S};
     const REST_S: f64 = 0.8;
     let name = dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let cut = |rows: Vec<[f64; 7]>| -> Vec<[f64; 7]> { rows.into_iter().filter(|r| keep.contains(&r[0])).collect() };

@@ -11,6 +11,7 @@ use std::path::Path;
 use gonio_firmware::fusion::Algorithm;
 use serde::Serialize;
 
+use crate::pipeline::reference::{first_still, quietest, ReferencePose, FUNCTIONAL_REFERENCE_S, LATER_REFERENCE_S};
 use crate::pipeline::{method_by_name, BoardSample, JointSample, Pairer};
 use crate::records::csv::NumericRows;
 use crate::records::store::{Figures, Stream};
@@ -62,30 +63,6 @@ pub struct JointRun {
     pub status: serde_json::Value,
     /// Where the reference pose came from (see [`joint_angles`]).
     pub reference: ReferencePose,
-}
-
-/// The pose a run's angles are measured from.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum ReferencePose {
-    /// The still first seconds, as asked.
-    Start,
-    /// The first still moment later on, `at_s` from the first sample.
-    LaterStill { at_s: f64 },
-    /// No still moment anywhere: the moment the arm moved least, `at_s`
-    /// from the first sample, `turning_deg_s` the joint's rate plus the
-    /// faster board's there, on average. The zero is that pose, not an
-    /// anatomical one.
-    Functional { at_s: f64, turning_deg_s: f64 },
-}
-
-impl ReferencePose {
-    /// When it was taken, s from the first sample.
-    pub fn at_s(&self) -> f64 {
-        match *self {
-            ReferencePose::Start => 0.0,
-            ReferencePose::LaterStill { at_s } | ReferencePose::Functional { at_s, .. } => at_s,
-        }
-    }
 }
 
 impl JointRun {
@@ -184,7 +161,7 @@ pub fn joint_angles_replugged(
                     let refused = |why: String| {
                         format!("reference pose (first {rest_s} s): {e}; no still {LATER_REFERENCE_S} s later on; and {why}")
                     };
-                    let (window, turning) = quietest(&pairs, FUNCTIONAL_REFERENCE_S)
+                    let (window, turning) = quietest(&pairs, FUNCTIONAL_REFERENCE_S, 1.0)
                         .ok_or_else(|| refused(format!("the recording is shorter than {FUNCTIONAL_REFERENCE_S} s")))?;
                     m.set_moving_reference(window).map_err(refused)?;
                     ReferencePose::Functional { at_s: window[0].1.t - t0, turning_deg_s: turning.to_degrees() }
@@ -203,72 +180,6 @@ pub fn joint_angles_replugged(
         })
         .collect();
     Ok(JointRun { samples, status: m.status(), reference })
-}
-
-/// How long a still moment must last to serve as a later reference, s.
-pub const LATER_REFERENCE_S: f64 = 1.0;
-
-/// The first stretch of `seconds` in which both boards are still enough
-/// for a reference pose (see `pipeline::check_still`).
-fn first_still(pairs: &[(BoardSample, BoardSample)], seconds: f64) -> Option<&[(BoardSample, BoardSample)]> {
-    let mut start = 0;
-    while start < pairs.len() {
-        let t_start = pairs[start].1.t;
-        let end = start + pairs[start..].partition_point(|p| p.1.t < t_start + seconds);
-        if end >= pairs.len() {
-            return None;
-        }
-        let window = &pairs[start..end];
-        if window.len() >= 2 && crate::pipeline::check_still(window).is_ok() {
-            return Some(window);
-        }
-        // Step a quarter of the window.
-        start += pairs[start..].partition_point(|p| p.1.t < t_start + seconds / 4.0).max(1);
-    }
-    None
-}
-
-/// How long a functional reference is, s: short, as its pose is moving.
-pub const FUNCTIONAL_REFERENCE_S: f64 = 0.25;
-
-/// The stretch of `seconds` in which the arm moves least, the first second
-/// left out: each board's filter settles there from whatever pose the
-/// recording began in. Least is the joint's own rate (a pose taken while
-/// the joint turns is blurred by as much) plus the faster board's (a
-/// board's filter tilts while it accelerates). On the real hinge
-/// recordings cut to be never still (`joints hinge-moving`, 48 cuts) the
-/// joint's rate alone, the sum, and the sum with the boards' rate twice
-/// gave trusted RMSE 1.69 / 1.61 / 1.64° (worst 3.5 / 3.3 / 3.3°): the
-/// sum, for the reason above, not for the figure. Returns the window and
-/// that rate, rad/s.
-fn quietest(pairs: &[(BoardSample, BoardSample)], seconds: f64) -> Option<(&[(BoardSample, BoardSample)], f64)> {
-    let t0 = pairs.first()?.1.t;
-    let skip = pairs.partition_point(|p| p.1.t < t0 + 1.0);
-    let rest = &pairs[skip..];
-    let pairs = if rest.last().is_some_and(|l| l.1.t - rest[0].1.t >= seconds) { rest } else { pairs };
-    // The joint's rate (the forearm's less the upper arm's, in the
-    // forearm's frame) plus the faster board's.
-    let rate = |(u, f): &(BoardSample, BoardSample)| {
-        (f.gyro - (f.q.inverse() * u.q) * u.gyro).norm() + u.gyro.norm().max(f.gyro.norm())
-    };
-    let mut best: Option<(usize, usize, f64)> = None;
-    let (mut sum, mut end) = (0.0, 0);
-    for start in 0..pairs.len() {
-        // A sliding window: add what enters, below subtract what leaves.
-        while end < pairs.len() && pairs[end].1.t < pairs[start].1.t + seconds {
-            sum += rate(&pairs[end]);
-            end += 1;
-        }
-        if end >= pairs.len() && pairs[end - 1].1.t - pairs[start].1.t < seconds * 0.9 {
-            break;
-        }
-        let turning = sum / (end - start) as f64;
-        if best.is_none_or(|b| turning < b.2) {
-            best = Some((start, end, turning));
-        }
-        sum -= rate(&pairs[start]);
-    }
-    best.filter(|b| b.1 - b.0 >= 2).map(|(a, b, turning)| (&pairs[a..b], turning))
 }
 
 /// Linear interpolation of `series` (sorted by t) at `t`.

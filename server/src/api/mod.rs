@@ -218,19 +218,40 @@ pub fn app(state: AppState, web_dir: Option<PathBuf>) -> Router {
     // Outermost: every answer, the dashboard's files, the guard's refusals
     // and the fallbacks included, carries the headers and passed the Host check.
     router
-        // An answer's head within 30 s, whatever the handler waits for (a
-        // body trickling in, a locked database): then 408. Streams (the
-        // WebSocket, exports) go on after their head.
-        .layer(tower_http::timeout::TimeoutLayer::with_status_code(
-            StatusCode::REQUEST_TIMEOUT,
-            std::time::Duration::from_secs(30),
-        ))
+        .layer(axum::middleware::from_fn(answer_in_time))
         .layer(axum::middleware::from_fn(no_store_for_api))
         .layer(SetResponseHeaderLayer::overriding(header::CONTENT_SECURITY_POLICY, HeaderValue::from_static(CSP)))
         .layer(SetResponseHeaderLayer::overriding(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff")))
         .layer(SetResponseHeaderLayer::overriding(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY")))
         .layer(SetResponseHeaderLayer::overriding(header::REFERRER_POLICY, HeaderValue::from_static("no-referrer")))
         .layer(axum::middleware::from_fn_with_state(state, guard::known_host))
+}
+
+/// How long an answer's head may take, s: then 408.
+const ANSWER_S: u64 = 30;
+/// The same for a calibration or measurement, which lasts as long as asked
+/// (up to 300 s, and a relative calibration's minute of waiting for the arm
+/// to be still): a 30 s relative calibration, the dashboard's default, was
+/// answered 408 at 30 s while the hub took the pose all the same.
+const MEASURING_ANSWER_S: u64 = 300 + crate::pipeline::reference::WAIT_FOR_STILL_S as u64 + ANSWER_S;
+
+/// The routes whose answer comes when a calibration or measurement ends.
+fn measuring(path: &str) -> bool {
+    ["/acquisition/relative-calibration", "/acquisition/frequency", "/devices/gyro-calibration"]
+        .iter()
+        .any(|end| path.starts_with("/api/stations/") && path.ends_with(end))
+}
+
+/// An answer's head in time, whatever the handler waits for (a body
+/// trickling in, a locked database): then 408. Streams (the WebSocket,
+/// exports) go on after their head.
+async fn answer_in_time(req: axum::extract::Request, next: axum::middleware::Next) -> axum::response::Response {
+    use axum::response::IntoResponse;
+    let limit = if measuring(req.uri().path()) { MEASURING_ANSWER_S } else { ANSWER_S };
+    match tokio::time::timeout(std::time::Duration::from_secs(limit), next.run(req)).await {
+        Ok(response) => response,
+        Err(_) => ApiError::new(StatusCode::REQUEST_TIMEOUT, format!("no answer within {limit} s")).into_response(),
+    }
 }
 
 /// A `Content-Length` over the limit is refused before a byte of the body

@@ -16,6 +16,7 @@ use serde_json::{json, Value};
 use super::error::{ApiError, ApiResult, Body, Path};
 use super::AppState;
 use crate::auth::Principal;
+use crate::pipeline::reference::IfMoving;
 use crate::records::store::NewSession;
 use crate::station::{HubCmd, HubHandle};
 
@@ -197,6 +198,20 @@ pub(super) struct SecondsReq {
     seconds: Option<f64>,
 }
 
+/// A relative calibration: still for `seconds` (default 30), and what to
+/// do if the arm moves meanwhile.
+#[derive(serde::Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub(super) struct ReferenceReq {
+    #[schema(minimum = 0.5, maximum = 300.0)]
+    seconds: Option<f64>,
+    /// `refuse` (default): say so, to be repeated; `wait`: take the first
+    /// still second within the next minute; `functional`: take the moment
+    /// the arm moved least (the encoder is then not zeroed).
+    #[serde(default)]
+    if_moving: IfMoving,
+}
+
 fn seconds(r: &SecondsReq, default: f64) -> ApiResult<f64> {
     let s = r.seconds.unwrap_or(default);
     if !(0.5..=300.0).contains(&s) {
@@ -212,10 +227,11 @@ pub(super) async fn frequency(At(st): At, Body(r): Body<SecondsReq>) -> ApiResul
     Ok(Json(v))
 }
 
-#[utoipa::path(post, path = "/stations/{station}/acquisition/relative-calibration", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = SecondsReq, responses((status = 200, description = "Reference offset", body = serde_json::Value), (status = 409, description = "A relative calibration is already running, or a recording is starting", body = super::error::ErrorBody), (status = 422, description = "The arm moved, or no data", body = super::error::ErrorBody)))]
-pub(super) async fn relative_calibration(At(st): At, Body(r): Body<SecondsReq>) -> ApiResult<Json<Value>> {
-    let seconds = seconds(&r, 30.0)?;
-    let v = st.hub.call(|reply| HubCmd::RelativeCalibration { seconds, reply }).await?;
+#[utoipa::path(post, path = "/stations/{station}/acquisition/relative-calibration", params(("station" = u32, Path, description = "The station (GET /api/stations)", minimum = 1)), tag = "acquisition", request_body = ReferenceReq, responses((status = 200, description = "Reference offset, the pose it was taken in (`pose.kind`: `start`, `later_still`, `functional`) and whether the encoder was zeroed in it", body = serde_json::Value), (status = 409, description = "A relative calibration is already running, or a recording is starting", body = super::error::ErrorBody), (status = 422, description = "The arm moved (and no still moment came, or no functional pose could be taken), or no data", body = super::error::ErrorBody)))]
+pub(super) async fn relative_calibration(At(st): At, Body(r): Body<ReferenceReq>) -> ApiResult<Json<Value>> {
+    let seconds = seconds(&SecondsReq { seconds: r.seconds }, 30.0)?;
+    let if_moving = r.if_moving;
+    let v = st.hub.call(|reply| HubCmd::RelativeCalibration { seconds, if_moving, reply }).await?;
     Ok(Json(v))
 }
 

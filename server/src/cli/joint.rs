@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use gonio::analysis::validation::ReferencePose;
+use gonio::pipeline::reference::ReferencePose;
 use gonio_firmware::fusion::Algorithm;
 
 use super::{parse_algorithm, write_stdout};

@@ -14,6 +14,7 @@
 
 pub mod flexion;
 pub mod pronation;
+pub mod reference;
 pub mod stream;
 pub mod sync;
 pub mod total;

@@ -92,6 +92,7 @@ impl Hub {
             }
         }
         self.joints = joints;
+        self.take_waited_reference();
     }
 
     pub(super) fn encoder_sample(&mut self, port: &str, e: EncoderSample, host_s: f64) {

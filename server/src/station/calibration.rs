@@ -9,13 +9,38 @@ use super::error::{HubError, Reply};
 use super::live::Live;
 use super::Hub;
 use crate::device::DeviceState;
-use crate::pipeline::{method_by_name, BoardSample};
+use crate::pipeline::reference::{
+    quietest, still_at_end, IfMoving, ReferencePose, FUNCTIONAL_REFERENCE_S, LATER_REFERENCE_S, WAIT_FOR_STILL_S,
+};
+use crate::pipeline::{check_still, method_by_name, BoardSample};
 
-/// A reference pose being taken: the pairs until `until`.
+/// A reference pose being taken: the pairs from `started` until `until`,
+/// and after it, if the arm moved and the therapist asked to wait, until
+/// the first still moment (at the latest `waiting_until`).
 pub(super) struct Collect {
+    started: f64,
     until: f64,
+    if_moving: IfMoving,
+    /// Waiting for a still moment: until when, and why the period asked
+    /// for was refused.
+    waiting: Option<(f64, String)>,
     pub(super) pairs: Vec<(BoardSample, BoardSample)>,
     reply: Reply<Value>,
+}
+
+impl Collect {
+    pub(super) fn waiting(&self) -> bool {
+        self.waiting.is_some()
+    }
+}
+
+/// An accepted reference: the method's offset, the pose it was taken in,
+/// and whether the arm is in that pose now (so the encoder is zeroed too).
+struct Accepted {
+    offset_deg: f64,
+    pose: ReferencePose,
+    held_now: bool,
+    pairs: Vec<(BoardSample, BoardSample)>,
 }
 
 pub(super) struct FreqMeasure {
@@ -98,7 +123,7 @@ impl Hub {
         if self.calibrating() {
             return Err(HubError::CalibrationRunning { what: "calibration", then: "wait for it to end" });
         }
-        self.reference_pairs.clear();
+        self.reference_pairs = None;
         if let Some(m) = method_by_name(&self.method) {
             self.pipeline.method = m;
         }
@@ -128,7 +153,7 @@ impl Hub {
         self.frequency = Some(FreqMeasure { until: self.clock.now() + seconds, reply });
     }
 
-    pub(super) fn relative_calibration(&mut self, seconds: f64, reply: Reply<Value>) {
+    pub(super) fn relative_calibration(&mut self, seconds: f64, if_moving: IfMoving, reply: Reply<Value>) {
         if self.reference.is_some() {
             let _ = reply.send(Err(HubError::AlreadyRunning { what: "relative calibration" }));
             return;
@@ -140,33 +165,122 @@ impl Hub {
         }
         // The encoder is zeroed in the same pose, once the pose is accepted
         // (see `end_due_calibrations`): a refused one leaves it be.
-        self.reference = Some(Collect { until: self.clock.now() + seconds, pairs: Vec::new(), reply });
+        let now = self.clock.now();
+        self.reference =
+            Some(Collect { started: now, until: now + seconds, if_moving, waiting: None, pairs: Vec::new(), reply });
+    }
+
+    /// While waiting for a still moment, after each new pair: the arm has
+    /// been still for [`LATER_REFERENCE_S`] up to now, so it is in the pose
+    /// now (the encoder is zeroed in it).
+    pub(super) fn take_waited_reference(&mut self) {
+        let Some(c) = self.reference.as_mut().filter(|c| c.waiting()) else { return };
+        let Some(window) = still_at_end(&c.pairs) else { return };
+        let (window, started) = (window.to_vec(), c.started);
+        let result = self.pipeline.method.set_reference(&window).map(|offset_deg| Accepted {
+            offset_deg,
+            pose: ReferencePose::LaterStill { at_s: window[0].1.t - started },
+            held_now: true,
+            pairs: window,
+        });
+        self.end_reference(result.map_err(HubError::Reference));
+    }
+
+    /// The period asked for is over: its pose, or what the therapist said
+    /// to do if the arm moved.
+    fn reference_period_over(&mut self, now: f64) {
+        let Some(c) = self.reference.as_mut() else { return };
+        // (No data at all is refused whatever was asked: waiting or a
+        // functional pose would not bring any.)
+        let moved = if c.pairs.is_empty() { None } else { check_still(&c.pairs).err() };
+        let method = &mut self.pipeline.method;
+        let result = match (moved, c.if_moving) {
+            (Some(why), IfMoving::Wait) => {
+                c.waiting = Some((now + WAIT_FOR_STILL_S, why));
+                return;
+            }
+            (Some(refused), IfMoving::Functional) => {
+                match quietest(&c.pairs, FUNCTIONAL_REFERENCE_S, 0.0) {
+                    Some((window, turning)) => method
+                        .set_moving_reference(window)
+                        .map(|offset_deg| Accepted {
+                            offset_deg,
+                            pose: ReferencePose::Functional {
+                                // From the period's first pair (which may
+                                // predate the request by a link's latency).
+                                at_s: window[0].1.t - c.pairs[0].1.t,
+                                turning_deg_s: turning.to_degrees(),
+                            },
+                            held_now: false,
+                            pairs: window.to_vec(),
+                        })
+                        .map_err(|e| format!("{refused}; and {e}")),
+                    None => Err(format!("{refused}; and too little data for a functional reference")),
+                }
+            }
+            _ => method.set_reference(&c.pairs).map(|offset_deg| Accepted {
+                offset_deg,
+                pose: ReferencePose::Start,
+                held_now: true,
+                pairs: std::mem::take(&mut c.pairs),
+            }),
+        };
+        self.end_reference(result.map_err(HubError::Reference));
+    }
+
+    /// Says how the reference pose ended, and zeroes the encoder in it if
+    /// the arm is in it now.
+    fn end_reference(&mut self, result: Result<Accepted, HubError>) {
+        let Some(c) = self.reference.take() else { return };
+        let result = result.map(|a| {
+            let v = json!({
+                "offset_deg": a.offset_deg,
+                "pairs": a.pairs.len(),
+                "method": self.method,
+                "pose": a.pose,
+                "encoder_zeroed": a.held_now && self.role_device(Role::Encoder).is_some(),
+            });
+            self.publish(Live::Reference { result: &v });
+            // A method chosen later measures from the same pose.
+            self.reference_pairs = Some((a.pairs, a.pose));
+            if let Some(e) = self.role_device(Role::Encoder).filter(|_| a.held_now) {
+                let link = e.link.clone();
+                tokio::spawn(async move {
+                    let _ = link.ack(|seq| Command::Zero { seq }).await;
+                });
+            }
+            v
+        });
+        let _ = c.reply.send(result);
     }
 
     /// Ends the reference pose and the rate measurement when their time is up.
     pub(super) fn end_due_calibrations(&mut self, now: f64) {
-        if self.reference.as_ref().is_some_and(|c| now >= c.until) {
-            let c = self.reference.take().expect("checked");
-            let result = self
-                .pipeline
-                .method
-                .set_reference(&c.pairs)
-                .map(|offset| json!({ "offset_deg": offset, "pairs": c.pairs.len(), "method": self.method }))
-                .map_err(HubError::Reference);
-            if let Ok(v) = &result {
-                self.publish(Live::Reference { result: v });
-                self.reference_pairs = c.pairs.clone();
-                // The arm was still throughout: it is still in the pose now.
-                if let Some(e) = self.role_device(Role::Encoder) {
-                    let link = e.link.clone();
-                    tokio::spawn(async move {
-                        let _ = link.ack(|seq| Command::Zero { seq }).await;
-                    });
+        match self.reference.as_mut() {
+            Some(c) if c.waiting.is_none() && now >= c.until => self.reference_period_over(now),
+            Some(c) => match &c.waiting {
+                Some((deadline, why)) if now >= *deadline => {
+                    let e = format!(
+                        "{why}; and the arm was not still for {LATER_REFERENCE_S} s in the {WAIT_FOR_STILL_S} s waited"
+                    );
+                    self.end_reference(Err(HubError::Reference(e)));
                 }
-            }
-            let _ = c.reply.send(result);
-        } else if let Some(c) = &self.reference {
-            self.publish(Live::ReferenceProgress { remaining_s: (c.until - now).max(0.0), pairs: c.pairs.len() });
+                waiting => {
+                    // Only the last seconds can hold the still moment waited for.
+                    if waiting.is_some() {
+                        let keep_from = c.pairs.last().map_or(0.0, |p| p.1.t) - 2.0 * LATER_REFERENCE_S;
+                        let old = c.pairs.partition_point(|p| p.1.t < keep_from);
+                        c.pairs.drain(..old);
+                    }
+                    let (remaining_s, waiting_s) = match waiting {
+                        Some((deadline, _)) => (0.0, Some((deadline - now).max(0.0))),
+                        None => ((c.until - now).max(0.0), None),
+                    };
+                    let pairs = c.pairs.len();
+                    self.publish(Live::ReferenceProgress { remaining_s, pairs, waiting_s });
+                }
+            },
+            None => {}
         }
         if self.frequency.as_ref().is_some_and(|f| now >= f.until) {
             let f = self.frequency.take().expect("checked");

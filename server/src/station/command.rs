@@ -10,6 +10,7 @@ use super::error::{HubError, Reply};
 use super::Hub;
 use crate::device::link::Link;
 use crate::pipeline::method_by_name;
+use crate::pipeline::reference::{IfMoving, ReferencePose};
 use crate::records::recorder::Finished;
 use crate::records::store::{NewSession, StoreError};
 
@@ -47,6 +48,7 @@ pub enum HubCmd {
     },
     RelativeCalibration {
         seconds: f64,
+        if_moving: IfMoving,
         reply: Reply<Value>,
     },
     StartRecording {
@@ -101,7 +103,9 @@ impl Hub {
                 let _ = reply.send(self.reset_calibration());
             }
             HubCmd::MeasureFrequency { seconds, reply } => self.measure_frequency(seconds, reply),
-            HubCmd::RelativeCalibration { seconds, reply } => self.relative_calibration(seconds, reply),
+            HubCmd::RelativeCalibration { seconds, if_moving, reply } => {
+                self.relative_calibration(seconds, if_moving, reply)
+            }
             HubCmd::StartRecording { session, reply } => self.start_recording(session, reply),
             HubCmd::SessionCreated { created, session, reply } => self.session_created(created, *session, reply),
             HubCmd::StopRecording { reply } => {
@@ -149,8 +153,12 @@ impl Hub {
         let Some(mut m) = method_by_name(&method) else {
             return Err(HubError::UnknownMethod { method, known: crate::pipeline::METHODS.join(", ") });
         };
-        if !self.reference_pairs.is_empty() {
-            let _ = m.set_reference(&self.reference_pairs);
+        // A method that cannot take a functional pose is left without one
+        // (untrusted until a still reference), as it would have refused it.
+        match &self.reference_pairs {
+            Some((pairs, ReferencePose::Functional { .. })) => drop(m.set_moving_reference(pairs)),
+            Some((pairs, _)) => drop(m.set_reference(pairs)),
+            None => {}
         }
         self.pipeline.method = m;
         self.method = method;

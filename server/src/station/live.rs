@@ -27,31 +27,22 @@ pub enum Live<'a> {
         exercise: Option<ExerciseNow<'a>>,
     },
     /// The encoder's angle.
-    Encoder {
-        t: f64,
-        angle_deg: f64,
-    },
+    Encoder { t: f64, angle_deg: f64 },
     /// The station's status (every 0.5 s, and first on connecting).
-    Status {
-        status: &'a Snapshot,
-    },
+    Status { status: &'a Snapshot },
     /// A recording started or stopped.
-    Recording {
-        state: RecordingState,
-        session_id: i64,
-    },
+    Recording { state: RecordingState, session_id: i64 },
     /// A device's fault (also kept on the session being recorded).
-    DeviceFault {
-        port: &'a str,
-        fault: &'a str,
-    },
+    DeviceFault { port: &'a str, fault: &'a str },
     /// A reference pose was accepted.
-    Reference {
-        result: &'a Value,
-    },
+    Reference { result: &'a Value },
     ReferenceProgress {
         remaining_s: f64,
         pairs: usize,
+        /// The arm moved during the period asked for, and the calibration
+        /// waits for a still moment: for this much longer at most, s.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        waiting_s: Option<f64>,
     },
     /// A whole repetition found in the recording, as the session's
     /// assessment will find it.
@@ -64,9 +55,7 @@ pub enum Live<'a> {
         repetition: &'a Repetition,
     },
     /// This client fell behind and `missed` messages were skipped for it.
-    Lagged {
-        missed: u64,
-    },
+    Lagged { missed: u64 },
     /// The client's login ended.
     LoggedOut,
 }

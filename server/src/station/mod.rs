@@ -111,9 +111,9 @@ pub(crate) struct Hub {
     pipeline: Pipeline,
     method: String,
     reference: Option<calibration::Collect>,
-    /// The pairs of the last accepted reference pose: a method chosen
-    /// afterwards starts from the same pose.
-    reference_pairs: Vec<(BoardSample, BoardSample)>,
+    /// The pairs of the last accepted reference pose and how it was taken:
+    /// a method chosen afterwards starts from the same pose.
+    reference_pairs: Option<(Vec<(BoardSample, BoardSample)>, crate::pipeline::reference::ReferencePose)>,
     frequency: Option<calibration::FreqMeasure>,
     /// A session being created for Start (the database answers to a task,
     /// not to the hub): Start and calibrations wait for it.
@@ -143,7 +143,7 @@ pub fn start(store: Store, setup: BoardSetup, clock: Clock) -> HubHandle {
         pipeline: Pipeline::new(method_by_name("flexion").expect("flexion exists")),
         method: "flexion".into(),
         reference: None,
-        reference_pairs: Vec::new(),
+        reference_pairs: None,
         frequency: None,
         starting: false,
         recording: None,
