@@ -156,3 +156,27 @@ fn the_skin_s_wobble_widens_the_uncertainty_and_only_the_skin_s() {
         );
     }
 }
+
+/// Two simulated walks (`joints walking-tune`, seeds 4 and 23): the arm
+/// hanging and swinging about the flexion axis itself, which stays
+/// horizontal, so the axis fit reads the forearm half a turn about the
+/// vertical as well as right — the upper arm's swing then counted twice,
+/// and the angle was trusted 28° and 61° off. Where the fit cannot choose,
+/// the boards' accelerations do (`flexion::axes`).
+#[test]
+fn an_arm_swinging_while_walking_is_not_read_half_a_turn_round() {
+    use gonio::sim::arm::{walking_scenario, wide_rate};
+    for seed in [4, 23] {
+        let rate = wide_rate(seed);
+        let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
+        let rec = record(seed, walking_scenario(seed), host).unwrap();
+        let s = gonio::analysis::joint_accuracy::score_walking("walk", &rec, Algorithm::Gonio).unwrap();
+        let trusted = s.rmse_trusted_deg.expect("some trusted values");
+        assert!(
+            trusted < 2.0,
+            "seed {seed}: RMSE trusted {trusted:.2}° ({:.0} % untrusted)",
+            100.0 * s.untrusted_share
+        );
+        assert!(s.within_2u.is_some_and(|w| w > 0.75), "seed {seed}: {:?} within 2u", s.within_2u);
+    }
+}

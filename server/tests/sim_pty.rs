@@ -105,8 +105,15 @@ async fn virtual_boards_stream_in_real_time_and_survive_faults() {
 
     // A stalled device goes silent.
     rig.forearm.set_faults(LineFaults { stalled: true, ..LineFaults::default() });
-    tokio::time::sleep(Duration::from_millis(100)).await;
-    let _ = listen(&mut port, 0.2).await;
+    // What was on the line when it stalled still arrives, and on a loaded
+    // machine late (a CI run once got 20 samples after a fixed 0.3 s
+    // drain): drain until the line has been quiet for 0.2 s (at most 6 s; a
+    // device that never stalls fails below).
+    for _ in 0..30 {
+        if listen(&mut port, 0.2).await.0.is_empty() {
+            break;
+        }
+    }
     let (r, _, _) = listen(&mut port, 1.0).await;
     assert!(r.is_empty(), "stalled, yet sent {r:?}");
     rig.forearm.set_faults(LineFaults::default());

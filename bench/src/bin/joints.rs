@@ -9,7 +9,8 @@
 //! session 7 and seen before a last change; `holdout-e`, seeds 500 001…,
 //! run once on session 7's final build; `holdout-f`, seeds 700 001…, run
 //! once on session 13's build and once on session 14's, which added the
-//! skin's wobble).
+//! skin's wobble; `holdout-g`, seeds 1 000 001…, run once on session 15's
+//! final build).
 //!
 //! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
 //! (default: every part, N = 40 sessions per split; `total-tune`,
@@ -34,6 +35,12 @@
 //! they are never still (rows from 1.5–30 s to 2 or 15 s before the end)
 //! and scores each from its functional reference (`validation::joint_angles`).
 //!
+//! `… -- walking-tune [N]` and `… -- walking-holdout [N]` score `flexion` on
+//! simulated arm swing while walking (`gonio::sim::arm::walking_scenario`:
+//! never still, measured from a functional reference, the sign that fits;
+//! seeds 1…N, looked at while developing; seeds 800 001…, run to report);
+//! `… -- walking-trace SEED` prints one.
+//!
 //! `… -- pronation-tune [N]` and `… -- pronation-holdout [N]` score the
 //! `pronation` method on simulated pronation–supination tests
 //! (`gonio::sim::arm::pronation_scenario`: seeds 1…N, looked at while
@@ -50,7 +57,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 
 use gonio::analysis::joint_accuracy::{
-    hinge_dir, hinge_trials, mean_worst, score_hinge, score_pronation, score_recording, Score,
+    hinge_dir, hinge_trials, mean_worst, score_hinge, score_pronation, score_recording, score_walking, Score,
 };
 use gonio::sim::arm::{wide_rate, wide_scenario};
 use gonio::sim::record::{record, HostSetup};
@@ -128,12 +135,15 @@ enum Kind {
     Flexion,
     /// Pronation–supination tests (`pronation_scenario`).
     Pronation,
+    /// Arm swing while walking (`walking_scenario`).
+    Walking,
 }
 
 fn scenario_of(kind: Kind, seed: u64) -> gonio::sim::arm::Scenario {
     let mut sc = match kind {
         Kind::Flexion => wide_scenario(seed),
         Kind::Pronation => gonio::sim::arm::pronation_scenario(seed),
+        Kind::Walking => gonio::sim::arm::walking_scenario(seed),
     };
     if let Some(s) = options().soft_tissue {
         sc.soft_tissue_scale = s;
@@ -157,7 +167,11 @@ fn trace(kind: Kind, seed: u64, method: &str) {
     let rec = record(seed, sc, host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
     let run = gonio::analysis::joint_accuracy::recording_run(&rec, options().algorithm, method)
         .unwrap_or_else(|e| panic!("{e}"));
-    if kind == Kind::Pronation {
+    if kind == Kind::Walking {
+        let truth = gonio::analysis::joint_accuracy::walking_truth(&rec, &run).unwrap_or_else(|e| panic!("{e}"));
+        print_trace_with(&truth, run.samples.iter(), 0.5);
+        println!("reference: {:?}", run.reference);
+    } else if kind == Kind::Pronation {
         let truth = gonio::analysis::joint_accuracy::pronation_truth(&rec, run.status["zero_at_s"].as_f64());
         print_trace_with(&truth, run.samples.iter(), 0.5);
     } else {
@@ -230,6 +244,7 @@ fn split_of(kind: Kind, label: &str, first_seed: u64, n: usize, method: &str) {
                         let r = record(seed, sc, host).and_then(|rec| match kind {
                             Kind::Flexion => score_recording(&name, &rec, options().algorithm, method),
                             Kind::Pronation => score_pronation(&name, &rec, options().algorithm),
+                            Kind::Walking => score_walking(&name, &rec, options().algorithm),
                         });
                         eprintln!("{label}: {} of {n} done", i + 1);
                         out.push((i, r));
@@ -535,6 +550,17 @@ fn main() {
         return replug(if seeds.is_empty() { &[0] } else { &seeds });
     }
     let n: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(40);
+    if part == "walking-tune" {
+        return split_of(Kind::Walking, "walking-tune", 1, n, "flexion");
+    }
+    // Never looked at before it was run to report (see docs/accuracy.md).
+    if part == "walking-holdout" {
+        return split_of(Kind::Walking, "walking-holdout", 800_001, n, "flexion");
+    }
+    if part == "walking-trace" {
+        let seed = args.get(1).and_then(|a| a.parse().ok()).expect("walking-trace SEED");
+        return trace(Kind::Walking, seed, "flexion");
+    }
     if part == "pronation-tune" {
         return split_of(Kind::Pronation, "pronation-tune", 1, n, "pronation");
     }
@@ -588,5 +614,8 @@ fn main() {
     }
     if part == "all" || part == "holdout-f" {
         split("holdout-f", 700_001, n, method);
+    }
+    if part == "all" || part == "holdout-g" {
+        split("holdout-g", 1_000_001, n, method);
     }
 }

@@ -279,6 +279,49 @@ pub fn score_recording(
     Ok(s)
 }
 
+/// A simulated walk ([`crate::sim::arm::Walking`]) scored against its truth
+/// from its first sample (see [`walking_truth`]).
+pub fn score_walking(name: &str, rec: &crate::sim::record::Recording, algorithm: Algorithm) -> Result<Score, String> {
+    let run = recording_run(rec, algorithm, "flexion").map_err(|e| format!("{name}: {e}"))?;
+    let t0 = run.samples.first().ok_or_else(|| format!("{name}: no joint angles"))?.t;
+    let truth = walking_truth(rec, &run).map_err(|e| format!("{name}: {e}"))?;
+    // Measured from a pose in mid-swing, the angle's sign is the first
+    // movement's from there (`flexion`), not anatomy's: the sign that fits,
+    // as on the hinge.
+    let plus = score(name, &run.samples, &truth, t0, 0)?;
+    let minus = score(name, &run.samples, |t| truth(t).map(|v| -v), t0, 0)?;
+    Ok(if plus.rmse_all_deg <= minus.rmse_all_deg { plus } else { minus })
+}
+
+/// A walk's true flexion at `t`: never still, it is measured from a
+/// functional reference, so relative to the truth's mean over the very
+/// window the method took as its zero (as [`score_hinge_part`] does with
+/// the optical reference).
+pub fn walking_truth<'a>(
+    rec: &'a crate::sim::record::Recording,
+    run: &crate::analysis::validation::JointRun,
+) -> Result<impl Fn(f64) -> Option<f64> + 'a, String> {
+    use crate::pipeline::reference::{ReferencePose, FUNCTIONAL_REFERENCE_S, LATER_REFERENCE_S};
+    let t0 = run.samples.first().ok_or("no joint angles")?.t;
+    let (from, span) = match run.reference {
+        ReferencePose::Start => (t0, (rec.meta.scenario.rest_start_s - 1.0).max(1.0)),
+        ReferencePose::LaterStill { at_s } => (t0 + at_s, LATER_REFERENCE_S),
+        ReferencePose::Functional { at_s, .. } => (t0 + at_s, FUNCTIONAL_REFERENCE_S),
+    };
+    let window: Vec<f64> =
+        rec.truth.iter().filter(|r| r.t >= from && r.t < from + span).map(|r| r.flexion_deg).collect();
+    if window.is_empty() {
+        return Err(format!("no truth in the reference pose's {span} s from {from:.2} s"));
+    }
+    let zero = window.iter().sum::<f64>() / window.len() as f64;
+    Ok(move |t: f64| {
+        let i = rec.truth.partition_point(|r| r.t < t);
+        let (a, b) = (rec.truth.get(i.checked_sub(1)?)?, rec.truth.get(i)?);
+        let s = (t - a.t) / (b.t - a.t).max(1e-9);
+        Some(a.flexion_deg + s * (b.flexion_deg - a.flexion_deg) - zero)
+    })
+}
+
 /// The true pronation relative to the pose the `pronation` method took as
 /// its zero (`zero_at_s`; the subject's thumb-up pose when it found none),
 /// at `t`, inside the test's blocks only.

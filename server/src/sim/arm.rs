@@ -80,7 +80,38 @@ pub struct Scenario {
     /// The forearm board sits on the back of the hand.
     #[serde(default)]
     pub pronation_test: bool,
+    /// Arm swing while walking instead of any protocol ([`Walking`]): the
+    /// recording starts in motion and is never still.
+    #[serde(default)]
+    pub walking: Option<Walking>,
 }
+
+/// Arm swing while walking (issue 17 met real recordings of it: 6–14 s,
+/// 200 Hz, starting in motion, never still). The upper arm hanging at the
+/// side swings about the shoulder, the elbow flexes and extends with it a
+/// little behind, and the body bounces twice a stride and sways once.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Walking {
+    /// Strides per second (the arm forward and back once).
+    pub stride_hz: f64,
+    /// The upper arm's swing about the shoulder, degrees either side.
+    pub shoulder_swing_deg: f64,
+    /// The elbow's flexion above the rest pose it swings about, and its
+    /// swing either side, degrees.
+    pub elbow_mean_deg: f64,
+    pub elbow_swing_deg: f64,
+    /// How far the elbow's swing lags the shoulder's, rad.
+    pub elbow_lag_rad: f64,
+    /// The body's vertical bounce, m.
+    pub bounce_m: f64,
+    /// Walking recorded after Start, s.
+    pub duration_s: f64,
+}
+
+/// The walk begins this long before Start (after the boards' gyroscope
+/// calibration, in the still preparation), fading in over a second: the
+/// recording starts in full swing.
+pub const WALK_LEAD_S: f64 = 1.2;
 
 /// The widened cohort (issue 17): every parameter drawn per session over a
 /// wide range, so that the joint-angle method meets what it was not tuned
@@ -107,6 +138,40 @@ pub fn wide_scenario(seed: u64) -> Scenario {
         carrying_deg: Some(r.range(0.0, 25.0)),
         free_movement: r.range(0.0, 1.0) < 0.5,
         pronation_test: false,
+        walking: None,
+    }
+}
+
+/// Arm swing while walking drawn widely: 0.7–1.1 strides/s, the shoulder
+/// swinging 8–30° and the elbow 4–15° either side of 5–40° above its rest,
+/// 6–14 s, any mounting of the boards, carrying angle 0–25°, soft tissue
+/// and drift ×0–3; the rate by [`wide_rate`].
+pub fn walking_scenario(seed: u64) -> Scenario {
+    let mut r = Rng::new(seed).fork(23);
+    Scenario {
+        placement: if r.range(0.0, 1.0) < 0.5 { Placement::P1 } else { Placement::P2 },
+        mounting: if r.range(0.0, 1.0) < 0.3 { Mounting::Protocol } else { Mounting::Free },
+        inclination_deg: 0.0,
+        plane: Plane::Sagittal,
+        reps: 0,
+        velocities_dps: Vec::new(),
+        rest_start_s: 0.0,
+        rest_after_block_s: 0.0,
+        soft_tissue_scale: r.range(0.0, 3.0),
+        gyro_drift_scale: r.range(0.0, 3.0),
+        elevation_plane_deg: None,
+        carrying_deg: Some(r.range(0.0, 25.0)),
+        free_movement: false,
+        pronation_test: false,
+        walking: Some(Walking {
+            stride_hz: r.range(0.7, 1.1),
+            shoulder_swing_deg: r.range(8.0, 30.0),
+            elbow_mean_deg: r.range(5.0, 40.0),
+            elbow_swing_deg: r.range(4.0, 15.0),
+            elbow_lag_rad: r.range(0.0, 1.0),
+            bounce_m: r.range(0.01, 0.04),
+            duration_s: r.range(6.0, 14.0),
+        }),
     }
 }
 
@@ -133,6 +198,7 @@ pub fn pronation_scenario(seed: u64) -> Scenario {
         carrying_deg: Some(r.range(0.0, 25.0)),
         free_movement: r.range(0.0, 1.0) < 0.5,
         pronation_test: true,
+        walking: None,
     }
 }
 
@@ -180,6 +246,7 @@ impl Default for Scenario {
             carrying_deg: None,
             free_movement: false,
             pronation_test: false,
+            walking: None,
         }
     }
 }
@@ -313,6 +380,12 @@ pub struct PronationTest {
 
 fn axis_angle(axis: V, deg: f64) -> Q {
     UnitQuaternion::from_scaled_axis(axis.normalize() * deg.to_radians())
+}
+
+/// How far into its swing a walk is at `t` (0 before [`WALK_LEAD_S`]
+/// ahead of Start, 1 a second later).
+fn walk_fade(t: f64) -> f64 {
+    min_jerk(t + WALK_LEAD_S)
 }
 
 /// Minimum-jerk rise from 0 to 1 over s ∈ [0, 1].
@@ -449,7 +522,14 @@ impl Arm {
             p.lower_to_s = t;
             t += 2.0;
         }
-        let duration_s = t;
+        let mut duration_s = t;
+        if let Some(w) = &scenario.walking {
+            // One block, the whole walk: its effort drives soft tissue and
+            // the shoulder's wander (the mean |θ̇| of a sine is 4·A·f).
+            duration_s = w.duration_s;
+            let velocity_dps = 4.0 * w.elbow_swing_deg * w.stride_hz;
+            blocks = vec![Block { velocity_dps, start_s: -WALK_LEAD_S, end_s: w.duration_s }];
+        }
         let (mut offset, mut skin_pronation) = (offset, skin_pronation);
         if pronation_test.is_some() {
             // On the back of the hand, which turns with the radius; the
@@ -484,6 +564,11 @@ impl Arm {
             return self.test_flexion(p, t);
         }
         let rest = self.subject.rest_flexion_deg;
+        if let Some(w) = &self.scenario.walking {
+            let phase = std::f64::consts::TAU * w.stride_hz * t - w.elbow_lag_rad;
+            let theta = rest + walk_fade(t) * (w.elbow_mean_deg + w.elbow_swing_deg * phase.sin());
+            return (theta, 0.6 * self.effort(t));
+        }
         let i = self.reps.partition_point(|r| r.end_s <= t);
         let (theta, up) = match self.reps.get(i) {
             Some(r) if t >= r.start_s => {
@@ -577,8 +662,13 @@ impl Arm {
         let amp = self.subject.wander_deg * (0.02 + activity);
         let w = V::new(self.wander[0].at(t), self.wander[1].at(t), self.wander[2].at(t)) * amp
             + V::new(self.tremor[0].at(t), self.tremor[1].at(t), self.tremor[2].at(t)) * 0.01;
-        // The shoulder extends a little as the elbow flexes.
-        let co = V::new(0.0, -1.0, 0.0) * (-4.0 * rel_flex);
+        // The shoulder extends a little as the elbow flexes; walking, it
+        // swings the arm forward and back.
+        let swing = self
+            .scenario
+            .walking
+            .map_or(0.0, |w| walk_fade(t) * w.shoulder_swing_deg * (std::f64::consts::TAU * w.stride_hz * t).sin());
+        let co = V::new(0.0, -1.0, 0.0) * (swing - 4.0 * rel_flex);
         self.incline * UnitQuaternion::from_scaled_axis((w + co) * std::f64::consts::PI / 180.0) * hanging
     }
 
@@ -622,7 +712,14 @@ impl Arm {
         // but in a pronation test.
         let wrist = UnitQuaternion::from_scaled_axis(wrist * std::f64::consts::PI / 180.0);
         let forearm_sensor = q_f * skin * wrist * self.sta(1, t, activity) * self.mount[1];
+        let stride = self.scenario.walking.map_or(V::zeros(), |w| {
+            // Up twice a stride, sideways once (the body's forward speed is
+            // steady: no force).
+            let a = std::f64::consts::TAU * w.stride_hz * t;
+            V::new(0.0, 0.3 * w.bounce_m * a.sin(), w.bounce_m * (2.0 * a).sin()) * walk_fade(t)
+        });
         let shoulder = V::new(0.0, 0.0, 1.3)
+            + stride
             + V::new(self.wander[1].at(t), self.wander[2].at(t), self.wander[0].at(t)) * 0.003 * (0.02 + activity);
         let elbow_pos = shoulder + q_u * V::new(0.0, -self.subject.upper_arm_m, 0.0);
         let upper_pos = shoulder + q_u * self.offset[0];

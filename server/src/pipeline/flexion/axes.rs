@@ -18,6 +18,19 @@
 //! (and the flexion angle is the same for all of them); with the axis
 //! vertical (arm abducted 90°) none is better. A weak prior keeps δ where it
 //! was then, and the reference pose absorbs it.
+//!
+//! With the axis horizontal throughout (an arm hanging and swinging while
+//! walking), δ and δ + 180° with j2 reversed fit exactly alike: turning the
+//! forearm half a turn about the vertical reverses a horizontal axis. The
+//! two readings are both rigid hinges, consistent with every gyroscope and
+//! gravity, but the wrong one has the segments turning against each other:
+//! the upper arm's swing counted twice into the angle (a ±14° elbow swing
+//! read as ±70°, trusted, on the walks of `joints walking-tune`). What
+//! tells them apart is where the boards go: both ride one arm, so their
+//! accelerations across the vertical point the same way (the upper arm
+//! swings the forearm with it); the wrong reading turns the forearm's
+//! backwards. Where the fit cannot choose, the accelerations do
+//! ([`HingeSums::add`], [`TIE`]).
 
 use nalgebra::Matrix3;
 
@@ -32,7 +45,34 @@ pub struct HingeSums {
     c: Matrix3<f64>,
     /// Σ weights (the effective number of samples).
     w: f64,
+    /// Σ p·q and Σ (p × q)·z of the boards' horizontal specific forces in
+    /// the earth frame (p the upper board's, q the forearm's before its
+    /// heading is turned), m²/s⁴: their agreement at a heading δ is
+    /// cos δ·Σp·q − sin δ·Σ(p × q)·z.
+    #[serde(default)]
+    acc_dot: f64,
+    #[serde(default)]
+    acc_cross: f64,
+    /// Σ|p|² and Σ|q|².
+    #[serde(default)]
+    acc_uu: f64,
+    #[serde(default)]
+    acc_ff: f64,
 }
+
+/// Two headings whose fits score within this of each other (σ₁/N) are one
+/// fit twice, over: the boards' accelerations choose between them ...
+pub const TIE: f64 = 0.01;
+/// ... where the upper arm swings the forearm with it: the upper board's
+/// horizontal acceleration at least this share of the forearm board's
+/// (RMS). Where the upper arm is nearly still (a seated protocol) the two
+/// readings give nearly the same angle, and the upper board's little
+/// motion — the shoulder easing back as the elbow flexes — points against
+/// the forearm's, so it says nothing of the heading.
+pub const SWING_SHARE: f64 = 0.1;
+/// ... and their accelerations clearly together at the heading chosen
+/// (correlation): a shoulder's random wander is neither.
+pub const TOGETHER: f64 = 0.7;
 
 /// One fit of the axes.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -66,8 +106,16 @@ fn wrap(a: f64) -> f64 {
 
 impl HingeSums {
     /// Adds one sample (orientations sensor → earth; the forearm's already
-    /// corrected for the heading drift measured at rest).
-    pub fn add(&mut self, qu: &Q, qf: &Q, forget: f64) {
+    /// corrected for the heading drift measured at rest; specific forces in
+    /// the sensor frames, m/s²).
+    pub fn add(&mut self, qu: &Q, qf: &Q, (au, af): (&V, &V), forget: f64) {
+        // Gravity is vertical: the horizontal parts are the movement's own
+        // (and a tilt error's share of gravity).
+        let (p, q) = (qu * au, qf * af);
+        self.acc_dot = self.acc_dot * forget + p.x * q.x + p.y * q.y;
+        self.acc_cross = self.acc_cross * forget + p.x * q.y - p.y * q.x;
+        self.acc_uu = self.acc_uu * forget + p.x * p.x + p.y * p.y;
+        self.acc_ff = self.acc_ff * forget + q.x * q.x + q.y * q.y;
         let ru = qu.to_rotation_matrix().into_inner();
         let rf = qf.to_rotation_matrix().into_inner();
         let zz = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0);
@@ -140,7 +188,18 @@ impl HingeSums {
                 f2 = self.score(x2, prior, pull);
             }
         }
-        let delta = wrap(0.5 * (lo + hi));
+        let mut delta = wrap(0.5 * (lo + hi));
+        // The same fit half a turn on (see the module's comment): where
+        // it scores as well, the heading at which the boards accelerate
+        // together.
+        let flipped = wrap(delta + std::f64::consts::PI);
+        let raw = |d: f64| self.svd(d).0[0] / self.w;
+        let together = |d: f64| d.cos() * self.acc_dot - d.sin() * self.acc_cross;
+        let swinging = self.acc_uu >= SWING_SHARE * SWING_SHARE * self.acc_ff;
+        let agreement = together(flipped) / (self.acc_uu * self.acc_ff).sqrt().max(1e-9);
+        if swinging && raw(flipped) > raw(delta) - TIE && agreement > TOGETHER {
+            delta = flipped;
+        }
         let (s, j1, j2) = self.svd(delta);
         let e = 0.02;
         let f = |d: f64| self.svd(d).0[0] / self.w;
@@ -178,7 +237,7 @@ mod tests {
             let forearm_seg = w * rot(axis_e, theta);
             let qu = upper_seg * mu;
             let qf = rot(V::z(), -delta_deg) * forearm_seg * mf;
-            s.add(&qu, &qf, 1.0);
+            s.add(&qu, &qf, (&V::zeros(), &V::zeros()), 1.0);
         }
         s
     }
@@ -201,6 +260,34 @@ mod tests {
     }
 
     #[test]
+    fn an_arm_swinging_about_the_hinge_itself_is_read_with_the_boards_accelerating_together() {
+        // Walking: the upper arm swings ±25° about the flexion axis (kept
+        // horizontal throughout), the elbow ±10° with it; both boards are
+        // carried forward and back together (3 m/s² along the swing).
+        let axis = V::new(0.0, -1.0, 0.0);
+        let forward = V::x();
+        let (mu, mf) = (rot(V::new(0.3, -1.0, 0.5), 130.0), rot(V::new(-0.7, 0.2, 1.0), 75.0));
+        for delta_deg in [40.0, -100.0, 170.0] {
+            let mut s = HingeSums::default();
+            for k in 0..600 {
+                let t = k as f64 * 0.01;
+                let upper_seg = rot(axis, 25.0 * (t * 5.7).sin());
+                let forearm_seg = upper_seg * rot(axis, 30.0 + 10.0 * (t * 5.7 - 0.3).sin());
+                let a_world = forward * (3.0 * (t * 5.7).sin()) + V::new(0.0, 0.0, 9.81);
+                let (qu, qf) = (upper_seg * mu, rot(V::z(), -delta_deg) * forearm_seg * mf);
+                let (au, af) = ((upper_seg * mu).inverse() * a_world, (forearm_seg * mf).inverse() * a_world);
+                s.add(&qu, &qf, (&au, &af), 1.0);
+            }
+            let fit = s.fit(0.0, 1e-6).unwrap();
+            // Half a turn off, j2 reversed, would fit the orientations as
+            // well and count the upper arm's swing twice.
+            assert!(wrap(fit.delta - delta_deg.to_radians()).abs() < 0.01, "{delta_deg}: {}", fit.delta.to_degrees());
+            let sign = fit.j1.dot(&(mu.inverse() * axis)).signum();
+            assert!((fit.j2 * sign - mf.inverse() * axis).norm() < 1e-2, "{delta_deg}: {fit:?}");
+        }
+    }
+
+    #[test]
     fn a_vertical_axis_leaves_the_heading_at_its_prior() {
         let s = hinge_sums(V::z(), rot(V::x(), 20.0), rot(V::y(), -35.0), 25.0, false);
         let fit = s.fit(0.3, 1e-6).unwrap();
@@ -216,7 +303,7 @@ mod tests {
     fn no_movement_does_not_single_out_an_axis() {
         let mut s = HingeSums::default();
         for _ in 0..500 {
-            s.add(&rot(V::x(), 10.0), &rot(V::y(), 50.0), 1.0);
+            s.add(&rot(V::x(), 10.0), &rot(V::y(), 50.0), (&V::zeros(), &V::zeros()), 1.0);
         }
         assert!(s.fit(0.0, 1e-6).unwrap().gap < 1e-9);
         assert!(HingeSums::default().fit(0.0, 0.01).is_none());

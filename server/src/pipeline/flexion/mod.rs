@@ -560,7 +560,7 @@ impl JointMethod for Flexion {
         let mut refitted = false;
         if moving {
             let qf = Q::from_axis_angle(&V::z_axis(), correction) * f.q;
-            self.sums.add(&u.q, &qf, (-dt / FORGET_S).exp());
+            self.sums.add(&u.q, &qf, (&u.accel, &f.accel), (-dt / FORGET_S).exp());
             self.moving_s += dt;
             self.since_fit_s += dt;
             let every = if self.converged_after_s.is_some() { REFIT_S } else { REFIT_S / 4.0 };
