@@ -46,7 +46,7 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
     let (st, v) = call(&s, "POST", "/api/stations/1/acquisition/frequency", Some(json!({ "seconds": 2 }))).await;
     assert_eq!(st, StatusCode::OK, "{v}");
     for b in v["boards"].as_array().unwrap() {
-        let r = b["rate_hz"].as_f64().unwrap();
+        let r = b["rate_hz"].as_f64().unwrap_or_else(|| panic!("{v}"));
         assert!((r / 104.0 - 1.0).abs() < 0.016, "{b}");
     }
 
@@ -132,6 +132,34 @@ async fn a_whole_session_over_real_ports_and_a_real_websocket() {
     .await
     .unwrap();
     assert_eq!(other.len(), live.len());
+    drop(rig);
+}
+
+/// A board whose gyroscopes are calibrated while the rate is measured
+/// restarts its clock within the window: its rate is measured from the
+/// restart on, not lost (before, the span across the restart was negative
+/// and the board's rate came back null).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_board_restarted_while_the_rate_is_measured_still_has_a_rate() {
+    let tmp = tempfile::tempdir().unwrap();
+    let rig =
+        VirtualRig::start(&tmp.path().join("dev"), 12, Scenario { rest_start_s: 40.0, ..Scenario::default() }).unwrap();
+    let s = server(&tmp.path().join("gonio.db")).await;
+    let devices = connect_rig(&s, &rig).await;
+    let upper = port_of(&devices, "upper_arm");
+    wait_streaming(&s, 3).await;
+    let ((st, v), (cal_st, cal_v)) =
+        tokio::join!(call(&s, "POST", "/api/stations/1/acquisition/frequency", Some(json!({ "seconds": 5 }))), async {
+            tokio::time::sleep(Duration::from_millis(500)).await;
+            call(&s, "POST", "/api/stations/1/devices/gyro-calibration", Some(json!({ "port": upper, "samples": 100 })))
+                .await
+        });
+    assert_eq!(cal_st, StatusCode::OK, "{cal_v}");
+    assert_eq!(st, StatusCode::OK, "{v}");
+    for b in v["boards"].as_array().unwrap() {
+        let r = b["rate_hz"].as_f64().unwrap_or_else(|| panic!("no rate: {v}"));
+        assert!((r / 104.0 - 1.0).abs() < 0.016, "{b}");
+    }
     drop(rig);
 }
 

@@ -32,10 +32,14 @@ impl Hub {
         d.awaiting_restart &= !step.restarted;
         d.status.dropped_samples += u64::from(step.lost);
         d.note_rate(t_dev);
-        if let Some(f) = &mut d.freq {
+        if let Some(f) = d.freq.as_mut().filter(|f| t_dev >= f.1) {
             f.1 = t_dev;
             f.2 += 1;
         } else if self.frequency.is_some() {
+            // The first sample, or a board whose clock started again (it
+            // restarted within the window, as after its gyroscope
+            // calibration): the count starts again from here; across the
+            // restart the clock's span would be negative and the rate none.
             d.freq = Some((t_dev, t_dev, 1));
         }
         let role = d.role;
