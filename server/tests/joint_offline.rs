@@ -180,3 +180,28 @@ fn an_arm_swinging_while_walking_is_not_read_half_a_turn_round() {
         assert!(s.within_2u.is_some_and(|w| w > 0.75), "seed {seed}: {:?} within 2u", s.within_2u);
     }
 }
+
+/// Three simulated walks (`joints walking-tune`, seeds 2, 15 and 17) whose
+/// elbow swing never turned `SIGN_DEG` from the reference: with the
+/// boards' relative heading left out of the angle, the upper arm's own
+/// swing at the shoulder leaked into the elbow's (RMSE over every sample
+/// 10.9°, 8.2° and 8.3°). The fitted heading, once known, takes most of it
+/// out (6.8°, 5.9° and 1.9°).
+#[test]
+fn an_arm_swinging_while_walking_is_not_read_with_the_shoulder_swing() {
+    use gonio::sim::arm::{walking_scenario, wide_rate};
+    for seed in [2, 15, 17] {
+        let rate = wide_rate(seed);
+        let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
+        let rec = record(seed, walking_scenario(seed), host).unwrap();
+        let s = gonio::analysis::joint_accuracy::score_walking("walk", &rec, Algorithm::Gonio).unwrap();
+        assert!(s.samples > 100, "seed {seed}: {} samples scored", s.samples);
+        assert!(
+            s.rmse_all_deg < 7.5,
+            "seed {seed}: RMSE over every sample {:.2}° ({:.0} % untrusted)",
+            s.rmse_all_deg,
+            100.0 * s.untrusted_share
+        );
+        assert_eq!(s.outside, 0, "seed {seed}");
+    }
+}

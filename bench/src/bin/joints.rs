@@ -17,7 +17,7 @@
 //! `total-holdout`: the thesis' `total` angle on the same sessions);
 //! `… --bin joints -- trace SEED [METHOD]` prints one session of the widened cohort
 //! every half second (truth, angle, uncertainty, trust) and the method's
-//! status at the end; `… -- replug [SEED…]` replugs the forearm board at
+//! status at the end (`TRACE_EVERY=0.1` in the environment: every 0.1 s); `… -- replug [SEED…]` replugs the forearm board at
 //! every 3 s of a session (seed 0, the default: `gonio serve --simulate`'s
 //! subject) and says how soon the angle is trusted again and how right.
 //!
@@ -169,15 +169,20 @@ fn trace(kind: Kind, seed: u64, method: &str) {
         .unwrap_or_else(|e| panic!("{e}"));
     if kind == Kind::Walking {
         let truth = gonio::analysis::joint_accuracy::walking_truth(&rec, &run).unwrap_or_else(|e| panic!("{e}"));
-        print_trace_with(&truth, run.samples.iter(), 0.5);
+        print_trace_with(&truth, run.samples.iter(), trace_every());
         println!("reference: {:?}", run.reference);
     } else if kind == Kind::Pronation {
         let truth = gonio::analysis::joint_accuracy::pronation_truth(&rec, run.status["zero_at_s"].as_f64());
-        print_trace_with(&truth, run.samples.iter(), 0.5);
+        print_trace_with(&truth, run.samples.iter(), trace_every());
     } else {
-        print_trace(&rec, run.samples.iter(), 0.5);
+        print_trace(&rec, run.samples.iter(), trace_every());
     }
     println!("{}", run.status);
+}
+
+/// A trace's step, s: `TRACE_EVERY` in the environment, else 0.5.
+fn trace_every() -> f64 {
+    std::env::var("TRACE_EVERY").ok().and_then(|v| v.parse().ok()).unwrap_or(0.5)
 }
 
 /// One line per `every` seconds: truth, angle, uncertainty, trust, Euler.

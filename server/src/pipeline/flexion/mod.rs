@@ -97,6 +97,10 @@ const PROBATION_DEG: f64 = 6.0;
 /// angle is as uncertain as this times the axis' vertical part (the
 /// replug sweep's rejoins were up to 39° off in heading).
 const REJOIN_HEADING_DEG: f64 = 45.0;
+/// The fit's heading information (see [`HingeFit::heading_information`])
+/// above which its heading is known: the first fits of a walk, from a
+/// quarter second of swing, are below it and their headings anywhere.
+const HEADING_KNOWN: f64 = 0.005;
 /// Seconds of movement the fit's sign must have agreed with the angle.
 const AGREE_S: f64 = 0.5;
 
@@ -478,10 +482,26 @@ impl Flexion {
     }
 
     /// The rotation from the reference pose to now, upper sensor frame,
-    /// with the heading correction but no fitted heading.
+    /// with the heading correction and, once the fit's heading is known
+    /// ([`HEADING_KNOWN`]) and its axes agree with the fit before, the
+    /// fitted heading δ: with the boards' relative heading wrong, the upper
+    /// arm's own turn leaks into the relative one (an arm swinging ±14° at
+    /// the shoulder while walking added up to ±12° to a ±5° elbow swing;
+    /// walking-tune 80's mean RMSE 15.2 → 9.8° with δ and the sense taken
+    /// from the fit). A δ barely known does harm: taken from the second
+    /// stable fit on whatever its information, it raised the tuning
+    /// cohort's mean RMSE 1.7 → 7.4° (worst 106°); taken always, it left
+    /// the live exercise test's repetitions uncounted; taken from a fit
+    /// that agreed with none before, it was half a turn out for the first
+    /// second of the real hinge cut in motion (`hinge_1D_02` from 25 s,
+    /// untrusted but 14° RMSE over the cut, 1.2° without).
     fn since_reference(&self, u: &BoardSample, f: &BoardSample, correction: f64) -> Q {
         let r = self.reference.expect("set before");
-        let turn = |c: f64| Q::from_axis_angle(&V::z_axis(), c);
+        let delta = self
+            .fit
+            .filter(|f| self.stable_fits >= 1 && f.heading_information > HEADING_KNOWN)
+            .map_or(0.0, |f| f.delta);
+        let turn = |c: f64| Q::from_axis_angle(&V::z_axis(), c + delta);
         let now = u.q.inverse() * turn(correction) * f.q;
         let then = r.qu.inverse() * turn(r.correction) * r.qf;
         let d = now * then.inverse();
@@ -578,7 +598,20 @@ impl JointMethod for Flexion {
         }
         let upper_turn = self.reference.map_or(0.0, |r| (r.qu.inverse() * u.q).angle().to_degrees());
         let zero_u = self.reference.map_or(0.0, |r| r.zero_u_deg);
-        let provisional = self.provisional.update(&self.since_reference(u, f, correction), moving, upper_turn);
+        let d = self.since_reference(u, f, correction);
+        if let Some(fit) =
+            self.fit.filter(|_| moving && confirmed && self.stable_fits >= 2 && self.provisional.axis().is_none())
+        {
+            // A joint that never turns SIGN_DEG from the reference (an arm
+            // swinging while walking) would be shown unsigned for good: once
+            // it has turned SENSE_DEG about the fitted axis, the way it went
+            // is positive, and the projection is on that axis.
+            let along = 2.0 * d.imag().dot(&fit.j1).atan2(d.scalar()).to_degrees();
+            if along.abs() >= provisional::SENSE_DEG {
+                self.provisional.restart(Some(fit.j1 * along.signum()));
+            }
+        }
+        let provisional = self.provisional.update(&d, moving, upper_turn);
         let provisional = (provisional.0, provisional.1.hypot(zero_u));
         self.provisional_u = provisional.1;
         // The gyroscopes carry the angle once an axis has been trusted.
@@ -705,7 +738,7 @@ impl JointMethod for Flexion {
         if !self.was_trusted {
             flags |= joint_flags::UNTRUSTED;
         }
-        if self.drift.rate.is_some() || self.fit.is_some_and(|f| f.heading_information > 0.005) {
+        if self.drift.rate.is_some() || self.fit.is_some_and(|f| f.heading_information > HEADING_KNOWN) {
             flags |= joint_flags::DEDRIFTED;
         }
         let mut euler = angles.unwrap_or([0.0; 3]);
@@ -785,5 +818,62 @@ impl JointMethod for Flexion {
 
     fn restore(&mut self, state: &serde_json::Value) -> Result<(), String> {
         super::serde_restore(self, state)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn still(q: Q) -> BoardSample {
+        BoardSample { t: 0.0, q, gyro: V::zeros(), accel: V::new(0.0, 0.0, 9.81) }
+    }
+
+    /// How far apart two rotations are, degrees.
+    fn apart(a: &Q, b: &Q) -> f64 {
+        (a.inverse() * b).angle().to_degrees()
+    }
+
+    /// An early fit can be half a turn out in heading (the real hinge cut
+    /// from 25 s: δ −177° between fits at 8° and −1°): its δ enters the
+    /// relative rotation only once the fit's axes agree with the fit before
+    /// and its heading is known.
+    #[test]
+    fn a_fitted_heading_is_taken_only_when_known_and_agreed() {
+        let forearm = Q::from_axis_angle(&V::y_axis(), 0.3);
+        let (upper_then, upper_now) = (Q::identity(), Q::from_axis_angle(&V::x_axis(), 0.6));
+        let mut j = Flexion {
+            reference: Some(Reference {
+                qu: upper_then,
+                qf: forearm,
+                correction: 0.0,
+                confirmed: true,
+                frozen: None,
+                pending_until: None,
+                zero_u_deg: 0.0,
+            }),
+            ..Flexion::default()
+        };
+        // The whole arm turned at the shoulder, the elbow did not: any
+        // turn in the relative rotation is the heading's leak.
+        let d = |j: &Flexion| j.since_reference(&still(upper_now), &still(upper_now * forearm), 0.0);
+        let without = d(&j);
+        assert!(without.angle() < 1e-9);
+        let fit = |information: f64| HingeFit {
+            j1: V::x(),
+            j2: V::x(),
+            delta: 177f64.to_radians(),
+            gap: 0.1,
+            residual: 0.0,
+            heading_information: information,
+        };
+        j.fit = Some(fit(0.05));
+        j.stable_fits = 0;
+        assert!(apart(&d(&j), &without) < 1e-9, "a fit that agrees with none before");
+        j.stable_fits = 1;
+        assert!(apart(&d(&j), &without) > 30.0, "a known heading from an agreed fit: {:.1}°", apart(&d(&j), &without));
+        j.fit = Some(fit(HEADING_KNOWN / 2.0));
+        j.stable_fits = 5;
+        assert!(apart(&d(&j), &without) < 1e-9, "a heading barely known");
     }
 }

@@ -20,6 +20,11 @@ use super::super::{Q, V};
 /// first (at 10° they did, on loose free-mounted boards).
 pub const SIGN_DEG: f64 = 25.0;
 
+/// With an axis fitted before any rotation reached [`SIGN_DEG`], a turn
+/// this large about it fixes the sign instead, degrees: the projection on
+/// the fitted axis leaves the boards' wobble across it out.
+pub const SENSE_DEG: f64 = 8.0;
+
 /// What the projection cannot do better than, degrees.
 const FLOOR_DEG: f64 = 1.0;
 /// How much of the upper arm's own turn since the reference can leak into
