@@ -62,6 +62,9 @@ try {
   await page.waitForFunction(() => [...document.querySelectorAll("#devices tr")].every((r) => r.textContent.includes("streaming")), null, { timeout: 20000 });
   const roles = await page.$$eval("#devices select", (s) => s.map((x) => x.value).sort());
   check(JSON.stringify(roles) === JSON.stringify(["encoder", "forearm", "upper_arm"]), `roles assigned: ${roles}`);
+  // The live feed's socket opens on its own schedule: on a loaded machine
+  // it may not be up yet the moment the devices are.
+  await page.waitForFunction(() => document.querySelector("#conn").textContent === "live", null, { timeout: 20000 });
   check((await page.textContent("#conn")) === "live", "the live connection is up");
   await shot(page, "01-devices-streaming", "the three virtual devices streaming, roles assigned, live preview running");
   await accessible(page, "the live view");
