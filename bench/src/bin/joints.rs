@@ -10,16 +10,18 @@
 //! run once on session 7's final build; `holdout-f`, seeds 700 001…, run
 //! once on session 13's build and once on session 14's, which added the
 //! skin's wobble; `holdout-g`, seeds 1 000 001…, run once on session 15's
-//! final build).
+//! final build and again on session 19's, the same to the last digit;
+//! `holdout-h`, seeds 1 200 001…, run once on session 19's final build).
 //!
 //! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
 //! (default: every part, N = 40 sessions per split; `total-tune`,
 //! `total-holdout`: the thesis' `total` angle on the same sessions);
 //! `… --bin joints -- trace SEED [METHOD]` prints one session of the widened cohort
 //! every half second (truth, angle, uncertainty, trust) and the method's
-//! status at the end (`TRACE_EVERY=0.1` in the environment: every 0.1 s); `… -- replug [SEED…]` replugs the forearm board at
-//! every 3 s of a session (seed 0, the default: `gonio serve --simulate`'s
-//! subject) and says how soon the angle is trusted again and how right.
+//! status at the end (`TRACE_EVERY=0.1` in the environment: every 0.1 s);
+//! `… -- replug [SEED…]` replugs the forearm board at every 3 s of a
+//! session (seed 0, the default: `gonio serve --simulate`'s subject) and
+//! says how soon the angle is trusted again and how right.
 //!
 //! `… -- lag SEED…` and `… -- hinge-lag [HINGE_DIR]` say how far the
 //! angle leads or lags its truth: the RMSE over trusted samples against the
@@ -243,7 +245,12 @@ fn split_of(kind: Kind, label: &str, first_seed: u64, n: usize, method: &str) {
                             sc.inclination_deg,
                             sc.elevation_plane_deg.unwrap_or(0.0),
                             sc.carrying_deg.unwrap_or(0.0),
-                            if sc.free_movement { "free" } else { "protocol" },
+                            match (sc.walking.is_some(), sc.free_movement) {
+                                // A walk follows no protocol; how its boards sit is what varies.
+                                (true, _) => format!("walking, {:?} mounting", sc.mounting).to_lowercase(),
+                                (false, true) => "free".into(),
+                                (false, false) => "protocol".into(),
+                            },
                             gonio_firmware::lsm6dso32::registers::DataRate::from_bits(host.odr).map_or(0.0, |r| r.hz())
                         );
                         let r = record(seed, sc, host).and_then(|rec| match kind {
@@ -622,5 +629,8 @@ fn main() {
     }
     if part == "all" || part == "holdout-g" {
         split("holdout-g", 1_000_001, n, method);
+    }
+    if part == "all" || part == "holdout-h" {
+        split("holdout-h", 1_200_001, n, method);
     }
 }
