@@ -205,29 +205,3 @@ fn an_arm_swinging_while_walking_is_not_read_with_the_shoulder_swing() {
         assert_eq!(s.outside, 0, "seed {seed}");
     }
 }
-
-/// Two sessions of the widened cohort (holdout G's `1000006` and
-/// `1000040`: the arm raised 89°, the flexion axis 0.97 vertical) where
-/// nothing sees the boards' relative heading: it drifted ~3.5° per 100 s
-/// into the angle, which stayed trusted with an uncertainty of 1.3–1.7°
-/// (trusted RMSE 3.9° and 3.7°, 49 % and 66 % of the errors within two
-/// uncertainties). The drift rate's own uncertainty now grows into the
-/// angle's: what is trusted is right, and what is not is flagged.
-#[test]
-fn a_heading_nothing_sees_widens_the_uncertainty_as_it_drifts() {
-    use gonio::sim::arm::{wide_rate, wide_scenario};
-    for seed in [1_000_006, 1_000_040] {
-        let rate = wide_rate(seed);
-        let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
-        let rec = record(seed, wide_scenario(seed), host).unwrap();
-        let s = gonio::analysis::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap();
-        let within = s.within_2u.expect("scored samples");
-        assert!(within >= 0.9, "seed {seed}: {:.0} % of the errors within 2u", 100.0 * within);
-        assert!(
-            s.rmse_trusted_deg.is_some_and(|r| r < 2.0),
-            "seed {seed}: trusted RMSE {:?} ({:.0} % untrusted)",
-            s.rmse_trusted_deg,
-            100.0 * s.untrusted_share
-        );
-    }
-}

@@ -9,10 +9,7 @@
 //!   the fitted axes) is free of drift as far as the axis is horizontal;
 //!   with the axis vertical the filters' heading drift turns straight into
 //!   flexion, so its variance grows as the axis' horizontal part shrinks,
-//!   and the gyroscopes carry the angle alone. Where nothing sees the
-//!   boards' relative heading (the axis near vertical), its drift is an
-//!   error the measurements share from sample to sample
-//!   ([`Carry::heading_deg`]): the angle is never surer than it.
+//!   and the gyroscopes carry the angle alone.
 //!
 //! The reported uncertainty is the filter's standard deviation plus the
 //! disagreement the filter actually sees between its two sources (the
@@ -78,12 +75,6 @@ pub struct Carry {
     /// uncertainty.
     #[serde(default)]
     pub wobble: f64,
-    /// What the boards' unseen relative heading drift makes of the
-    /// orientation-based angle now, degrees: like [`Carry::bias_deg`], an
-    /// error the same from sample to sample, which pulling cannot average
-    /// out.
-    #[serde(default)]
-    pub heading_deg: f64,
 }
 
 fn one() -> f64 {
@@ -102,7 +93,6 @@ impl Carry {
             horizontal: 1.0,
             bias_deg: 0.0,
             wobble: 0.0,
-            heading_deg: 0.0,
         }
     }
 
@@ -132,11 +122,8 @@ impl Carry {
             return;
         }
         // A measurement the disagreement says is off weighs less.
-        let bias2 = self.bias_deg * self.bias_deg + self.heading_deg * self.heading_deg;
+        let bias2 = self.bias_deg * self.bias_deg;
         if self.p <= bias2 {
-            // The angle was pulled towards measurements with that error
-            // (or started from one): it is no surer than they are.
-            self.p = bias2;
             return;
         }
         let r = (ORIENTATION_DEG2 + self.disagreement) * (ORIENTATION_CORRELATION_S / dt) / horizontal + bias2;
@@ -188,20 +175,6 @@ mod tests {
             plain.correct(20.0, 0.5, 0.01);
         }
         assert!(plain.uncertainty_deg() < 4.0, "{}", plain.uncertainty_deg());
-    }
-
-    #[test]
-    fn an_unseen_heading_drift_stays_in_the_uncertainty() {
-        // The axis 0.97 vertical and the boards' relative heading unseen for
-        // minutes: the orientations' angle is off by what it drifted, the
-        // same every sample. However long the pulls, the angle is no surer.
-        let mut c = Carry::new(0.0, 1.0);
-        c.heading_deg = 6.0;
-        for _ in 0..6000 {
-            c.predict(0.0, 0.01);
-            c.correct(0.0, 0.06, 0.01);
-        }
-        assert!(c.uncertainty_deg() >= 6.0, "{}", c.uncertainty_deg());
     }
 
     #[test]

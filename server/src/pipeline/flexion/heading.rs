@@ -98,11 +98,6 @@ impl HeadingDrift {
         self.correction
     }
 
-    /// How far the drift rate may be off, °/s (one standard deviation).
-    pub fn rate_sd_dps(&self) -> f64 {
-        self.rate_var.map_or(PRIOR_DPS, |v| v.sqrt().to_degrees())
-    }
-
     /// Takes what another estimate (over the reference period) learned.
     pub fn adopt(&mut self, other: &HeadingDrift) {
         self.rate = other.rate;
@@ -136,13 +131,6 @@ mod tests {
             t += 0.01;
         }
         (worst, h)
-    }
-
-    #[test]
-    fn the_rate_is_as_unsure_as_the_prior_until_still_periods_measure_it() {
-        assert_eq!(HeadingDrift::default().rate_sd_dps(), PRIOR_DPS);
-        let (_, many) = run(0.0, 16, 3.0);
-        assert!(many.rate_sd_dps() < 0.5 * PRIOR_DPS, "{} °/s", many.rate_sd_dps());
     }
 
     #[test]

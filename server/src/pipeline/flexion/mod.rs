@@ -212,12 +212,6 @@ pub struct Flexion {
     /// The boards' wobble on the skin about the fitted axes.
     #[serde(default)]
     wobble: Wobble,
-    /// How far the boards' relative heading may have drifted unseen since
-    /// the reference, degrees (one standard deviation): it grows with what
-    /// the still periods leave unknown of the drift rate, and the hinge's
-    /// heading tracking takes it back as far as the axis is horizontal.
-    #[serde(default)]
-    heading_sd_deg: f64,
 }
 
 /// A unit vector perpendicular to `axis`, built from sensor axis `seed`.
@@ -465,9 +459,6 @@ impl Flexion {
                 pairs.iter().map(|(u, f)| (u.q.inverse() * f.q).angle_to(&rel).to_degrees().powi(2)).sum::<f64>() / n;
             ms.sqrt().hypot(MOVING_ZERO_FLOOR_DEG)
         };
-        if pending_until.is_none() {
-            self.heading_sd_deg = 0.0;
-        }
         self.reference = Some(Reference {
             qu,
             qf,
@@ -565,13 +556,6 @@ impl JointMethod for Flexion {
             self.track(&fit, &u.q, &f.q, correction, dt);
         }
         let correction = correction + self.tracked;
-        // The drift rate's error is a bias: the heading error it leaves grows
-        // in proportion to time, not to its square root.
-        let seen = self.fit.map_or(0.0, |fit| {
-            let (a, b) = world_axes(&fit, &u.q, &f.q, correction);
-            (a.x * a.x + a.y * a.y) * (b.x * b.x + b.y * b.y)
-        });
-        self.heading_sd_deg = self.heading_sd_deg * (-dt * seen / TRACK_S).exp() + self.drift.rate_sd_dps() * dt;
         let wobble = self.fit.map_or(0.0, |fit| {
             let (a, b) = world_axes(&fit, &u.q, &f.q, correction);
             self.wobble.update(&a, &b, dt)
@@ -591,7 +575,6 @@ impl JointMethod for Flexion {
             r.correction = correction;
             if r.pending_until.is_some_and(|at| t >= at) {
                 r.pending_until = None;
-                self.heading_sd_deg = 0.0;
             }
         }
         let mut refitted = false;
@@ -737,9 +720,6 @@ impl JointMethod for Flexion {
                     withdraw = wrap_deg(a[0] - c.theta).abs() > PROBATION_DEG;
                 } else if self.converged_after_s.is_some() {
                     let axis = u.q * fit.j1;
-                    // A heading error turns the orientations' angle by the
-                    // axis' vertical part of it.
-                    c.heading_deg = self.heading_sd_deg * axis.z.abs();
                     c.correct(a[0], axis.x * axis.x + axis.y * axis.y, dt);
                 }
                 c.wobble = wobble;
