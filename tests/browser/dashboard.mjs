@@ -13,7 +13,7 @@ import { spawnSync } from "node:child_process";
 import { mkdtempSync, readFileSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { accessible, check, fitsWidth, launchBrowser, shot, shotNames, shots, startServer, step } from "./lib.mjs";
+import { accessible, check, failed, fitsWidth, launchBrowser, shot, shotNames, shots, startServer, step } from "./lib.mjs";
 
 const work = mkdtempSync(join(tmpdir(), "gonio-browser-"));
 const srv = await startServer(work);
@@ -519,11 +519,9 @@ try {
   console.log(`\n[browser] all checks passed; screenshots in ${shots}:`);
   for (const s of shotNames) console.log(`  ${s}`);
 } catch (e) {
-  console.error(`[browser] FAILED: ${e.stack || e}`);
   if (page) await page.screenshot({ path: join(shots, "failure.png"), fullPage: true }).catch(() => {});
   if (page) console.error(`[browser] failure screenshot: ${join(shots, "failure.png")}`);
-  console.error(`[browser] server output:\n${srv.log().slice(-4000)}`);
-  process.exitCode = 1;
+  await failed(e, { log: srv.log(), page, probes: ["#message", "#conn"] });
 } finally {
   if (browser) await browser.close();
   server.kill("SIGINT");

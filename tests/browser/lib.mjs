@@ -19,6 +19,19 @@ export function check(cond, what) {
   step(`ok: ${what}`);
 }
 
+/// A failed script's report: the server's output, what the page showed at
+/// `probes` (selectors), and the failure itself last — CI keeps only the
+/// end of a failed test's output, so the reason must come after the log.
+export async function failed(e, { log = "", page = null, probes = [] } = {}) {
+  console.error(`[browser] server output (last 3000 characters):\n${log.slice(-3000)}`);
+  for (const sel of probes) {
+    const text = page ? await page.textContent(sel, { timeout: 1000 }).catch((x) => `(unreadable: ${x.message.split("\n")[0]})`) : "(no page)";
+    console.error(`[browser] the page's ${sel}: ${JSON.stringify(text)}`);
+  }
+  console.error(`[browser] FAILED at ${new Date().toISOString().slice(11, 19)}: ${e.stack || e}`);
+  process.exitCode = 1;
+}
+
 const freePort = () => new Promise((res) => {
   const s = createServer();
   s.listen(0, "127.0.0.1", () => { const p = s.address().port; s.close(() => res(p)); });

@@ -18,7 +18,7 @@ import { spawnSync } from "node:child_process";
 import { mkdtempSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { accessible, check, launchBrowser, shot, shotNames, shots, startServer, step } from "./lib.mjs";
+import { accessible, check, failed, launchBrowser, shot, shotNames, shots, startServer, step } from "./lib.mjs";
 
 const work = mkdtempSync(join(tmpdir(), "gonio-pronation-"));
 const server = await startServer(work, ["--simulate-movement", "pronation_supination"]);
@@ -142,10 +142,8 @@ try {
   step(`all checks passed; screenshots in ${shots}:`);
   for (const s of shotNames) console.log(`  ${s}`);
 } catch (e) {
-  step(`FAILED: ${e.stack || e}`);
-  console.log(`server output:\n${server.log()}`);
   await shot(page, "p-failure", "the page when the pronation test failed").catch(() => {});
-  process.exitCode = 1;
+  await failed(e, { log: server.log(), page, probes: ["#message", "#reference-state", "#ga-guide", "#ga-list", "#sv-info", "#sv-assessment"] });
 } finally {
   await browser.close();
   server.proc.kill("SIGINT");

@@ -8,7 +8,7 @@
 import { mkdtempSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { accessible, check, launchBrowser, shot, shotNames, shots, startServer, step } from "./lib.mjs";
+import { accessible, check, failed, launchBrowser, shot, shotNames, shots, startServer, step } from "./lib.mjs";
 
 const work = mkdtempSync(join(tmpdir(), "gonio-stations-"));
 const srv = await startServer(work, ["2", "--station", "Room 1", "--station", "Room 2"]);
@@ -118,9 +118,7 @@ try {
   console.log(`\n[browser] all checks passed; screenshots in ${shots}:`);
   for (const s of shotNames) console.log(`  ${s}`);
 } catch (e) {
-  console.error(`[browser] FAILED: ${e.stack || e}`);
-  console.error(`[browser] server output:\n${srv.log().slice(-3000)}`);
-  process.exitCode = 1;
+  await failed(e, { log: srv.log() });
 } finally {
   if (browser) await browser.close();
   srv.proc.kill("SIGINT");

@@ -14,7 +14,7 @@
 import { mkdtempSync, readFileSync, rmSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { join } from "node:path";
-import { accessible, check, fitsWidth, launchBrowser, saidNextTo, shot, shotNames, shots, startServer, step } from "./lib.mjs";
+import { accessible, check, failed, fitsWidth, launchBrowser, saidNextTo, shot, shotNames, shots, startServer, step } from "./lib.mjs";
 
 const SIZES = { 390: 844, 768: 1024, 1024: 768, 1440: 900 };
 const widths = process.argv.slice(2).map(Number).filter((w) => SIZES[w]);
@@ -168,8 +168,7 @@ try {
   console.log(`\n[browser] all checks passed at every width; screenshots in ${shots}:`);
   for (const s of shotNames) console.log(`  ${s}`);
 } catch (e) {
-  console.error(`[browser] FAILED: ${e.stack || e}`);
-  process.exitCode = 1;
+  await failed(e);
 } finally {
   if (browser) await browser.close();
 }
