@@ -142,9 +142,23 @@ pub fn mean_q(qs: impl Iterator<Item = Q>) -> Option<Q> {
     first.map(|_| Q::new_normalize(nalgebra::Quaternion::from(sum)))
 }
 
+/// The twist of `q` about the unit axis `a` (swing–twist), radians in
+/// (−π, π]. The one place a rotation is read about an axis: flexion's
+/// projection, forearm rotation, the relative heading.
+pub fn twist_about(q: &Q, a: &V) -> f64 {
+    let t = 2.0 * q.imag().dot(a).atan2(q.w);
+    if t > std::f64::consts::PI {
+        t - std::f64::consts::TAU
+    } else if t <= -std::f64::consts::PI {
+        t + std::f64::consts::TAU
+    } else {
+        t
+    }
+}
+
 /// Rotation of `q` about the earth's vertical (its twist about z), rad.
 pub fn twist_z(q: &Q) -> f64 {
-    2.0 * q.k.atan2(q.w)
+    twist_about(q, &V::z())
 }
 
 /// Host times on a microsecond grid: the recorder stores them exactly so,

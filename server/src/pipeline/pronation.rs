@@ -37,7 +37,7 @@ use nalgebra::{Matrix3, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
 use super::total::STILL_GYRO_RAD_S;
-use super::{joint_flags, BoardSample, JointMethod, JointSample, Q, V};
+use super::{joint_flags, twist_about, BoardSample, JointMethod, JointSample, Q, V};
 use crate::vocabulary::Side;
 
 /// A value is trusted from this uncertainty down (one standard deviation,
@@ -115,19 +115,6 @@ pub struct Pronation {
     trusted: bool,
     last_t: Option<f64>,
     converged_after_s: Option<f64>,
-}
-
-/// The twist of `q` about the unit axis `a`, radians in (−π, π].
-pub fn twist_about(q: &Q, a: &V) -> f64 {
-    let v = q.imag();
-    let t = 2.0 * v.dot(a).atan2(q.w);
-    if t > std::f64::consts::PI {
-        t - std::f64::consts::TAU
-    } else if t <= -std::f64::consts::PI {
-        t + std::f64::consts::TAU
-    } else {
-        t
-    }
 }
 
 impl Pronation {

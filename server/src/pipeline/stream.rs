@@ -86,7 +86,7 @@ impl HeadingContinuity {
         if std::mem::take(&mut self.restarted) {
             if let Some(last) = self.last {
                 let d = last * (turn(self.offset_rad) * q).inverse();
-                self.offset_rad += 2.0 * d.k.atan2(d.w);
+                self.offset_rad += super::twist_z(&d);
                 uncertain = t - self.last_t > MAX_CONTINUITY_GAP_S;
             }
         }

@@ -606,7 +606,7 @@ impl JointMethod for Flexion {
             // swinging while walking) would be shown unsigned for good: once
             // it has turned SENSE_DEG about the fitted axis, the way it went
             // is positive, and the projection is on that axis.
-            let along = 2.0 * d.imag().dot(&fit.j1).atan2(d.scalar()).to_degrees();
+            let along = crate::pipeline::twist_about(&d, &fit.j1).to_degrees();
             if along.abs() >= provisional::SENSE_DEG {
                 self.provisional.restart(Some(fit.j1 * along.signum()));
             }

@@ -60,11 +60,9 @@ impl Provisional {
             // No direction yet: a small rotation, of unknown sign.
             return (angle, angle.max(SIGN_DEG));
         };
-        let w = d.scalar();
         let along = v.dot(&axis);
-        let theta = 2.0 * along.atan2(w);
+        let theta = crate::pipeline::twist_about(d, &axis).to_degrees();
         let off = (v - axis * along).norm().min(1.0).asin() * 2.0;
-        let theta = super::wrap_deg(theta.to_degrees());
         if moving {
             let (lo, hi) = self.range.unwrap_or((theta, theta));
             self.range = Some((lo.min(theta), hi.max(theta)));
