@@ -68,6 +68,13 @@ pub const MIN_RANGE_DEG: f64 = 30.0;
 /// reference (the carrying angle, the hand's and the board's set on it);
 /// further, the movement was not a forearm rotation.
 const MAX_OFF_DISTAL_DEG: f64 = 45.0;
+/// A rotation since the zero counts towards the fit only if its axis lies
+/// this close to the distal direction, degrees: wider than
+/// [`MAX_OFF_DISTAL_DEG`], as a turn's axis wobbles with the elbow; the arm
+/// lowered after a test (90° across the forearm) stays out. Chosen on
+/// `joints pronation-tune 40` (45°, 60° and a horizontal-forearm gate
+/// tried; 60° the best there).
+const TURN_OFF_DISTAL_DEG: f64 = 60.0;
 /// The second rotation axis' share (√(λ₂/λ₁)) above which the movement is
 /// not one rotation: no fit is taken from it.
 const MAX_SECOND_AXIS: f64 = 0.6;
@@ -250,7 +257,15 @@ impl JointMethod for Pronation {
         if w.norm() > MOVING_RAD_S {
             self.moving_s += dt;
         }
-        if turned.norm() >= FIT_FROM_DEG.to_radians() {
+        // Only a turn about (nearly) the forearm's length is a forearm
+        // rotation. With the arm lowered after a test the rotation since
+        // the zero is the elbow's extension — 90° about an axis across the
+        // forearm, held for the whole rest — and summed in, it would be the
+        // principal axis and keep every later test from converging.
+        let along = turned
+            .try_normalize(1e-9)
+            .is_some_and(|d| d.dot(&r.distal).abs() >= TURN_OFF_DISTAL_DEG.to_radians().cos());
+        if turned.norm() >= FIT_FROM_DEG.to_radians() && along {
             self.sums += turned * turned.transpose() * dt;
             self.fitted_s += dt;
             if self.fitted_s >= self.next_refit_s {
@@ -483,6 +498,44 @@ mod tests {
         ];
         let (_, out) = run(&arm, Side::Right, &s);
         assert!(out.iter().all(|j| !j.trusted()));
+    }
+
+    #[test]
+    fn a_second_test_after_the_arm_rested_hanging_is_trusted_too() {
+        // The test, the arm lowered and resting 40 s with the elbow
+        // extended (the first test's zero still the last one), then a new
+        // recording and the test again. The rest is a 90° rotation across
+        // the forearm since the zero: it is no forearm rotation, and the
+        // second test converges as the first did.
+        let arm = Arm { mount: Q::from_euler_angles(0.4, -0.3, 1.1), carrying: 15.0 };
+        let first = script(0.0);
+        let end = first.last().unwrap().0;
+        let mut s = first.clone();
+        s.push((end + 1.5, 0.0, 0.0));
+        s.push((end + 41.5, 0.0, 0.0));
+        let again = end + 41.5 - 2.0;
+        s.extend(first.iter().skip(2).map(|&(t, f, p)| (t + again, f, p)));
+        let pairs = arm.pairs(&s, 100.0);
+        let mut m = Pronation::default();
+        m.set_reference(&pairs[..200]).unwrap();
+        m.set_side(Side::Right);
+        m.begin_recording();
+        let second_from = ((again + 2.0) * 100.0) as usize;
+        let mut second = Vec::new();
+        for (k, (u, f)) in pairs.iter().enumerate().skip(200) {
+            if k == second_from {
+                m.begin_recording();
+            }
+            let j = m.update(u, f);
+            if k >= second_from {
+                second.push(j);
+            }
+        }
+        let trusted: Vec<_> = second.iter().filter(|j| j.trusted()).collect();
+        assert!(trusted.len() > second.len() / 3, "second test: {} of {} trusted", trusted.len(), second.len());
+        let max = trusted.iter().map(|j| j.angle_deg).fold(f64::MIN, f64::max);
+        let min = trusted.iter().map(|j| j.angle_deg).fold(f64::MAX, f64::min);
+        assert!((max - 80.0).abs() < 1.0 && (min + 85.0).abs() < 1.0, "second test: pronation {max}, supination {min}");
     }
 
     #[test]
