@@ -23,7 +23,8 @@ export function check(cond, what) {
 /// `probes` (selectors), and the failure itself last — CI keeps only the
 /// end of a failed test's output, so the reason must come after the log.
 export async function failed(e, { log = "", page = null, probes = [] } = {}) {
-  console.error(`[browser] server output (last 3000 characters):\n${log.slice(-3000)}`);
+  // widths.mjs prints each width's server log where it fails and passes none.
+  if (log) console.error(`[browser] server output (last 3000 characters):\n${log.slice(-3000)}`);
   for (const sel of probes) {
     const text = page ? await page.textContent(sel, { timeout: 1000 }).catch((x) => `(unreadable: ${x.message.split("\n")[0]})`) : "(no page)";
     console.error(`[browser] the page's ${sel}: ${JSON.stringify(text)}`);

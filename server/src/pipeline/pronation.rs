@@ -262,10 +262,8 @@ impl JointMethod for Pronation {
         // the zero is the elbow's extension — 90° about an axis across the
         // forearm, held for the whole rest — and summed in, it would be the
         // principal axis and keep every later test from converging.
-        let along = turned
-            .try_normalize(1e-9)
-            .is_some_and(|d| d.dot(&r.distal).abs() >= TURN_OFF_DISTAL_DEG.to_radians().cos());
-        if turned.norm() >= FIT_FROM_DEG.to_radians() && along {
+        let large = turned.norm() >= FIT_FROM_DEG.to_radians();
+        if large && turned.normalize().dot(&r.distal).abs() >= TURN_OFF_DISTAL_DEG.to_radians().cos() {
             self.sums += turned * turned.transpose() * dt;
             self.fitted_s += dt;
             if self.fitted_s >= self.next_refit_s {
@@ -500,42 +498,70 @@ mod tests {
         assert!(out.iter().all(|j| !j.trusted()));
     }
 
-    #[test]
-    fn a_second_test_after_the_arm_rested_hanging_is_trusted_too() {
-        // The test, the arm lowered and resting 40 s with the elbow
-        // extended (the first test's zero still the last one), then a new
-        // recording and the test again. The rest is a 90° rotation across
-        // the forearm since the zero: it is no forearm rotation, and the
-        // second test converges as the first did.
-        let arm = Arm { mount: Q::from_euler_angles(0.4, -0.3, 1.1), carrying: 15.0 };
+    /// `n` tests in a row, each its own recording, with the arm lowered
+    /// and resting 40 s hanging between them (the last test's zero still
+    /// the last one through the rest): each test's samples, its rest left
+    /// out.
+    fn tests_with_rests(arm: &Arm, n: usize) -> Vec<Vec<JointSample>> {
         let first = script(0.0);
         let end = first.last().unwrap().0;
-        let mut s = first.clone();
-        s.push((end + 1.5, 0.0, 0.0));
-        s.push((end + 41.5, 0.0, 0.0));
-        let again = end + 41.5 - 2.0;
-        s.extend(first.iter().skip(2).map(|&(t, f, p)| (t + again, f, p)));
+        let (mut s, mut starts) = (first.clone(), Vec::new());
+        for k in 1..n {
+            let rest_end = end + (k - 1) as f64 * (end + 39.5) + 41.5;
+            s.push((rest_end - 40.0, 0.0, 0.0));
+            s.push((rest_end, 0.0, 0.0));
+            let again = rest_end - 2.0;
+            starts.push(((again + 2.0) * 100.0) as usize);
+            s.extend(first.iter().skip(2).map(|&(t, f, p)| (t + again, f, p)));
+        }
         let pairs = arm.pairs(&s, 100.0);
         let mut m = Pronation::default();
         m.set_reference(&pairs[..200]).unwrap();
         m.set_side(Side::Right);
         m.begin_recording();
-        let second_from = ((again + 2.0) * 100.0) as usize;
-        let mut second = Vec::new();
+        let mut out = vec![Vec::new()];
         for (k, (u, f)) in pairs.iter().enumerate().skip(200) {
-            if k == second_from {
+            if starts.contains(&k) {
                 m.begin_recording();
+                out.push(Vec::new());
             }
-            let j = m.update(u, f);
-            if k >= second_from {
-                second.push(j);
-            }
+            out.last_mut().unwrap().push(m.update(u, f));
         }
-        let trusted: Vec<_> = second.iter().filter(|j| j.trusted()).collect();
-        assert!(trusted.len() > second.len() / 3, "second test: {} of {} trusted", trusted.len(), second.len());
+        // Each recording's test, without the rest that follows it.
+        let test_len = ((end - 2.0) * 100.0) as usize;
+        out.iter_mut().for_each(|t| t.truncate(test_len));
+        out
+    }
+
+    /// A test's trusted share, and its trusted extremes.
+    fn assert_test_trusted(what: &str, test: &[JointSample]) {
+        let trusted: Vec<_> = test.iter().filter(|j| j.trusted()).collect();
+        assert!(trusted.len() > test.len() / 3, "{what}: {} of {} trusted", trusted.len(), test.len());
         let max = trusted.iter().map(|j| j.angle_deg).fold(f64::MIN, f64::max);
         let min = trusted.iter().map(|j| j.angle_deg).fold(f64::MAX, f64::min);
-        assert!((max - 80.0).abs() < 1.0 && (min + 85.0).abs() < 1.0, "second test: pronation {max}, supination {min}");
+        assert!((max - 80.0).abs() < 1.0 && (min + 85.0).abs() < 1.0, "{what}: pronation {max}, supination {min}");
+    }
+
+    #[test]
+    fn a_second_test_after_the_arm_rested_hanging_is_trusted_too() {
+        // The rest is a 90° rotation across the forearm since the zero: it
+        // is no forearm rotation, and the second test converges as the
+        // first did.
+        let arm = Arm { mount: Q::from_euler_angles(0.4, -0.3, 1.1), carrying: 15.0 };
+        let tests = tests_with_rests(&arm, 2);
+        assert_test_trusted("second test", &tests[1]);
+    }
+
+    #[test]
+    fn a_clinic_s_morning_of_tests_and_rests_stays_trusted() {
+        // Soak: twelve tests with 40 s rests (about 12 minutes of one
+        // connection); the fit's sums keep growing and must keep serving.
+        let arm = Arm { mount: Q::from_euler_angles(-0.9, 0.6, 2.2), carrying: 20.0 };
+        let tests = tests_with_rests(&arm, 12);
+        assert_eq!(tests.len(), 12);
+        for (k, test) in tests.iter().enumerate() {
+            assert_test_trusted(&format!("test {}", k + 1), test);
+        }
     }
 
     #[test]
