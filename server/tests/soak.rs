@@ -24,6 +24,12 @@ use common::{call, connect_rig, server, start_recording, wait_streaming, Server}
 /// Half a sample period at 104 Hz.
 const MAX_PAIR_LAG_S: f64 = 0.005;
 
+/// Each stored stream's lag behind the truth. The search evaluates the
+/// arm's kinematics some 50 000 times per stream, 20–45 s of CPU in a debug
+/// build: it runs on a blocking thread, because the servers under test
+/// share this runtime's two workers. Run on them, it held the other
+/// station's requests past the API's 30 s limit (CI's 408s on start and
+/// stop, and its PostgreSQL pool timing out).
 async fn session_lags(s: &Server, rig: &VirtualRig, id: i64) -> Vec<f64> {
     let rig_start = s.clock.at(rig.truth().started);
     let mut lags = Vec::new();
@@ -31,7 +37,10 @@ async fn session_lags(s: &Server, rig: &VirtualRig, id: i64) -> Vec<f64> {
         let records = s.store.read_stream(id, stream.stored()).await.unwrap();
         let values = stream_values(&records);
         assert!(values.len() > 1000, "session {id}: {} samples of {}", values.len(), stream.name());
-        let l = lag(&rig.truth(), stream, &values, rig_start, 0.3)
+        let truth = rig.truth();
+        let l = tokio::task::spawn_blocking(move || lag(&truth, stream, &values, rig_start, 0.3))
+            .await
+            .unwrap()
             .unwrap_or_else(|| panic!("session {id}: {} does not follow the truth at any lag", stream.name()));
         lags.push(l.lag_s);
     }
