@@ -53,7 +53,10 @@
 //! default `gonio`: run the same sessions on `ekf` to tell a filter's error
 //! from the method's) and `--soft-tissue X` (every session's soft-tissue
 //! scale set to X, e.g. 0: what the method does where the skin does not
-//! move — errors the skin's noise hid were found that way).
+//! move — errors the skin's noise hid were found that way) and
+//! `--pronation-coupling X` (the forearm's pronation during flexion tests
+//! scaled by X, e.g. 0: how much of the error is the pronation seen about
+//! the hinge through the carrying angle — see docs/accuracy.md).
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
@@ -122,12 +125,13 @@ fn summary(label: &str, scores: &[Score]) {
 struct Options {
     algorithm: Algorithm,
     soft_tissue: Option<f64>,
+    pronation_coupling: Option<f64>,
 }
 
 static OPTIONS: OnceLock<Options> = OnceLock::new();
 
 fn options() -> &'static Options {
-    OPTIONS.get_or_init(|| Options { algorithm: Algorithm::Gonio, soft_tissue: None })
+    OPTIONS.get_or_init(|| Options { algorithm: Algorithm::Gonio, soft_tissue: None, pronation_coupling: None })
 }
 
 /// Which simulated sessions a split draws.
@@ -149,6 +153,9 @@ fn scenario_of(kind: Kind, seed: u64) -> gonio::sim::arm::Scenario {
     };
     if let Some(s) = options().soft_tissue {
         sc.soft_tissue_scale = s;
+    }
+    if let Some(s) = options().pronation_coupling {
+        sc.pronation_coupling_scale = s;
     }
     sc
 }
@@ -453,7 +460,7 @@ fn shifted_rmse(
 
 fn main() {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
-    let mut opts = Options { algorithm: Algorithm::Gonio, soft_tissue: None };
+    let mut opts = Options { algorithm: Algorithm::Gonio, soft_tissue: None, pronation_coupling: None };
     while let Some(flag) = args.first().filter(|a| a.starts_with("--")).cloned() {
         let value = args.get(1).cloned().unwrap_or_else(|| panic!("{flag} needs a value"));
         match flag.as_str() {
@@ -462,6 +469,9 @@ fn main() {
             }
             "--soft-tissue" => {
                 opts.soft_tissue = Some(value.parse().unwrap_or_else(|_| panic!("--soft-tissue {value}")))
+            }
+            "--pronation-coupling" => {
+                opts.pronation_coupling = Some(value.parse().unwrap_or_else(|_| panic!("--pronation-coupling {value}")))
             }
             _ => panic!("unknown option {flag}"),
         }

@@ -61,6 +61,13 @@ pub struct Scenario {
     /// Scales the gyroscopes' bias random walk (1 = the model's).
     #[serde(default = "one")]
     pub gyro_drift_scale: f64,
+    /// Scales the forearm's pronation during a flexion test, the coupled
+    /// part and the wandering one (1 = the model's; 0 = the forearm held
+    /// at its rest pronation): for ablation studies. With a carrying angle
+    /// the pronation axis is not square to the flexion axis, so a board
+    /// sees part of the pronation as a turn about the hinge.
+    #[serde(default = "one")]
+    pub pronation_coupling_scale: f64,
     /// The plane the upper arm is raised in, degrees about the vertical
     /// from the sagittal (90 = frontal); overrides `plane` when set.
     #[serde(default)]
@@ -134,6 +141,7 @@ pub fn wide_scenario(seed: u64) -> Scenario {
         rest_after_block_s: r.range(1.0, 15.0),
         soft_tissue_scale: r.range(0.0, 3.0),
         gyro_drift_scale: r.range(0.0, 3.0),
+        pronation_coupling_scale: 1.0,
         elevation_plane_deg: Some(r.range(-30.0, 120.0)),
         carrying_deg: Some(r.range(0.0, 25.0)),
         free_movement: r.range(0.0, 1.0) < 0.5,
@@ -159,6 +167,7 @@ pub fn walking_scenario(seed: u64) -> Scenario {
         rest_after_block_s: 0.0,
         soft_tissue_scale: r.range(0.0, 3.0),
         gyro_drift_scale: r.range(0.0, 3.0),
+        pronation_coupling_scale: 1.0,
         elevation_plane_deg: None,
         carrying_deg: Some(r.range(0.0, 25.0)),
         free_movement: false,
@@ -194,6 +203,7 @@ pub fn pronation_scenario(seed: u64) -> Scenario {
         rest_after_block_s: r.range(1.0, 10.0),
         soft_tissue_scale: r.range(0.0, 3.0),
         gyro_drift_scale: r.range(0.0, 3.0),
+        pronation_coupling_scale: 1.0,
         elevation_plane_deg: Some(r.range(-30.0, 90.0)),
         carrying_deg: Some(r.range(0.0, 25.0)),
         free_movement: r.range(0.0, 1.0) < 0.5,
@@ -242,6 +252,7 @@ impl Default for Scenario {
             rest_after_block_s: 5.0,
             soft_tissue_scale: 1.0,
             gyro_drift_scale: 1.0,
+            pronation_coupling_scale: 1.0,
             elevation_plane_deg: None,
             carrying_deg: None,
             free_movement: false,
@@ -695,12 +706,17 @@ impl Arm {
                 let wrist = V::new(p.wrist[0].at(t), 0.0, p.wrist[1].at(t)) * w;
                 (self.test_pronation(p, timeline_t).0 + activity * self.pronation.at(t), wrist)
             }
-            None => (
-                self.subject.pronation_rest_deg
-                    + self.subject.pronation_coupling_deg * rel
-                    + 5.0 * activity * self.pronation.at(t),
-                V::zeros(),
-            ),
+            None => {
+                // Written as before the scale, term by term: at 1 the
+                // cohort is the same to the last bit.
+                let k = self.scenario.pronation_coupling_scale;
+                (
+                    self.subject.pronation_rest_deg
+                        + k * self.subject.pronation_coupling_deg * rel
+                        + k * 5.0 * activity * self.pronation.at(t),
+                    V::zeros(),
+                )
+            }
         };
         let q_u = self.upper_orientation(t, activity, rel);
         let carrying = self.scenario.carrying_deg.unwrap_or(self.subject.carrying_deg);

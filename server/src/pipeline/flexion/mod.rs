@@ -182,6 +182,11 @@ pub struct Flexion {
     /// The provisional angle's last uncertainty, degrees.
     #[serde(default)]
     provisional_u: f64,
+    /// The relative heading the rotation since the reference was last
+    /// taken at, rad (see [`Flexion::shown_heading`]): the provisional
+    /// angle's axes are expressed at it.
+    #[serde(default)]
+    shown_delta: f64,
     /// Seconds of movement seen, and when the axis converged.
     moving_s: f64,
     pub converged_after_s: Option<f64>,
@@ -473,7 +478,7 @@ impl Flexion {
         self.range = None;
         // The reference pose is 0° from now on; a converged fit keeps its
         // sign (it was fixed before anything was trusted).
-        let sense = self.fit.filter(|_| self.converged_after_s.is_some()).map(|f| f.j1);
+        let sense = self.fit.filter(|_| self.converged_after_s.is_some()).map(|f| self.at_shown_heading(f.j1, f.delta));
         self.provisional.restart(sense);
         if let Some(c) = &mut self.carry {
             *c = Carry::with_bias(0.0, carry::FLOOR_DEG, zero_u_deg);
@@ -481,10 +486,10 @@ impl Flexion {
         Ok(0.0)
     }
 
-    /// The rotation from the reference pose to now, upper sensor frame,
-    /// with the heading correction and, once the fit's heading is known
-    /// ([`HEADING_KNOWN`]) and its axes agree with the fit before, the
-    /// fitted heading δ: with the boards' relative heading wrong, the upper
+    /// The relative heading the rotation since the reference is taken at
+    /// (besides the heading correction): none until the fit's heading is
+    /// known ([`HEADING_KNOWN`]) and its axes agree with the fit before,
+    /// then the fitted heading δ: with the boards' relative heading wrong, the upper
     /// arm's own turn leaks into the relative one (an arm swinging ±14° at
     /// the shoulder while walking added up to ±12° to a ±5° elbow swing;
     /// walking-tune 80's mean RMSE 15.2 → 9.8° with δ and the sense taken
@@ -495,12 +500,44 @@ impl Flexion {
     /// that agreed with none before, it was half a turn out for the first
     /// second of the real hinge cut in motion (`hinge_1D_02` from 25 s,
     /// untrusted but 14° RMSE over the cut, 1.2° without).
+    fn shown_heading(&self) -> f64 {
+        self.fit.filter(|f| self.stable_fits >= 1 && f.heading_information > HEADING_KNOWN).map_or(0.0, |f| f.delta)
+    }
+
+    /// The heading the provisional angle is measured at becomes `delta`:
+    /// its axes turn with it. With the boards' heading turned by Δ, the
+    /// rotation since the reference is the same rotation about an axis
+    /// turned by Δ about the vertical (as far as the upper arm is where it
+    /// was then); the projection on the old axis is not. A fit's heading
+    /// first taken 112° from the one before, mid-repetition, turned the
+    /// projection's axis by as much: the angle flipped sign and, the sense
+    /// check agreeing with it, stayed flipped, trusted 64° from the
+    /// encoder (`joints --soft-tissue 0 trace 1200033`).
+    fn turn_shown_heading(&mut self, delta: f64) {
+        let change = wrap_deg((delta - self.shown_delta).to_degrees()).to_radians();
+        self.shown_delta = delta;
+        if change == 0.0 {
+            return;
+        }
+        if let Some(r) = &self.reference {
+            self.provisional.turn(&(r.qu.inverse() * Q::from_axis_angle(&V::z_axis(), change) * r.qu));
+        }
+    }
+
+    /// `axis`, a fit's (at the fit's heading), expressed where the
+    /// provisional angle is: at the shown heading.
+    fn at_shown_heading(&self, axis: V, fit_delta: f64) -> V {
+        match &self.reference {
+            Some(r) => r.qu.inverse() * Q::from_axis_angle(&V::z_axis(), self.shown_delta - fit_delta) * r.qu * axis,
+            None => axis,
+        }
+    }
+
+    /// The rotation from the reference pose to now, upper sensor frame,
+    /// with the heading correction, at the shown heading.
     fn since_reference(&self, u: &BoardSample, f: &BoardSample, correction: f64) -> Q {
         let r = self.reference.expect("set before");
-        let delta = self
-            .fit
-            .filter(|f| self.stable_fits >= 1 && f.heading_information > HEADING_KNOWN)
-            .map_or(0.0, |f| f.delta);
+        let delta = self.shown_delta;
         let turn = |c: f64| Q::from_axis_angle(&V::z_axis(), c + delta);
         let now = u.q.inverse() * turn(correction) * f.q;
         let then = r.qu.inverse() * turn(r.correction) * r.qf;
@@ -598,6 +635,7 @@ impl JointMethod for Flexion {
         }
         let upper_turn = self.reference.map_or(0.0, |r| (r.qu.inverse() * u.q).angle().to_degrees());
         let zero_u = self.reference.map_or(0.0, |r| r.zero_u_deg);
+        self.turn_shown_heading(self.shown_heading());
         let d = self.since_reference(u, f, correction);
         if let Some(fit) =
             self.fit.filter(|_| moving && confirmed && self.stable_fits >= 2 && self.provisional.axis().is_none())
@@ -606,9 +644,10 @@ impl JointMethod for Flexion {
             // swinging while walking) would be shown unsigned for good: once
             // it has turned SENSE_DEG about the fitted axis, the way it went
             // is positive, and the projection is on that axis.
-            let along = crate::pipeline::twist_about(&d, &fit.j1).to_degrees();
+            let axis = self.at_shown_heading(fit.j1, fit.delta);
+            let along = crate::pipeline::twist_about(&d, &axis).to_degrees();
             if along.abs() >= provisional::SENSE_DEG {
-                self.provisional.restart(Some(fit.j1 * along.signum()));
+                self.provisional.restart(Some(axis * along.signum()));
             }
         }
         let provisional = self.provisional.update(&d, moving, upper_turn);
@@ -834,6 +873,63 @@ mod tests {
         (a.inverse() * b).angle().to_degrees()
     }
 
+    /// A method with a confirmed, still reference pose and nothing else.
+    fn referenced(qu: Q, qf: Q) -> Flexion {
+        Flexion {
+            reference: Some(Reference {
+                qu,
+                qf,
+                correction: 0.0,
+                confirmed: true,
+                frozen: None,
+                pending_until: None,
+                zero_u_deg: 0.0,
+            }),
+            ..Flexion::default()
+        }
+    }
+
+    /// The provisional angle is measured at the heading the fit last gave
+    /// (or none): when that heading is first taken, or changes, the
+    /// projection's axis turns with it, and the angle goes on as it was.
+    #[test]
+    fn the_provisional_angle_goes_on_when_the_heading_it_is_measured_at_changes() {
+        let upper = Q::from_axis_angle(&V::x_axis(), 0.4);
+        let forearm0 = Q::from_axis_angle(&V::z_axis(), 0.7) * Q::from_axis_angle(&V::y_axis(), 0.2);
+        let hinge = V::y_axis();
+        let at = |deg: f64| Q::from_axis_angle(&hinge, deg.to_radians()) * forearm0;
+        let mut j = referenced(upper, forearm0);
+        let angle = |j: &mut Flexion, deg: f64| {
+            let d = j.since_reference(&still(upper), &still(at(deg)), 0.0);
+            j.provisional.update(&d, true, 0.0).0
+        };
+        // The sense and the axis learnt at no heading, from 30–60°.
+        for deg in [30.0, 40.0, 50.0, 60.0] {
+            j.turn_shown_heading(j.shown_heading());
+            angle(&mut j, deg);
+        }
+        let before = angle(&mut j, 60.0);
+        assert!((before - 60.0).abs() < 1e-6, "{before}");
+        // A fit whose heading is known is taken, 112° from none.
+        j.fit = Some(HingeFit {
+            j1: V::x(),
+            j2: V::x(),
+            delta: 112f64.to_radians(),
+            gap: 0.1,
+            residual: 0.0,
+            heading_information: 0.05,
+        });
+        j.stable_fits = 1;
+        let mut unturned: Flexion = serde_json::from_value(serde_json::to_value(&j).unwrap()).unwrap();
+        j.turn_shown_heading(j.shown_heading());
+        let after = angle(&mut j, 60.0);
+        assert!((after - before).abs() < 1e-6, "{before:.2}° became {after:.2}°");
+        // Measured at the new heading about the old axis, it was not.
+        unturned.shown_delta = j.shown_delta;
+        let stale = angle(&mut unturned, 60.0);
+        assert!((stale - before).abs() > 10.0, "{stale:.2}°");
+    }
+
     /// An early fit can be half a turn out in heading (the real hinge cut
     /// from 25 s: δ −177° between fits at 8° and −1°): its δ enters the
     /// relative rotation only once the fit's axes agree with the fit before
@@ -842,22 +938,14 @@ mod tests {
     fn a_fitted_heading_is_taken_only_when_known_and_agreed() {
         let forearm = Q::from_axis_angle(&V::y_axis(), 0.3);
         let (upper_then, upper_now) = (Q::identity(), Q::from_axis_angle(&V::x_axis(), 0.6));
-        let mut j = Flexion {
-            reference: Some(Reference {
-                qu: upper_then,
-                qf: forearm,
-                correction: 0.0,
-                confirmed: true,
-                frozen: None,
-                pending_until: None,
-                zero_u_deg: 0.0,
-            }),
-            ..Flexion::default()
-        };
+        let mut j = referenced(upper_then, forearm);
         // The whole arm turned at the shoulder, the elbow did not: any
         // turn in the relative rotation is the heading's leak.
-        let d = |j: &Flexion| j.since_reference(&still(upper_now), &still(upper_now * forearm), 0.0);
-        let without = d(&j);
+        let d = |j: &mut Flexion| {
+            j.turn_shown_heading(j.shown_heading());
+            j.since_reference(&still(upper_now), &still(upper_now * forearm), 0.0)
+        };
+        let without = d(&mut j);
         assert!(without.angle() < 1e-9);
         let fit = |information: f64| HingeFit {
             j1: V::x(),
@@ -869,11 +957,12 @@ mod tests {
         };
         j.fit = Some(fit(0.05));
         j.stable_fits = 0;
-        assert!(apart(&d(&j), &without) < 1e-9, "a fit that agrees with none before");
+        assert!(apart(&d(&mut j), &without) < 1e-9, "a fit that agrees with none before");
         j.stable_fits = 1;
-        assert!(apart(&d(&j), &without) > 30.0, "a known heading from an agreed fit: {:.1}°", apart(&d(&j), &without));
+        let known = apart(&d(&mut j), &without);
+        assert!(known > 30.0, "a known heading from an agreed fit: {known:.1}°");
         j.fit = Some(fit(HEADING_KNOWN / 2.0));
         j.stable_fits = 5;
-        assert!(apart(&d(&j), &without) < 1e-9, "a heading barely known");
+        assert!(apart(&d(&mut j), &without) < 1e-9, "a heading barely known");
     }
 }

@@ -81,6 +81,13 @@ impl Provisional {
         self.sum.try_normalize(1e-9).or(self.first)
     }
 
+    /// The axes turned by `e` (the frame the rotations since the reference
+    /// are measured in turned so; see `Flexion::turn_shown_heading`).
+    pub fn turn(&mut self, e: &Q) {
+        self.first = self.first.map(|a| e * a);
+        self.sum = e * self.sum;
+    }
+
     /// Starts again (a new reference pose), keeping `sense` as the positive
     /// direction if one is known (the fitted axis, already signed).
     pub fn restart(&mut self, sense: Option<V>) {
