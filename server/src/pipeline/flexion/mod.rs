@@ -519,18 +519,21 @@ impl Flexion {
         if change == 0.0 {
             return;
         }
-        if let Some(r) = &self.reference {
-            self.provisional.turn(&(r.qu.inverse() * Q::from_axis_angle(&V::z_axis(), change) * r.qu));
-        }
+        let turn = self.heading_turn(change);
+        self.provisional.turn(&turn);
+    }
+
+    /// What turning the boards' relative heading by `angle` does to the
+    /// rotation since the reference: a turn about the vertical, in the
+    /// upper board's frame at the reference.
+    fn heading_turn(&self, angle: f64) -> Q {
+        self.reference.map_or_else(Q::identity, |r| r.qu.inverse() * Q::from_axis_angle(&V::z_axis(), angle) * r.qu)
     }
 
     /// `axis`, a fit's (at the fit's heading), expressed where the
     /// provisional angle is: at the shown heading.
     fn at_shown_heading(&self, axis: V, fit_delta: f64) -> V {
-        match &self.reference {
-            Some(r) => r.qu.inverse() * Q::from_axis_angle(&V::z_axis(), self.shown_delta - fit_delta) * r.qu * axis,
-            None => axis,
-        }
+        self.heading_turn(self.shown_delta - fit_delta) * axis
     }
 
     /// The rotation from the reference pose to now, upper sensor frame,
