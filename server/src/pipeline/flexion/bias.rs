@@ -18,6 +18,21 @@ use super::heading::MIN_STILL_S;
 const PRIOR: f64 = 0.3 * std::f64::consts::PI / 180.0;
 /// What one second of stillness says about the bias, rad/s (0.2 °/s).
 const PER_SECOND: f64 = 0.2 * std::f64::consts::PI / 180.0;
+/// How fast a calibrated board's bias walks, °/s per √s (each axis): its
+/// estimate loses certainty between still periods, so that a bias that has
+/// moved since is learned again rather than averaged with the old one.
+/// Measured on real boards: the largest change of the mean gyroscope
+/// reading between two rests of one BROAD trial is 0.010 °/s in 31 s
+/// (trial 14), 0.0018 °/s/√s (`cargo run --release -p gonio-bench --bin
+/// broad -- rest-bias DIR`). Without it, a simulated session whose biases
+/// walked 0.11 °/s apart in 245 s with the axis vertical (holdout H
+/// `1200007`) kept its first rests' bias and drifted 12° by the end.
+pub const GYRO_WALK_DPS_PER_RT_S: f64 = 0.002;
+
+/// [`GYRO_WALK_DPS_PER_RT_S`]'s variance per second, (rad/s)²/s.
+pub fn walk_var_per_s() -> f64 {
+    GYRO_WALK_DPS_PER_RT_S.to_radians().powi(2)
+}
 /// How far a board's accelerometer may turn in a still period, rad (0.5°).
 const TILT: f64 = 0.5 * std::f64::consts::PI / 180.0;
 
@@ -38,6 +53,9 @@ pub struct RestBias {
     pub bias: [V; 2],
     /// Their variance, (rad/s)² (`None`: the prior's).
     var: Option<f64>,
+    /// When the biases were last measured (the end of that period).
+    #[serde(default)]
+    measured_t: Option<f64>,
     period: Option<Period>,
 }
 
@@ -63,7 +81,12 @@ impl RestBias {
         } else if let Some(p) = self.period.take() {
             let span = p.t - p.t0;
             if span >= MIN_STILL_S && p.n > 0.0 && !p.tilted {
-                let v0 = self.var.unwrap_or(PRIOR * PRIOR);
+                let v0 = match (self.var, self.measured_t) {
+                    (Some(v), Some(at)) => v + walk_var_per_s() * (p.t - at).max(0.0),
+                    (Some(v), None) => v,
+                    _ => PRIOR * PRIOR,
+                };
+                self.measured_t = Some(p.t);
                 let k = v0 / (v0 + PER_SECOND * PER_SECOND / span);
                 for i in 0..2 {
                     self.bias[i] += (p.sum[i] / p.n - self.bias[i]) * k;
@@ -94,6 +117,36 @@ mod tests {
         }
         b.update(&sample(t, V::zeros(), V::z()), &sample(t, V::zeros(), V::z()), false);
         t
+    }
+
+    #[test]
+    fn a_bias_that_walked_since_the_last_rests_is_learned_again() {
+        // Twenty rests of 5 s make the estimate sure of the bias...
+        let mut b = RestBias::default();
+        let old = V::new(0.0, 0.0, 0.002);
+        let mut t = 0.0;
+        for _ in 0..20 {
+            t = period(&mut b, t + 1.0, 5.0, old, 0.0);
+        }
+        // ...which, ten minutes later, has moved by 0.1 °/s about z.
+        let new = old + V::new(0.0, 0.0, 0.1f64.to_radians());
+        let before = b.bias[1];
+        period(&mut b, t + 600.0, 5.0, new, 0.0);
+        let learned = (b.bias[1] - before).norm() / (new - old).norm();
+        // The walk over ten minutes (0.05 °/s at 0.002 °/s/√s) makes the
+        // estimate as unsure as that: the rest teaches a quarter of the
+        // change, where without it, averaged with a hundred seconds of
+        // old rests, it taught 5 %.
+        assert!(learned > 0.2, "{:.3} of the change learned", learned);
+        // The same rest a second after the last: the old bias still holds.
+        let mut soon = RestBias::default();
+        let mut t = 0.0;
+        for _ in 0..20 {
+            t = period(&mut soon, t + 1.0, 5.0, old, 0.0);
+        }
+        let before = soon.bias[1];
+        period(&mut soon, t + 1.0, 5.0, new, 0.0);
+        assert!((soon.bias[1] - before).norm() / (new - old).norm() < 0.1);
     }
 
     #[test]

@@ -13,6 +13,10 @@
 //! ([`PRIOR_DPS`]), weighed as what it is ([`PERIOD_DPS`]): a real drift,
 //! seen in every still period, is learned over a few; a slow turn in one
 //! moves the rate by a fraction.
+//!
+//! The rate itself changes, as the gyroscopes' biases walk
+//! ([`super::bias::GYRO_WALK_DPS_PER_RT_S`]): what a still period measured
+//! becomes less certain with the time since, so a later one teaches more.
 
 /// How large the relative drift rate is before any still period, °/s (one
 /// standard deviation): the boards calibrate their gyroscopes at start.
@@ -60,6 +64,9 @@ pub struct HeadingDrift {
     /// The rate's variance, (rad/s)² (`None`: the prior's).
     #[serde(default)]
     rate_var: Option<f64>,
+    /// When the rate was last measured (its variance grows from there).
+    #[serde(default)]
+    measured_t: Option<f64>,
     /// The correction to turn the forearm by now, rad (−∫ rate dt).
     pub correction: f64,
     still: Option<StillPeriod>,
@@ -88,7 +95,14 @@ impl HeadingDrift {
         } else if let Some(p) = self.still.take() {
             if p.span >= MIN_STILL_S {
                 if let Some(s) = p.slope() {
-                    let (r0, v0) = (self.rate.unwrap_or(0.0), self.rate_var.unwrap_or(PRIOR_DPS.to_radians().powi(2)));
+                    let r0 = self.rate.unwrap_or(0.0);
+                    let v0 = match (self.rate_var, self.measured_t) {
+                        // Two boards' biases walk apart (about the vertical).
+                        (Some(v), Some(at)) => v + 2.0 * super::bias::walk_var_per_s() * (t - at).max(0.0),
+                        (Some(v), None) => v,
+                        _ => PRIOR_DPS.to_radians().powi(2),
+                    };
+                    self.measured_t = Some(t);
                     let k = v0 / (v0 + PERIOD_DPS.to_radians().powi(2) * MIN_STILL_S / p.span);
                     self.rate = Some(r0 + k * (s - r0));
                     self.rate_var = Some((1.0 - k) * v0);
@@ -102,6 +116,7 @@ impl HeadingDrift {
     pub fn adopt(&mut self, other: &HeadingDrift) {
         self.rate = other.rate;
         self.rate_var = other.rate_var;
+        self.measured_t = other.measured_t;
     }
 }
 
@@ -150,6 +165,43 @@ mod tests {
         let (_, once) = run(rate, 1, 1.6);
         let learned = once.rate.unwrap();
         assert!(learned > 0.0 && learned < 0.5 * rate, "{}", learned.to_degrees());
+    }
+
+    /// Still periods of `still_s` from `t0`, one per `every` seconds, the
+    /// forearm's heading turning at `rate` in each; the time after.
+    fn still_periods(h: &mut HeadingDrift, t0: f64, n: usize, still_s: f64, every: f64, rate: f64) -> f64 {
+        let qu = Q::identity();
+        let mut t = t0;
+        for k in 0..n {
+            let start = t0 + k as f64 * every;
+            t = start;
+            while t < start + still_s {
+                h.update(t, &qu, &Q::from_axis_angle(&V::z_axis(), rate * (t - start)), true);
+                t += 0.01;
+            }
+            h.update(t, &qu, &qu, false);
+        }
+        t
+    }
+
+    #[test]
+    fn a_drift_rate_that_changed_since_the_last_still_periods_is_learned_again() {
+        let (old, new) = (0.0, 0.1f64.to_radians());
+        let learned_after = |gap: f64| {
+            let mut h = HeadingDrift::default();
+            let t = still_periods(&mut h, 0.0, 20, 5.0, 10.0, old);
+            let before = h.rate.unwrap();
+            still_periods(&mut h, t + gap, 1, 5.0, 10.0, new);
+            (h.rate.unwrap() - before) / (new - old)
+        };
+        // Ten minutes on, the biases have walked (two boards at 0.002
+        // °/s/√s: 0.07 °/s apart): the period teaches much of the change
+        // (0.45; 0.10 without the walk)...
+        let late = learned_after(600.0);
+        assert!(late > 0.3, "{late:.3}");
+        // ...and a second on, little: the rate measured just before holds.
+        let soon = learned_after(1.0);
+        assert!(soon < 0.15 && soon < late / 3.0, "{soon:.3}");
     }
 
     #[test]
