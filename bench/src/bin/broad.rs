@@ -63,10 +63,7 @@ fn rest_bias(trials: &[gonio::analysis::accuracy::Trial]) {
         }
     }
     match worst {
-        Some(w) => println!(
-            "
-largest change between two rests: {w:.4} °/s/√s"
-        ),
+        Some(w) => println!("\nlargest change between two rests: {w:.4} °/s/√s"),
         None => panic!("no trial has two rests of at least 1 s: nothing measured"),
     }
 }

@@ -25,13 +25,26 @@ const PER_SECOND: f64 = 0.2 * std::f64::consts::PI / 180.0;
 /// reading between two rests of one BROAD trial is 0.010 °/s in 31 s
 /// (trial 14), 0.0018 °/s/√s (`cargo run --release -p gonio-bench --bin
 /// broad -- rest-bias DIR`). Without it, a simulated session whose biases
-/// walked 0.11 °/s apart in 245 s with the axis vertical (holdout H
-/// `1200007`) kept its first rests' bias and drifted 12° by the end.
+/// walk at 0.005 °/s/√s (2.5 times this) for 245 s with the axis vertical
+/// (holdout H `1200007`) kept its first rests' bias and drifted 12° by the
+/// end.
 pub const GYRO_WALK_DPS_PER_RT_S: f64 = 0.002;
 
 /// [`GYRO_WALK_DPS_PER_RT_S`]'s variance per second, (rad/s)²/s.
 pub fn walk_var_per_s() -> f64 {
     GYRO_WALK_DPS_PER_RT_S.to_radians().powi(2)
+}
+
+/// The variance of an estimate from still periods when the next one is
+/// measured at `now`: `prior` before any, and what the last left
+/// (`var`, measured at `measured_t`) grown by `walk_per_s` per second since
+/// (none where the time is not known: state saved before it was kept).
+pub fn variance_at(var: Option<f64>, measured_t: Option<f64>, now: f64, walk_per_s: f64, prior: f64) -> f64 {
+    match (var, measured_t) {
+        (Some(v), Some(at)) => v + walk_per_s * (now - at).max(0.0),
+        (Some(v), None) => v,
+        (None, _) => prior,
+    }
 }
 /// How far a board's accelerometer may turn in a still period, rad (0.5°).
 const TILT: f64 = 0.5 * std::f64::consts::PI / 180.0;
@@ -81,11 +94,7 @@ impl RestBias {
         } else if let Some(p) = self.period.take() {
             let span = p.t - p.t0;
             if span >= MIN_STILL_S && p.n > 0.0 && !p.tilted {
-                let v0 = match (self.var, self.measured_t) {
-                    (Some(v), Some(at)) => v + walk_var_per_s() * (p.t - at).max(0.0),
-                    (Some(v), None) => v,
-                    _ => PRIOR * PRIOR,
-                };
+                let v0 = variance_at(self.var, self.measured_t, p.t, walk_var_per_s(), PRIOR * PRIOR);
                 self.measured_t = Some(p.t);
                 let k = v0 / (v0 + PER_SECOND * PER_SECOND / span);
                 for i in 0..2 {
@@ -134,7 +143,7 @@ mod tests {
         period(&mut b, t + 600.0, 5.0, new, 0.0);
         let learned = (b.bias[1] - before).norm() / (new - old).norm();
         // The walk over ten minutes (0.05 °/s at 0.002 °/s/√s) makes the
-        // estimate as unsure as that: the rest teaches a quarter of the
+        // estimate as unsure as that: the rest teaches 0.27 of the
         // change, where without it, averaged with a hundred seconds of
         // old rests, it taught 5 %.
         assert!(learned > 0.2, "{:.3} of the change learned", learned);

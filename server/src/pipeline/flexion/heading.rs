@@ -96,12 +96,15 @@ impl HeadingDrift {
             if p.span >= MIN_STILL_S {
                 if let Some(s) = p.slope() {
                     let r0 = self.rate.unwrap_or(0.0);
-                    let v0 = match (self.rate_var, self.measured_t) {
-                        // Two boards' biases walk apart (about the vertical).
-                        (Some(v), Some(at)) => v + 2.0 * super::bias::walk_var_per_s() * (t - at).max(0.0),
-                        (Some(v), None) => v,
-                        _ => PRIOR_DPS.to_radians().powi(2),
-                    };
+                    // Two boards' biases walk apart (about the vertical).
+                    let walk = 2.0 * super::bias::walk_var_per_s();
+                    let v0 = super::bias::variance_at(
+                        self.rate_var,
+                        self.measured_t,
+                        t,
+                        walk,
+                        PRIOR_DPS.to_radians().powi(2),
+                    );
                     self.measured_t = Some(t);
                     let k = v0 / (v0 + PERIOD_DPS.to_radians().powi(2) * MIN_STILL_S / p.span);
                     self.rate = Some(r0 + k * (s - r0));
@@ -196,7 +199,7 @@ mod tests {
         };
         // Ten minutes on, the biases have walked (two boards at 0.002
         // °/s/√s: 0.07 °/s apart): the period teaches much of the change
-        // (0.45; 0.10 without the walk)...
+        // (0.45; 0.05 without the walk)...
         let late = learned_after(600.0);
         assert!(late > 0.3, "{late:.3}");
         // ...and a second on, little: the rate measured just before holds.
