@@ -105,3 +105,28 @@ fn flexion_keeps_its_figures_with_the_arm_raised_and_free_placement() {
 }
 
 const MEASURED_FLEXION: [f64; 2] = [0.85, 1.38];
+
+/// With the arm abducted 90° the flexion axis is vertical: gravity sees no
+/// flexion, the orientations cannot pull the carried angle, and what its
+/// start gets wrong stays. It starts from what the gyroscopes turned since
+/// the still reference, not as uncertain as the off-axis rotation the angle
+/// shown so far has at the fit's convergence: this session (the cohort's
+/// `p1-free-frontal-90-s5`) was untrusted for 70 % of its movement with a
+/// trusted RMSE of 0.3°, under an uncertainty of 3–4° nothing could shrink.
+#[test]
+fn with_the_flexion_axis_vertical_a_right_angle_is_trusted() {
+    use gonio::sim::arm::{Mounting, Placement, Plane};
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = Scenario {
+        placement: Placement::P1,
+        mounting: Mounting::Free,
+        plane: Plane::Frontal,
+        inclination_deg: 90.0,
+        ..Scenario::default()
+    };
+    record(5, scenario, HostSetup::default()).unwrap().write(tmp.path()).unwrap();
+    let f = validate_folder(tmp.path(), Algorithm::Gonio, "flexion", 8.0).unwrap();
+    println!("flexion {:.2}° ({:.1} % untrusted)", f.session.rmse_deg, f.untrusted_fraction * 100.0);
+    assert!(f.untrusted_fraction < 0.10, "{:.1} % untrusted", f.untrusted_fraction * 100.0);
+    assert!(f.session.rmse_deg < 2.0, "{:.2}°", f.session.rmse_deg);
+}

@@ -11,7 +11,8 @@
 //! once on session 13's build and once on session 14's, which added the
 //! skin's wobble; `holdout-g`, seeds 1 000 001…, run once on session 15's
 //! final build and again on session 19's, the same to the last digit;
-//! `holdout-h`, seeds 1 200 001…, run once on session 19's final build).
+//! `holdout-h`, seeds 1 200 001…, run once on session 19's final build;
+//! `holdout-i`, seeds 1 400 001…, run once on session 23's final build).
 //!
 //! `cargo run --release -p gonio-bench --bin joints -- [tune|holdout|hinge] [N] [HINGE_DIR]`
 //! (default: every part, N = 40 sessions per split; `total-tune`,
@@ -642,5 +643,8 @@ fn main() {
     }
     if part == "all" || part == "holdout-h" {
         split("holdout-h", 1_200_001, n, method);
+    }
+    if part == "all" || part == "holdout-i" {
+        split("holdout-i", 1_400_001, n, method);
     }
 }

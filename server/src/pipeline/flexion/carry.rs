@@ -47,6 +47,14 @@ const DISAGREEMENT_S: f64 = 2.0;
 /// What no filter can do better than, degrees (soft tissue, fusion).
 pub const FLOOR_DEG: f64 = 0.5;
 
+/// What the gyroscopes alone leave uncertain of an angle they carried
+/// `turned_deg` (net: a scale error undoes itself on return) over
+/// `seconds`, °²: the walk and the rate error, as the carry counts them
+/// where the orientations cannot pull.
+pub fn gyro_only_variance(turned_deg: f64, seconds: f64) -> f64 {
+    WALK_DEG2_PER_S * seconds + (RATE_ERROR * turned_deg).powi(2)
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Carry {
     /// The angle, degrees, in (−180°, 180°].

@@ -40,6 +40,7 @@ pub mod carry;
 pub mod heading;
 pub mod provisional;
 pub mod rejoin;
+pub mod since;
 pub mod wobble;
 
 use nalgebra::Matrix3;
@@ -50,6 +51,7 @@ use self::carry::Carry;
 use self::heading::HeadingDrift;
 use self::provisional::Provisional;
 use self::rejoin::{Kept, Rejoin};
+use self::since::SinceReference;
 use self::wobble::Wobble;
 use super::{joint_flags, mean_q, BoardSample, JointMethod, JointSample, Q, V};
 
@@ -217,6 +219,10 @@ pub struct Flexion {
     /// The boards' wobble on the skin about the fitted axes.
     #[serde(default)]
     wobble: Wobble,
+    /// The gyroscopes since a still reference, while unbroken by a gap:
+    /// where the axis is vertical, what the carried angle starts from.
+    #[serde(default)]
+    since_reference: Option<SinceReference>,
 }
 
 /// A unit vector perpendicular to `axis`, built from sensor axis `seed`.
@@ -473,6 +479,8 @@ impl Flexion {
             pending_until,
             zero_u_deg,
         });
+        // Only a still pose is 0° at an instant the gyroscopes can start from.
+        self.since_reference = still.then(|| SinceReference::from_window(pairs, middle, self.last_t));
         self.agreement = 0.0;
         self.agreement_s = 0.0;
         self.range = None;
@@ -587,6 +595,15 @@ impl JointMethod for Flexion {
             let hidden = (100.0 * (gap - 0.1)).powi(2);
             c.p += hidden;
             self.hidden_var += hidden;
+        }
+        if gap > 0.1 {
+            // A gap hides what the joint did: the sum no longer starts at 0°.
+            self.since_reference = None;
+        }
+        if self.reference.is_some_and(|r| r.pending_until.is_none()) {
+            if let Some(s) = &mut self.since_reference {
+                s.add(&u.gyro, &f.gyro, dt);
+            }
         }
         let still = u.gyro.norm() < super::total::STILL_GYRO_RAD_S && f.gyro.norm() < super::total::STILL_GYRO_RAD_S;
         let moving = f.gyro.norm() > MOVING_RAD_S;
@@ -724,6 +741,8 @@ impl JointMethod for Flexion {
             // shown, as uncertain as it is far from the fit's, for the pull
             // to close what it can.
             let from = self.carry.map_or(provisional.0, |c| c.theta);
+            let since =
+                self.since_reference.zip(self.fit).map(|(s, fit)| s.angle_deg((fit.j1, fit.j2), &self.rest_bias.bias));
             let axis = self.fit.map(|fit| u.q * fit.j1).unwrap_or_else(V::z);
             let horizontal = axis.x * axis.x + axis.y * axis.y;
             self.rejoined =
@@ -741,6 +760,17 @@ impl JointMethod for Flexion {
                 Carry::with_bias(from + v.offset_deg, v.spread_deg.max(2.0), heading_deg)
             } else if horizontal >= START_HORIZONTAL && !self.was_trusted {
                 Carry::new(measured, 2.0)
+            } else if let Some((gyro, gyro_u)) = since.filter(|_| horizontal < START_HORIZONTAL) {
+                // The axis too vertical for the orientations to pull: what
+                // the start gets wrong stays, and the gyroscopes since the
+                // reference say how much (see [`since`]). A trusted value
+                // must not jump, so it stays, as uncertain as it is far
+                // from theirs; else the start is theirs.
+                if self.was_trusted {
+                    Carry::new(from, wrap_deg(gyro - from).hypot(gyro_u).max(2.0))
+                } else {
+                    Carry::new(gyro, gyro_u.max(2.0))
+                }
             } else {
                 Carry::new(from, wrap_deg(measured - from).abs().max(provisional.1).max(2.0))
             });
