@@ -480,7 +480,7 @@ impl Flexion {
             zero_u_deg,
         });
         // Only a still pose is 0° at an instant the gyroscopes can start from.
-        self.since_reference = still.then(|| SinceReference::from_window(pairs, middle, self.last_t));
+        self.since_reference = still.then(|| SinceReference::from_window(pairs, middle, self.last_t)).flatten();
         self.agreement = 0.0;
         self.agreement_s = 0.0;
         self.range = None;

@@ -37,17 +37,21 @@ impl SinceReference {
     /// From a still reference window whose middle (the reference's instant)
     /// is `middle`, the stream having reached `last_t`: what the stream has
     /// already passed of the window after its middle is in the sum (it
-    /// will not be seen again).
-    pub fn from_window(pairs: &[(BoardSample, BoardSample)], middle: f64, last_t: Option<f64>) -> Self {
+    /// will not be seen again). None where the stream is already past the
+    /// window's end: what the joint did since is not in the window.
+    pub fn from_window(pairs: &[(BoardSample, BoardSample)], middle: f64, last_t: Option<f64>) -> Option<Self> {
         let mut s = SinceReference::default();
-        let Some(last) = last_t.filter(|&l| l > middle) else { return s };
+        let Some(last) = last_t.filter(|&l| l > middle) else { return Some(s) };
+        if pairs.last().is_none_or(|(_, f)| last > f.t + 0.1) {
+            return None;
+        }
         for w in pairs.windows(2) {
             let (u, f) = &w[1];
             if f.t > middle && f.t <= last {
                 s.add(&u.gyro, &f.gyro, (f.t - w[0].1.t).clamp(0.0, 0.1));
             }
         }
-        s
+        Some(s)
     }
 
     /// One pair of gyroscope readings, rad/s, held for `dt` seconds.
@@ -114,11 +118,13 @@ mod tests {
                 (sample(t, V::zeros()), sample(t, V::y() * 0.1))
             })
             .collect();
-        let s = SinceReference::from_window(&pairs, 1.0, Some(1.5));
+        let s = SinceReference::from_window(&pairs, 1.0, Some(1.5)).unwrap();
         assert!((s.seconds - 0.5).abs() < 1e-9, "{}", s.seconds);
         assert!((s.forearm.y - 0.05).abs() < 1e-9, "{}", s.forearm.y);
         // Before the stream reaches the middle, nothing is.
-        assert_eq!(SinceReference::from_window(&pairs, 1.0, Some(0.5)), SinceReference::default());
-        assert_eq!(SinceReference::from_window(&pairs, 1.0, None), SinceReference::default());
+        assert_eq!(SinceReference::from_window(&pairs, 1.0, Some(0.5)), Some(SinceReference::default()));
+        assert_eq!(SinceReference::from_window(&pairs, 1.0, None), Some(SinceReference::default()));
+        // Long past the window's end, the sum cannot start at the reference.
+        assert_eq!(SinceReference::from_window(&pairs, 1.0, Some(5.0)), None);
     }
 }
