@@ -111,8 +111,9 @@ const MEASURED_FLEXION: [f64; 2] = [0.85, 1.38];
 /// start gets wrong stays. It starts from what the gyroscopes turned since
 /// the still reference, not as uncertain as the off-axis rotation the angle
 /// shown so far has at the fit's convergence: this session (the cohort's
-/// `p1-free-frontal-90-s5`) was untrusted for 70 % of its movement with a
-/// trusted RMSE of 0.3°, under an uncertainty of 3–4° nothing could shrink.
+/// `p1-free-frontal-90-s5`) was untrusted for 70 % of its movement (its
+/// trusted RMSE 1.1° over the session, 0.3° in its slowest block), under an
+/// uncertainty of 3–4° nothing could shrink.
 #[test]
 fn with_the_flexion_axis_vertical_a_right_angle_is_trusted() {
     use gonio::sim::arm::{Mounting, Placement, Plane};

@@ -19,6 +19,7 @@
 //! sources share and so never disagree on. It is what trust is decided on.
 
 use super::wrap_deg;
+use crate::pipeline::V;
 
 /// Random walk of the carried angle, °²/s (0.14 °/√s: the bias left after
 /// the rest periods' estimate, and the gyroscopes' own drift).
@@ -46,6 +47,14 @@ const ORIENTATION_CORRELATION_S: f64 = 0.3;
 const DISAGREEMENT_S: f64 = 2.0;
 /// What no filter can do better than, degrees (soft tissue, fusion).
 pub const FLOOR_DEG: f64 = 0.5;
+
+/// The hinge's turn about the fitted axes `(j1, j2)` (upper and forearm
+/// sensor frames), degrees, from the two boards' gyroscope vectors less
+/// their `bias`: ω_f·j2 − ω_u·j1. Readings in rad/s give the rate (°/s);
+/// readings summed over time, with the biases times that time, the angle.
+pub fn about_axes_deg((j1, j2): (V, V), upper: &V, forearm: &V, bias: &[V; 2]) -> f64 {
+    ((forearm - bias[1]).dot(&j2) - (upper - bias[0]).dot(&j1)).to_degrees()
+}
 
 /// What the gyroscopes alone leave uncertain of an angle they carried
 /// `turned_deg` (net: a scale error undoes itself on return) over

@@ -300,9 +300,8 @@ impl Flexion {
     }
 
     /// The hinge's rate from the gyroscopes about axes (j1, j2), °/s.
-    fn rate_dps(&self, (j1, j2): (V, V), u: &BoardSample, f: &BoardSample) -> f64 {
-        let bias = &self.rest_bias.bias;
-        ((f.gyro - bias[1]).dot(&j2) - (u.gyro - bias[0]).dot(&j1)).to_degrees()
+    fn rate_dps(&self, axes: (V, V), u: &BoardSample, f: &BoardSample) -> f64 {
+        carry::about_axes_deg(axes, &u.gyro, &f.gyro, &self.rest_bias.bias)
     }
 
     fn refit(&mut self) {
@@ -741,10 +740,12 @@ impl JointMethod for Flexion {
             // shown, as uncertain as it is far from the fit's, for the pull
             // to close what it can.
             let from = self.carry.map_or(provisional.0, |c| c.theta);
-            let since =
-                self.since_reference.zip(self.fit).map(|(s, fit)| s.angle_deg((fit.j1, fit.j2), &self.rest_bias.bias));
             let axis = self.fit.map(|fit| u.q * fit.j1).unwrap_or_else(V::z);
             let horizontal = axis.x * axis.x + axis.y * axis.y;
+            // Read only where the orientations cannot pull (see below).
+            let since = (self.since_reference.filter(|_| horizontal < START_HORIZONTAL))
+                .zip(self.fit)
+                .map(|(s, fit)| s.angle_deg((fit.j1, fit.j2), &self.rest_bias.bias));
             self.rejoined =
                 rejoined.zip(self.carry).map(|(v, c)| Rejoined { at: self.moving_s, offset_deg: v.offset_deg, p: c.p });
             self.carry = Some(if let Some(v) = rejoined {
@@ -760,7 +761,7 @@ impl JointMethod for Flexion {
                 Carry::with_bias(from + v.offset_deg, v.spread_deg.max(2.0), heading_deg)
             } else if horizontal >= START_HORIZONTAL && !self.was_trusted {
                 Carry::new(measured, 2.0)
-            } else if let Some((gyro, gyro_u)) = since.filter(|_| horizontal < START_HORIZONTAL) {
+            } else if let Some((gyro, gyro_u)) = since {
                 // The axis too vertical for the orientations to pull: what
                 // the start gets wrong stays, and the gyroscopes since the
                 // reference say how much (see [`since`]). A trusted value

@@ -13,8 +13,8 @@
 //! projection and the gyroscopes passes with the movement. A therapist's
 //! protocol with the arm abducted 90° (the simulated cohort's `90f` cells,
 //! P2 or free placement) was untrusted for 14–19 % of its movement, some
-//! sessions for 60–70 % at a true error of 0.3–1.3°, for an uncertainty of
-//! 4° that nothing afterwards could shrink.
+//! sessions for 60–70 % with a trusted RMSE of 0.3–1.1° in their slowest
+//! block, for an uncertainty of 4° that nothing afterwards could shrink.
 //!
 //! The integral needs no axis until it is read: the axes are fixed in the
 //! boards' frames, so the rate's integral about them is each board's summed
@@ -71,9 +71,9 @@ impl SinceReference {
     /// reference rest is dropped as tilted — its gyroscopes and the angle
     /// shown agreeing to 0.03° — for a quarter of its movement while
     /// nothing else changed.)
-    pub fn angle_deg(&self, (j1, j2): (V, V), bias: &[V; 2]) -> (f64, f64) {
+    pub fn angle_deg(&self, axes: (V, V), bias: &[V; 2]) -> (f64, f64) {
         let t = self.seconds;
-        let angle = ((self.forearm - bias[1] * t).dot(&j2) - (self.upper - bias[0] * t).dot(&j1)).to_degrees();
+        let angle = carry::about_axes_deg(axes, &self.upper, &self.forearm, &bias.map(|b| b * t));
         (angle, carry::gyro_only_variance(angle, t).sqrt())
     }
 }
