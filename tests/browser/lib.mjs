@@ -115,6 +115,12 @@ export async function fitsWidth(page, where) {
 /// message holding `pattern`. Returns the message.
 export async function saidNextTo(page, message, field, pattern, what, gap = 160) {
   await page.waitForFunction(([m, re]) => new RegExp(re).test(document.querySelector(m).textContent), [message, pattern.source], { timeout: 15000 });
+  // A view is shown on `hashchange`, a task after the click that changes
+  // the address: a message kept from before can hold its text while its
+  // view is still hidden (a CI run under load once measured it there).
+  // Wait for both to be shown; if they never are, the check below says so.
+  await page.waitForFunction(([m, f]) => document.querySelector(m).offsetParent !== null && document.querySelector(f).offsetParent !== null,
+    [message, field], { timeout: 5000 }).catch(() => {});
   const [text, apart, sameCard, shown] = await page.evaluate(([m, f]) => {
     const a = document.querySelector(m), b = document.querySelector(f);
     const ra = a.getBoundingClientRect(), rb = b.getBoundingClientRect();
