@@ -106,6 +106,22 @@ fn flexion_keeps_its_figures_with_the_arm_raised_and_free_placement() {
 
 const MEASURED_FLEXION: [f64; 2] = [0.85, 1.38];
 
+/// The cohort's `p1-free-frontal-90-s{seed}`, validated with `flexion` on
+/// our filter.
+fn arm_abducted_90(seed: u64) -> gonio::analysis::validation::SessionFigures {
+    use gonio::sim::arm::{Mounting, Placement, Plane};
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = Scenario {
+        placement: Placement::P1,
+        mounting: Mounting::Free,
+        plane: Plane::Frontal,
+        inclination_deg: 90.0,
+        ..Scenario::default()
+    };
+    record(seed, scenario, HostSetup::default()).unwrap().write(tmp.path()).unwrap();
+    validate_folder(tmp.path(), Algorithm::Gonio, "flexion", 8.0).unwrap()
+}
+
 /// With the arm abducted 90° the flexion axis is vertical: gravity sees no
 /// flexion, the orientations cannot pull the carried angle, and what its
 /// start gets wrong stays. It starts from what the gyroscopes turned since
@@ -116,18 +132,30 @@ const MEASURED_FLEXION: [f64; 2] = [0.85, 1.38];
 /// uncertainty of 3–4° nothing could shrink.
 #[test]
 fn with_the_flexion_axis_vertical_a_right_angle_is_trusted() {
-    use gonio::sim::arm::{Mounting, Placement, Plane};
-    let tmp = tempfile::tempdir().unwrap();
-    let scenario = Scenario {
-        placement: Placement::P1,
-        mounting: Mounting::Free,
-        plane: Plane::Frontal,
-        inclination_deg: 90.0,
-        ..Scenario::default()
-    };
-    record(5, scenario, HostSetup::default()).unwrap().write(tmp.path()).unwrap();
-    let f = validate_folder(tmp.path(), Algorithm::Gonio, "flexion", 8.0).unwrap();
+    let f = arm_abducted_90(5);
     println!("flexion {:.2}° ({:.1} % untrusted)", f.session.rmse_deg, f.untrusted_fraction * 100.0);
     assert!(f.untrusted_fraction < 0.10, "{:.1} % untrusted", f.untrusted_fraction * 100.0);
     assert!(f.session.rmse_deg < 2.0, "{:.2}°", f.session.rmse_deg);
+}
+
+/// The same arm raised, another subject (the cohort's
+/// `p1-free-frontal-90-s6`): the carried angle drifts away from the
+/// encoder by 0.02 °/s, to 3.5° in the fast block, while the
+/// orientations, integrated from the same gyroscopes, drift with it and
+/// agree. The biases' walk since each rest (`carry::BiasWalk`) is what
+/// says so; without it every block was trusted (2.1°, 3.6°, 3.6°; checked),
+/// with it the fast one is not. (The middle one still is, at 3.6° under
+/// an uncertainty of 3–3.8°: trust is lost above 4°.)
+#[test]
+fn with_the_flexion_axis_vertical_an_angle_drifting_with_the_gyroscopes_is_not_trusted() {
+    let f = arm_abducted_90(6);
+    let blocks: Vec<String> =
+        f.blocks.iter().map(|b| b.as_ref().map_or("untrusted".into(), |b| format!("{:.2}°", b.rmse_deg))).collect();
+    println!("blocks {blocks:?}, {:.1} % untrusted", f.untrusted_fraction * 100.0);
+    assert_eq!(f.blocks.len(), 3, "{blocks:?}");
+    assert!(
+        f.blocks[2].as_ref().is_none_or(|b| b.rmse_deg < 3.0),
+        "the fast block trusted while over 3° off: {blocks:?}"
+    );
+    assert!(f.blocks[0].is_some(), "the first block, before the drift has grown, is trusted: {blocks:?}");
 }

@@ -71,13 +71,6 @@ fn folders(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: Op
     } else {
         method.split(',').map(str::trim).collect()
     };
-    /// Per cell: each subject's RMSE, untrusted share and convergence.
-    #[derive(Default)]
-    struct Cell {
-        rmse: Vec<f64>,
-        untrusted: Vec<f64>,
-        converged_s: Vec<f64>,
-    }
     let mut table: BTreeMap<(String, &str), Cell> = BTreeMap::new();
     let mut convergence = Vec::new();
     let mut details = Vec::new();
@@ -98,9 +91,22 @@ fn folders(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: Op
                     .map_err(|e| format!("{}: {e}", dir.display()))?;
                 for (b, fig) in f.blocks.iter().enumerate() {
                     let label = format!("V{}-{placement}{suffix}{free}_{}", b + 1, a.name());
-                    let fig = fig.ok_or_else(|| format!("{}: block {}: no trusted sample", dir.display(), b + 1))?;
                     let cell = table.entry((label, m)).or_default();
-                    cell.rmse.push(fig.rmse_deg);
+                    match fig {
+                        Some(fig) => cell.rmse.push(fig.rmse_deg),
+                        None => {
+                            // The method flagged the whole block untrusted:
+                            // there is no trusted angle to score, which the
+                            // table says rather than the run stopping.
+                            eprintln!(
+                                "{}: block {}, {} {m}: no trusted sample, not scored",
+                                dir.display(),
+                                b + 1,
+                                a.name()
+                            );
+                            cell.unscored += 1;
+                        }
+                    }
                     cell.untrusted.push(f.untrusted_fraction);
                     if let Some(c) = f.method_status["converged_after_s"].as_f64() {
                         cell.converged_s.push(c);
@@ -116,12 +122,6 @@ fn folders(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: Op
             eprintln!("validated {} of {} recordings", k + 1, dirs.len());
         }
     }
-    let stats = |v: &[f64]| {
-        let n = v.len() as f64;
-        let m = v.iter().sum::<f64>() / n;
-        let sd = if v.len() > 1 { (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
-        (m, sd)
-    };
     // Markdown: one row per configuration, one column per method and
     // algorithm, "mean ± std (worst)" over the subjects; the CSV has
     // every figure per cell.
@@ -133,17 +133,14 @@ fn folders(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: Op
     }
     let mut rows: BTreeMap<String, BTreeMap<(&str, &str), String>> = BTreeMap::new();
     let mut csv = String::from(
-        "configuration,algorithm,method,mean_rmse_deg,std_rmse_deg,worst_rmse_deg,subjects,untrusted_fraction,converged_after_s\n",
+        "configuration,algorithm,method,mean_rmse_deg,std_rmse_deg,worst_rmse_deg,subjects,untrusted_fraction,converged_after_s,unscored\n",
     );
     for ((label, method), c) in &table {
-        let (m, sd) = stats(&c.rmse);
-        let worst = c.rmse.iter().copied().fold(0.0, f64::max);
-        let (u, _) = stats(&c.untrusted);
-        let conv = if c.converged_s.is_empty() { String::new() } else { format!("{:.1}", stats(&c.converged_s).0) };
         let (config, alg) = label.rsplit_once('_').unwrap_or((label, ""));
-        csv.push_str(&format!("{config},{alg},{method},{m:.4},{sd:.4},{worst:.4},{},{u:.4},{conv}\n", c.rmse.len()));
-        let alg = algorithms.iter().map(|a| a.name()).find(|n| *n == alg).unwrap_or("");
-        rows.entry(config.to_string()).or_default().insert((method, alg), format!("{m:.2} ± {sd:.2} ({worst:.2})"));
+        let alg_name = algorithms.iter().map(|a| a.name()).find(|n| *n == alg).unwrap_or("");
+        let (line, shown) = c.figures();
+        csv.push_str(&format!("{config},{alg},{method},{line}\n"));
+        rows.entry(config.to_string()).or_default().insert((method, alg_name), shown);
     }
     let header: Vec<String> = columns.iter().map(|(m, a)| format!("{m} {a}")).collect();
     println!("| configuration | {} |", header.join(" | "));
@@ -170,4 +167,64 @@ fn folders(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: Op
             .map_err(|e| format!("{}: {e}", json.display()))?;
     }
     Ok(())
+}
+
+/// Per cell: each scored subject's RMSE, every subject's untrusted
+/// share and convergence, and how many subjects had nothing trusted in
+/// the block to score (said, never counted as an RMSE).
+#[derive(Default)]
+struct Cell {
+    rmse: Vec<f64>,
+    untrusted: Vec<f64>,
+    converged_s: Vec<f64>,
+    unscored: usize,
+}
+
+/// Mean and sample standard deviation.
+fn stats(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let sd = if v.len() > 1 { (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
+    (m, sd)
+}
+
+impl Cell {
+    /// The CSV's figures (from `mean_rmse_deg` on) and the Markdown cell.
+    /// A cell no subject scored has empty figures and says so: an RMSE
+    /// over no sample is no RMSE, never 0.
+    fn figures(&self) -> (String, String) {
+        let (u, _) = stats(&self.untrusted);
+        let conv =
+            if self.converged_s.is_empty() { String::new() } else { format!("{:.1}", stats(&self.converged_s).0) };
+        if self.rmse.is_empty() {
+            return (
+                format!(",,,0,{u:.4},{conv},{}", self.unscored),
+                format!("not scored ({} subjects)", self.unscored),
+            );
+        }
+        let (m, sd) = stats(&self.rmse);
+        let worst = self.rmse.iter().copied().fold(0.0, f64::max);
+        let unscored = if self.unscored > 0 { format!(", {} not scored", self.unscored) } else { String::new() };
+        (
+            format!("{m:.4},{sd:.4},{worst:.4},{},{u:.4},{conv},{}", self.rmse.len(), self.unscored),
+            format!("{m:.2} ± {sd:.2} ({worst:.2}{unscored})"),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cell;
+
+    #[test]
+    fn a_block_nothing_was_trusted_in_is_said_not_scored_never_zero() {
+        let some = Cell { rmse: vec![1.0, 3.0], untrusted: vec![0.1, 0.2, 1.0], converged_s: vec![], unscored: 1 };
+        let (line, shown) = some.figures();
+        assert_eq!(line, "2.0000,1.4142,3.0000,2,0.4333,,1");
+        assert_eq!(shown, "2.00 ± 1.41 (3.00, 1 not scored)");
+        let none = Cell { rmse: vec![], untrusted: vec![1.0], converged_s: vec![4.0], unscored: 1 };
+        let (line, shown) = none.figures();
+        assert_eq!(line, ",,,0,1.0000,4.0,1");
+        assert_eq!(shown, "not scored (1 subjects)");
+    }
 }

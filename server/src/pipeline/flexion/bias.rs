@@ -70,11 +70,21 @@ pub struct RestBias {
     #[serde(default)]
     measured_t: Option<f64>,
     period: Option<Period>,
+    /// The first sample's time (before any rest, the biases are as old).
+    #[serde(default)]
+    first_t: Option<f64>,
 }
 
 impl RestBias {
+    /// Seconds at `t` since the biases were last measured (since the first
+    /// sample before any rest).
+    pub fn since_measured(&self, t: f64) -> f64 {
+        self.measured_t.or(self.first_t).map_or(0.0, |m| (t - m).max(0.0))
+    }
+
     /// One pair of samples, and whether both boards are still.
     pub fn update(&mut self, u: &BoardSample, f: &BoardSample, still: bool) {
+        self.first_t.get_or_insert(u.t);
         let dirs = [u.accel.try_normalize(1e-9), f.accel.try_normalize(1e-9)];
         if still {
             let p = self.period.get_or_insert_with(|| Period {

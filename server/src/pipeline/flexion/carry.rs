@@ -48,7 +48,25 @@ const DISAGREEMENT_S: f64 = 2.0;
 /// What no filter can do better than, degrees (soft tissue, fusion).
 pub const FLOOR_DEG: f64 = 0.5;
 
-/// The hinge's turn about the fitted axes `(j1, j2)` (upper and forearm
+/// The gyroscopes' biases walking since they were last measured at rest,
+/// as one sample of the carry sees them.
+#[derive(Clone, Copy, Debug)]
+pub struct BiasWalk {
+    /// Seconds since the biases were measured.
+    pub since_s: f64,
+    /// How fast the hinge's tracking of the boards' relative heading takes
+    /// out a heading error, 1/s (0 with the axis vertical: nothing can).
+    pub track_per_s: f64,
+}
+
+/// The relative bias about the axis walks by 2·w² per second
+/// ([`super::bias::GYRO_WALK_DPS_PER_RT_S`], measured on real boards, for
+/// each of two boards), (°/s)²/s.
+fn bias_walk_var_per_s() -> f64 {
+    2.0 * super::bias::GYRO_WALK_DPS_PER_RT_S.powi(2)
+}
+
+/// The hinge's turn about the fitted axes/// The hinge's turn about the fitted axes `(j1, j2)` (upper and forearm
 /// sensor frames), degrees, from the two boards' gyroscope vectors less
 /// their `bias`: ω_f·j2 − ω_u·j1. Readings in rad/s give the rate (°/s);
 /// readings summed over time, with the biases times that time, the angle.
@@ -92,6 +110,16 @@ pub struct Carry {
     /// uncertainty.
     #[serde(default)]
     pub wobble: f64,
+    /// What the biases' walk since they were measured has turned the
+    /// headings by, °² — the orientations' and, with the axis vertical,
+    /// the carried angle's alike (see [`Carry::predict`]) — and its
+    /// covariance with the bias error, °²/s.
+    #[serde(default)]
+    pub walked: f64,
+    #[serde(default)]
+    walked_bias: f64,
+    #[serde(default)]
+    walk_since_s: f64,
 }
 
 fn one() -> f64 {
@@ -110,6 +138,9 @@ impl Carry {
             horizontal: 1.0,
             bias_deg: 0.0,
             wobble: 0.0,
+            walked: 0.0,
+            walked_bias: 0.0,
+            walk_since_s: 0.0,
         }
     }
 
@@ -120,9 +151,29 @@ impl Carry {
     }
 
     /// Moves the angle by the gyroscopes' rate (°/s) over `dt` seconds.
-    pub fn predict(&mut self, rate_dps: f64, dt: f64) {
+    ///
+    /// The biases walk from the value the last rest measured, and the
+    /// angle integrates that error e: e' = b − e/τ, where 1/τ is the
+    /// hinge's heading tracking (`walk.track_per_s`), the bias error's
+    /// variance growing as 2·w²·s since the rest. With the axis vertical
+    /// (no tracking) e's variance grows as 2·w²·s³/3: over the thesis'
+    /// 40 s blocks 0.2 °², over the 190 s between two rests of a simulated
+    /// session (holdout I `1400027`, the axis within 15° of vertical)
+    /// 18 °², where the carry alone, pulled towards orientations that
+    /// drift with it, counted 1.5 °² while 12° off. With the axis
+    /// horizontal the tracking holds it near τ²·2·w²·s.
+    pub fn predict(&mut self, rate_dps: f64, dt: f64, walk: BiasWalk) {
         self.theta = wrap_deg(self.theta + rate_dps * dt);
         self.p += (WALK_DEG2_PER_S + (RATE_ERROR * rate_dps).powi(2) * self.horizontal) * dt;
+        if walk.since_s < self.walk_since_s {
+            // Measured again: the new bias error is not the old one.
+            self.walked_bias = 0.0;
+        }
+        self.walk_since_s = walk.since_s;
+        let k = walk.track_per_s.max(0.0);
+        let bias_var = bias_walk_var_per_s() * walk.since_s.max(0.0);
+        self.walked += 2.0 * (self.walked_bias - k * self.walked) * dt;
+        self.walked_bias += (bias_var - k * self.walked_bias) * dt;
     }
 
     /// Pulls the angle towards the orientation-based one, `horizontal`
@@ -151,8 +202,15 @@ impl Carry {
 
     /// The angle's uncertainty, degrees (one standard deviation).
     pub fn uncertainty_deg(&self) -> f64 {
-        let scale = RATE_ERROR * (1.0 - self.horizontal) * wrap_deg(self.theta - self.anchor);
-        (self.p + scale * scale + self.disagreement + self.wobble + FLOOR_DEG * FLOOR_DEG).sqrt()
+        let vertical = 1.0 - self.horizontal;
+        let scale = RATE_ERROR * vertical * wrap_deg(self.theta - self.anchor);
+        // The biases' walk is counted apart from `p`, which the pulls
+        // shrink: the orientations' headings are integrated from the same
+        // gyroscopes and drift with the same walk, so pulling towards them
+        // leaves it (with the axis vertical; with it horizontal, the
+        // accelerometers see it).
+        let walked = vertical * self.walked;
+        (self.p + walked + scale * scale + self.disagreement + self.wobble + FLOOR_DEG * FLOOR_DEG).sqrt()
     }
 }
 
@@ -160,11 +218,13 @@ impl Carry {
 mod tests {
     use super::*;
 
+    const NO_WALK: BiasWalk = BiasWalk { since_s: 0.0, track_per_s: 0.0 };
+
     #[test]
     fn the_gyroscopes_carry_a_vertical_axis_and_its_uncertainty_grows() {
         let mut c = Carry::new(0.0, 0.5);
         for _ in 0..60000 {
-            c.predict(0.0, 0.01);
+            c.predict(0.0, 0.01, NO_WALK);
             c.correct(30.0, 0.0, 0.01); // an orientation drifted away
         }
         assert_eq!(c.theta, 0.0, "a vertical axis' orientation angle has no weight");
@@ -181,24 +241,56 @@ mod tests {
         // its 12° bound. A minute of pulling must not make it sure.
         let mut c = Carry::with_bias(0.0, 2.0, 12.0);
         for _ in 0..6000 {
-            c.predict(0.0, 0.01);
+            c.predict(0.0, 0.01, NO_WALK);
             c.correct(20.0, 0.5, 0.01);
         }
         assert!(c.uncertainty_deg() >= 12.0, "{}", c.uncertainty_deg());
         // Without the bias the same pulls would have made it "sure".
         let mut plain = Carry::new(0.0, 2.0f64.hypot(12.0));
         for _ in 0..6000 {
-            plain.predict(0.0, 0.01);
+            plain.predict(0.0, 0.01, NO_WALK);
             plain.correct(20.0, 0.5, 0.01);
         }
         assert!(plain.uncertainty_deg() < 4.0, "{}", plain.uncertainty_deg());
+    }
+
+    /// `seconds` of an axis with squared horizontal part `h`, the
+    /// orientations agreeing with the carried angle at every sample, the
+    /// biases measured at rest every `rest_every` seconds; the uncertainty.
+    fn agreeing(h: f64, seconds: f64, rest_every: f64) -> f64 {
+        let mut c = Carry::new(0.0, 0.5);
+        let dt = 0.01;
+        for k in 0..(seconds / dt) as usize {
+            let t = k as f64 * dt;
+            c.predict(0.0, dt, BiasWalk { since_s: t % rest_every, track_per_s: h * h / 10.0 });
+            c.correct(0.0, h, dt);
+        }
+        c.uncertainty_deg()
+    }
+
+    #[test]
+    fn the_biases_walk_is_not_pulled_away_where_the_orientations_drift_with_it() {
+        // The axis within 12° of vertical, 190 s with no rest: the walk of
+        // two real boards' biases (0.002 °/s/√s each) integrates to 18 °²,
+        // which orientations drifting with the same gyroscopes cannot
+        // take away, however well they agree.
+        let long = agreeing(0.04, 190.0, 1e9);
+        assert!(long > 4.0, "{long}");
+        // With a rest every 30 s the biases are measured again: the walk
+        // then leaves under 0.1 °² per stretch.
+        let rested = agreeing(0.04, 190.0, 30.0);
+        assert!(rested < 2.0, "{rested}");
+        // With the axis horizontal the hinge tracks the heading: as sure
+        // as the pulls make it.
+        let horizontal = agreeing(1.0, 190.0, 1e9);
+        assert!(horizontal < 1.5, "{horizontal}");
     }
 
     #[test]
     fn disagreement_where_the_orientation_should_agree_raises_the_uncertainty() {
         let mut c = Carry::new(0.0, 0.5);
         for _ in 0..1000 {
-            c.predict(0.0, 0.01);
+            c.predict(0.0, 0.01, NO_WALK);
             c.correct(8.0, 1.0, 0.01); // a horizontal axis, 8° apart
         }
         assert!(c.uncertainty_deg() > 3.0, "{}", c.uncertainty_deg());
@@ -208,7 +300,7 @@ mod tests {
     fn a_horizontal_axis_anchors_the_angle() {
         let mut c = Carry::new(0.0, 0.5);
         for _ in 0..3000 {
-            c.predict(0.1, 0.01); // a residual bias of 0.1 °/s
+            c.predict(0.1, 0.01, NO_WALK); // a residual bias of 0.1 °/s
             c.correct(0.0, 1.0, 0.01);
         }
         // A constant bias leaves a lag behind the anchor (the
@@ -221,7 +313,7 @@ mod tests {
     #[test]
     fn the_angle_wraps_at_180_degrees() {
         let mut c = Carry::new(179.0, 0.5);
-        c.predict(200.0, 0.01);
+        c.predict(200.0, 0.01, NO_WALK);
         assert!((c.theta - -179.0).abs() < 1e-9, "{}", c.theta);
         c.correct(179.5, 1.0, 0.01);
         assert!(c.theta > 179.0 || c.theta < -178.0, "pulled across ±180°, not the long way: {}", c.theta);

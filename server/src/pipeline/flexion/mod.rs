@@ -676,7 +676,11 @@ impl JointMethod for Flexion {
         if let Some(axes) = self.carry_axes.or(self.fit.map(|f| (f.j1, f.j2))) {
             let rate = self.rate_dps(axes, u, f);
             if let Some(c) = &mut self.carry {
-                c.predict(rate, dt);
+                let walk = carry::BiasWalk {
+                    since_s: self.rest_bias.since_measured(t),
+                    track_per_s: c.horizontal * c.horizontal / TRACK_S,
+                };
+                c.predict(rate, dt, walk);
             }
         }
         let mut angles = self.angles(&u.q, &f.q, correction);
