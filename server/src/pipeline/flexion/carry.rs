@@ -66,7 +66,7 @@ fn bias_walk_var_per_s() -> f64 {
     2.0 * super::bias::GYRO_WALK_DPS_PER_RT_S.powi(2)
 }
 
-/// The hinge's turn about the fitted axes/// The hinge's turn about the fitted axes `(j1, j2)` (upper and forearm
+/// The hinge's turn about the fitted axes `(j1, j2)` (upper and forearm
 /// sensor frames), degrees, from the two boards' gyroscope vectors less
 /// their `bias`: ω_f·j2 − ω_u·j1. Readings in rad/s give the rate (°/s);
 /// readings summed over time, with the biases times that time, the angle.
