@@ -52,10 +52,10 @@ pub const FLOOR_DEG: f64 = 0.5;
 /// as one sample of the carry sees them.
 #[derive(Clone, Copy, Debug)]
 pub struct BiasWalk {
-    /// Seconds since the biases were measured.
+    /// Seconds since the biases were measured (≥ 0).
     pub since_s: f64,
     /// How fast the hinge's tracking of the boards' relative heading takes
-    /// out a heading error, 1/s (0 with the axis vertical: nothing can).
+    /// out a heading error, 1/s, ≥ 0 (0 with the axis vertical: nothing can).
     pub track_per_s: f64,
 }
 
@@ -170,8 +170,8 @@ impl Carry {
             self.walked_bias = 0.0;
         }
         self.walk_since_s = walk.since_s;
-        let k = walk.track_per_s.max(0.0);
-        let bias_var = bias_walk_var_per_s() * walk.since_s.max(0.0);
+        let k = walk.track_per_s;
+        let bias_var = bias_walk_var_per_s() * walk.since_s;
         self.walked += 2.0 * (self.walked_bias - k * self.walked) * dt;
         self.walked_bias += (bias_var - k * self.walked_bias) * dt;
     }
@@ -262,7 +262,7 @@ mod tests {
         let dt = 0.01;
         for k in 0..(seconds / dt) as usize {
             let t = k as f64 * dt;
-            c.predict(0.0, dt, BiasWalk { since_s: t % rest_every, track_per_s: h * h / 10.0 });
+            c.predict(0.0, dt, BiasWalk { since_s: t % rest_every, track_per_s: super::super::tracking_per_s(h) });
             c.correct(0.0, h, dt);
         }
         c.uncertainty_deg()

@@ -75,6 +75,12 @@ const JUMP_DEG: f64 = 10.0;
 /// Time constant of the hinge's heading tracking, s (with the axis
 /// horizontal; longer as it tilts towards the vertical).
 const TRACK_S: f64 = 10.0;
+
+/// How fast the heading tracking takes out a heading error, 1/s, where the
+/// two axes' horizontal parts multiply to `w` (0 with an axis vertical).
+fn tracking_per_s(w: f64) -> f64 {
+    w * w / TRACK_S
+}
 /// A value is trusted from when its uncertainty (one standard deviation)
 /// is at most this, degrees, until it exceeds [`LOSE_TRUST_DEG`]: the gap
 /// keeps the flag from flickering with each fast repetition.
@@ -296,7 +302,7 @@ impl Flexion {
             return;
         }
         let mismatch = bh.cross(&ah).z.atan2(bh.dot(&ah));
-        self.tracked += (dt / TRACK_S) * w * w * mismatch;
+        self.tracked += dt * tracking_per_s(w) * mismatch;
     }
 
     /// The hinge's rate from the gyroscopes about axes (j1, j2), °/s.
@@ -678,7 +684,9 @@ impl JointMethod for Flexion {
             if let Some(c) = &mut self.carry {
                 let walk = carry::BiasWalk {
                     since_s: self.rest_bias.since_measured(t),
-                    track_per_s: c.horizontal * c.horizontal / TRACK_S,
+                    // The upper axis' squared horizontal part for `w`:
+                    // the fitted axes agree in the world when converged.
+                    track_per_s: tracking_per_s(c.horizontal),
                 };
                 c.predict(rate, dt, walk);
             }
