@@ -127,11 +127,12 @@ async function walk(browser, width) {
     await page.click("#btn-audit");
     await saidNextTo(page, "#audit-said", "#btn-audit", /is a number/, `${at}, an audit filter that is not a number`);
     await page.fill("#audit-patient", "");
-    await page.route("**/api/audit**", (r) => r.abort("connectionrefused"));
+    // A server that does not answer answers nothing: with only the audit
+    // refused, any other request's answer (the station list's poll every
+    // 3 s) rightly clears the notice, which CI runs under load did between
+    // a wait and a read, and once before the wait's first look.
+    await page.route("**/api/**", (r) => r.abort("connectionrefused"));
     await page.click("#btn-audit");
-    // Read where it is while it is shown: the station list's poll (every
-    // 3 s) gets an answer and rightly clears it, which a CI run under load
-    // once did between a wait and a read.
     const { top } = await (await page.waitForFunction(() => {
       const n = document.querySelector("#notice");
       // An object: a top of 0 is falsy, and the wait would go on.
@@ -139,7 +140,7 @@ async function walk(browser, width) {
     })).jsonValue();
     check(top >= 0 && top < SIZES[width] / 2,
       `${at} a server that does not answer is said at the top of the view (${Math.round(top)} px down)`);
-    await page.unroute("**/api/audit**");
+    await page.unroute("**/api/**");
     await page.click("#btn-audit");
     await page.waitForSelector("#notice", { state: "hidden" });
     await fitsWidth(page, `${at} in the account view`);
