@@ -157,6 +157,15 @@ fn the_skin_s_wobble_widens_the_uncertainty_and_only_the_skin_s() {
     }
 }
 
+/// Simulated walk `seed` of `joints walking-tune`, scored as that does.
+fn walk(seed: u64) -> gonio::analysis::joint_accuracy::Score {
+    use gonio::sim::arm::{walking_scenario, wide_rate};
+    let rate = wide_rate(seed);
+    let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
+    let rec = record(seed, walking_scenario(seed), host).unwrap();
+    gonio::analysis::joint_accuracy::score_walking("walk", &rec, Algorithm::Gonio).unwrap()
+}
+
 /// Two simulated walks (`joints walking-tune`, seeds 4 and 23): the arm
 /// hanging and swinging about the flexion axis itself, which stays
 /// horizontal, so the axis fit reads the forearm half a turn about the
@@ -165,12 +174,8 @@ fn the_skin_s_wobble_widens_the_uncertainty_and_only_the_skin_s() {
 /// the boards' accelerations do (`flexion::axes`).
 #[test]
 fn an_arm_swinging_while_walking_is_not_read_half_a_turn_round() {
-    use gonio::sim::arm::{walking_scenario, wide_rate};
     for seed in [4, 23] {
-        let rate = wide_rate(seed);
-        let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
-        let rec = record(seed, walking_scenario(seed), host).unwrap();
-        let s = gonio::analysis::joint_accuracy::score_walking("walk", &rec, Algorithm::Gonio).unwrap();
+        let s = walk(seed);
         let trusted = s.rmse_trusted_deg.expect("some trusted values");
         assert!(
             trusted < 2.0,
@@ -189,12 +194,8 @@ fn an_arm_swinging_while_walking_is_not_read_half_a_turn_round() {
 /// out (6.8°, 5.9° and 1.9°).
 #[test]
 fn an_arm_swinging_while_walking_is_not_read_with_the_shoulder_swing() {
-    use gonio::sim::arm::{walking_scenario, wide_rate};
     for seed in [2, 15, 17] {
-        let rate = wide_rate(seed);
-        let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
-        let rec = record(seed, walking_scenario(seed), host).unwrap();
-        let s = gonio::analysis::joint_accuracy::score_walking("walk", &rec, Algorithm::Gonio).unwrap();
+        let s = walk(seed);
         assert!(s.samples > 100, "seed {seed}: {} samples scored", s.samples);
         assert!(
             s.rmse_all_deg < 7.5,
@@ -203,5 +204,25 @@ fn an_arm_swinging_while_walking_is_not_read_with_the_shoulder_swing() {
             100.0 * s.untrusted_share
         );
         assert_eq!(s.outside, 0, "seed {seed}");
+    }
+}
+
+/// Three simulated walks (`joints walking-tune`, seeds 12, 19 and 46) in
+/// which the hinge fit's heading stayed barely observable (the arm swings
+/// about the flexion axis itself): measured at a heading of 0 the angle
+/// counted the shoulder's swing, 23.4°, 11.4° and 17.5° RMSE over every
+/// sample. The boards' accelerations, which agree at the right heading
+/// from the first swing, give 2.7°, 1.8° and 3.0°.
+#[test]
+fn a_walk_is_read_at_the_heading_its_boards_accelerate_together_at() {
+    for seed in [12, 19, 46] {
+        let s = walk(seed);
+        assert!(s.samples > 100, "seed {seed}: {} samples scored", s.samples);
+        assert!(
+            s.rmse_all_deg < 4.0,
+            "seed {seed}: RMSE over every sample {:.2}° ({:.0} % untrusted)",
+            s.rmse_all_deg,
+            100.0 * s.untrusted_share
+        );
     }
 }

@@ -57,7 +57,10 @@
 //! move — errors the skin's noise hid were found that way) and
 //! `--pronation-coupling X` (the forearm's pronation during flexion tests
 //! scaled by X, e.g. 0: how much of the error is the pronation seen about
-//! the hinge through the carrying angle — see docs/accuracy.md).
+//! the hinge through the carrying angle — see docs/accuracy.md) and
+//! `--carrying DEG` (every session's carrying angle set to DEG: at 0 the
+//! pronation turns about an axis square to the hinge and none of it is
+//! seen about it).
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
@@ -127,12 +130,18 @@ struct Options {
     algorithm: Algorithm,
     soft_tissue: Option<f64>,
     pronation_coupling: Option<f64>,
+    carrying_deg: Option<f64>,
 }
 
 static OPTIONS: OnceLock<Options> = OnceLock::new();
 
 fn options() -> &'static Options {
-    OPTIONS.get_or_init(|| Options { algorithm: Algorithm::Gonio, soft_tissue: None, pronation_coupling: None })
+    OPTIONS.get_or_init(|| Options {
+        algorithm: Algorithm::Gonio,
+        soft_tissue: None,
+        pronation_coupling: None,
+        carrying_deg: None,
+    })
 }
 
 /// Which simulated sessions a split draws.
@@ -157,6 +166,9 @@ fn scenario_of(kind: Kind, seed: u64) -> gonio::sim::arm::Scenario {
     }
     if let Some(s) = options().pronation_coupling {
         sc.pronation_coupling_scale = s;
+    }
+    if let Some(c) = options().carrying_deg {
+        sc.carrying_deg = Some(c);
     }
     sc
 }
@@ -461,7 +473,8 @@ fn shifted_rmse(
 
 fn main() {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
-    let mut opts = Options { algorithm: Algorithm::Gonio, soft_tissue: None, pronation_coupling: None };
+    let mut opts =
+        Options { algorithm: Algorithm::Gonio, soft_tissue: None, pronation_coupling: None, carrying_deg: None };
     while let Some(flag) = args.first().filter(|a| a.starts_with("--")).cloned() {
         let value = args.get(1).cloned().unwrap_or_else(|| panic!("{flag} needs a value"));
         match flag.as_str() {
@@ -474,6 +487,7 @@ fn main() {
             "--pronation-coupling" => {
                 opts.pronation_coupling = Some(value.parse().unwrap_or_else(|_| panic!("--pronation-coupling {value}")))
             }
+            "--carrying" => opts.carrying_deg = Some(value.parse().unwrap_or_else(|_| panic!("--carrying {value}"))),
             _ => panic!("unknown option {flag}"),
         }
         args.drain(..2);

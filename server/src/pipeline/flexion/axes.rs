@@ -127,6 +127,24 @@ impl HingeSums {
         self.w = self.w * forget + 1.0;
     }
 
+    /// The relative heading at which the boards' horizontal accelerations
+    /// agree best, and how well (their correlation there, 1 = the same
+    /// direction at every sample), where the upper arm swings the forearm
+    /// with it ([`SWING_SHARE`]); `None` elsewhere. Both boards ride one
+    /// arm carried by the body and swung from the shoulder: while walking
+    /// they accelerate the same way, and this heading is known from the
+    /// first swing, where the fit's, with the arm swinging about the
+    /// flexion axis, is barely observable for good.
+    pub fn heading_from_accelerations(&self) -> Option<(f64, f64)> {
+        let norm = (self.acc_uu * self.acc_ff).sqrt();
+        if norm < 1e-9 || self.acc_uu < SWING_SHARE * SWING_SHARE * self.acc_ff {
+            return None;
+        }
+        // cos δ·Σp·q − sin δ·Σ(p × q)·z is largest here.
+        let delta = (-self.acc_cross).atan2(self.acc_dot);
+        Some((delta, self.acc_dot.hypot(self.acc_cross) / norm))
+    }
+
     pub fn weight(&self) -> f64 {
         self.w
     }
@@ -278,6 +296,10 @@ mod tests {
                 let (au, af) = ((upper_seg * mu).inverse() * a_world, (forearm_seg * mf).inverse() * a_world);
                 s.add(&qu, &qf, (&au, &af), 1.0);
             }
+            // The accelerations alone say the heading.
+            let (from_acc, together) = s.heading_from_accelerations().unwrap();
+            assert!(wrap(from_acc - delta_deg.to_radians()).abs() < 1e-6, "{delta_deg}: {}", from_acc.to_degrees());
+            assert!(together > 0.999, "{together}");
             let fit = s.fit(0.0, 1e-6).unwrap();
             // Half a turn off, j2 reversed, would fit the orientations as
             // well and count the upper arm's swing twice.
@@ -306,6 +328,8 @@ mod tests {
             s.add(&rot(V::x(), 10.0), &rot(V::y(), 50.0), (&V::zeros(), &V::zeros()), 1.0);
         }
         assert!(s.fit(0.0, 1e-6).unwrap().gap < 1e-9);
+        // Nothing accelerates: no heading from the accelerations either.
+        assert!(s.heading_from_accelerations().is_none());
         assert!(HingeSums::default().fit(0.0, 0.01).is_none());
     }
 }

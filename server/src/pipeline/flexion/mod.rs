@@ -111,6 +111,34 @@ const REJOIN_HEADING_DEG: f64 = 45.0;
 const HEADING_KNOWN: f64 = 0.005;
 /// Seconds of movement the fit's sign must have agreed with the angle.
 const AGREE_S: f64 = 0.5;
+/// Where the heading is barely observable (an arm swinging about the
+/// flexion axis while walking: information 0.001–0.002), a heading that
+/// stays put refit after refit is taken all the same: this many refits in a
+/// row within [`STEADY_HEADING_DEG`] of the one before ...
+const STEADY_REFITS: u32 = 4;
+const STEADY_HEADING_DEG: f64 = 3.0;
+/// ... with at least this information (a fifth of [`HEADING_KNOWN`]: below
+/// it the early fits of a swing wander by tens of degrees and may hold
+/// still for a second by chance).
+const HEADING_HINTED: f64 = 0.0005;
+/// The fit's gap (see [`HingeFit::gap`]) from which it can converge. It
+/// grows with the square of the range moved (~0.1 at 90°, ~0.005 at a
+/// clean hinge's [`MIN_RANGE_DEG`]): 0.01, as before, asked for ~28° and
+/// left arm swings of 20–28° never converged (walking-tune 80: 33 never
+/// trusted → 27, untrusted 81.5 → 64.0 %; on the flexion splits single
+/// sessions converge sooner on a rougher axis, holdout D's `400035`
+/// trusted 0.57 → 0.92°, every split's mean within 0.01°).
+const MIN_GAP: f64 = 0.005;
+/// Before the fit's heading is known, the boards' accelerations give it
+/// where they agree this well at it (see
+/// [`HingeSums::heading_from_accelerations`]: 0.98–0.997 while walking,
+/// 0.3–0.8 on the real hinge moved by hand) ...
+const ACCEL_TOGETHER: f64 = 0.95;
+/// ... after this much movement, s: the first few samples' accelerations
+/// point one way and agree at almost any heading (taken from the first
+/// sample, the real hinge cuts that start in motion were 2.49 → 2.72° off
+/// over all, the worst 7.45 → 9.70°; from 0.1 s on they are unchanged).
+const ACCEL_AFTER_S: f64 = 0.1;
 
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 struct Reference {
@@ -173,6 +201,9 @@ pub struct Flexion {
     #[serde(default)]
     since_fit_s: f64,
     stable_fits: u32,
+    /// Refits in a row whose heading moved less than [`STEADY_HEADING_DEG`].
+    #[serde(default)]
+    steady_headings: u32,
     /// The boards' residual gyroscope biases, from the still periods.
     #[serde(default)]
     rest_bias: RestBias,
@@ -331,6 +362,11 @@ impl Flexion {
                 // each refit, that the fit says what the angle shown says,
                 // keeps the sense.)
                 let angle = |a: &V, b: &V| a.dot(b).clamp(-1.0, 1.0).acos().to_degrees();
+                if wrap_deg((new.delta - old.delta).to_degrees()).abs() < STEADY_HEADING_DEG {
+                    self.steady_headings += 1;
+                } else {
+                    self.steady_headings = 0;
+                }
                 let moved = angle(&new.j1, &old.j1).max(angle(&new.j2, &old.j2));
                 // Once converged, soft tissue moves the refits by a degree or
                 // two: only a jump (a strap slipped) starts convergence again.
@@ -412,7 +448,7 @@ impl Flexion {
             return true;
         }
         self.reference.is_some_and(|r| r.confirmed)
-            && fit.gap >= 0.01
+            && fit.gap >= MIN_GAP
             && self.stable_fits >= 3
             && self.agreement_s >= AGREE_S
             && self.agreement > 0.0
@@ -512,9 +548,26 @@ impl Flexion {
     /// the live exercise test's repetitions uncounted; taken from a fit
     /// that agreed with none before, it was half a turn out for the first
     /// second of the real hinge cut in motion (`hinge_1D_02` from 25 s,
-    /// untrusted but 14° RMSE over the cut, 1.2° without).
+    /// untrusted but 14° RMSE over the cut, 1.2° without). Where the
+    /// heading stays barely observable for good (an arm swinging about the
+    /// flexion axis while walking), left at 0 it was 166° out for a whole
+    /// walk, the angle swinging ±27° about a ±8° elbow swing (`joints
+    /// walking-trace 12`): there, until the fit's heading is known, the
+    /// boards' accelerations say it where they agree ([`ACCEL_TOGETHER`]),
+    /// and else a fit's heading that holds still over [`STEADY_REFITS`]
+    /// refits is taken (walking-tune 80's mean RMSE over all 7.9 → 3.6°).
     fn shown_heading(&self) -> f64 {
-        self.fit.filter(|f| self.stable_fits >= 1 && f.heading_information > HEADING_KNOWN).map_or(0.0, |f| f.delta)
+        let known = |f: &&HingeFit| self.stable_fits >= 1 && f.heading_information > HEADING_KNOWN;
+        if let Some(f) = self.fit.as_ref().filter(known) {
+            return f.delta;
+        }
+        let accelerations = self.sums.heading_from_accelerations().filter(|&(_, together)| together >= ACCEL_TOGETHER);
+        if let Some((delta, _)) = accelerations.filter(|_| self.moving_s >= ACCEL_AFTER_S) {
+            return delta;
+        }
+        self.fit
+            .filter(|f| self.steady_headings >= STEADY_REFITS && f.heading_information > HEADING_HINTED)
+            .map_or(0.0, |f| f.delta)
     }
 
     /// The heading the provisional angle is measured at becomes `delta`:
@@ -860,6 +913,7 @@ impl JointMethod for Flexion {
         self.rejoined = None;
         self.since_fit_s = 0.0;
         self.stable_fits = 0;
+        self.steady_headings = 0;
         self.converged_after_s = None;
         self.agreement = 0.0;
         self.agreement_s = 0.0;
@@ -933,6 +987,56 @@ mod tests {
             }),
             ..Flexion::default()
         }
+    }
+
+    /// A clean hinge swung through a little more than [`MIN_RANGE_DEG`]
+    /// singles its axis out well enough to converge on (an arm swinging
+    /// ±11° while walking); through a little less, it does not.
+    #[test]
+    fn a_clean_swing_through_the_range_a_fit_needs_converges() {
+        let axis = V::new(0.2, -0.9, 0.3).normalize();
+        for (swing_deg, converges) in [(10.5, true), (8.0, false)] {
+            let mut j = referenced(Q::identity(), Q::identity());
+            let mut lo_hi = (0.0f64, 0.0f64);
+            for k in 0..500 {
+                let deg: f64 = swing_deg * (k as f64 * 0.05).sin();
+                let qf = Q::from_scaled_axis(axis * deg.to_radians());
+                j.sums.add(&Q::identity(), &qf, (&V::zeros(), &V::zeros()), 1.0);
+                lo_hi = (lo_hi.0.min(deg), lo_hi.1.max(deg));
+            }
+            j.fit = j.sums.fit(0.0, HEADING_PULL);
+            (j.stable_fits, j.agreement, j.agreement_s, j.range) = (3, 1.0, 1.0, Some(lo_hi));
+            assert_eq!(j.converged(), converges, "±{swing_deg}°: {:?}", j.fit);
+        }
+    }
+
+    /// Before any fit knows the heading, boards accelerating together say
+    /// it — after the first instants, and only where they agree well.
+    #[test]
+    fn boards_accelerating_together_give_the_heading_before_the_fit_does() {
+        let delta = 177f64.to_radians();
+        let qf = Q::from_axis_angle(&V::z_axis(), -delta);
+        let sums = |together: bool| {
+            let mut s = HingeSums::default();
+            for k in 0..100 {
+                let t = k as f64 * 0.01;
+                // Carried forward and back, and a little sideways, alike;
+                // the forearm board truly sits as the upper one does, its
+                // filter's heading off by −δ.
+                let a = V::new(3.0 * (6.0 * t).sin(), (9.0 * t).cos(), 9.81);
+                let own = V::new(3.0 * (13.0 * t + 1.0).sin(), 2.0 * (4.0 * t).cos(), 9.81);
+                let af = if together { a } else { own };
+                s.add(&Q::identity(), &qf, (&a, &af), 1.0);
+            }
+            s
+        };
+        let mut j = referenced(Q::identity(), qf);
+        (j.sums, j.moving_s) = (sums(true), 1.0);
+        assert!(wrap_deg((j.shown_heading() - delta).to_degrees()).abs() < 1e-6, "{}", j.shown_heading().to_degrees());
+        j.moving_s = ACCEL_AFTER_S / 2.0;
+        assert_eq!(j.shown_heading(), 0.0, "the first instants");
+        (j.sums, j.moving_s) = (sums(false), 1.0);
+        assert_eq!(j.shown_heading(), 0.0, "accelerations that do not agree");
     }
 
     /// The provisional angle is measured at the heading the fit last gave
@@ -1010,5 +1114,11 @@ mod tests {
         j.fit = Some(fit(HEADING_KNOWN / 2.0));
         j.stable_fits = 5;
         assert!(apart(&d(&mut j), &without) < 1e-9, "a heading barely known");
+        // ... unless it has held still over refits; and never from
+        // (almost) no information.
+        j.steady_headings = STEADY_REFITS;
+        assert!(apart(&d(&mut j), &without) > 30.0, "a barely known heading that holds still");
+        j.fit = Some(fit(HEADING_HINTED / 2.0));
+        assert!(apart(&d(&mut j), &without) < 1e-9, "a steady heading from no information");
     }
 }
