@@ -139,6 +139,11 @@ const ACCEL_TOGETHER: f64 = 0.95;
 /// sample, the real hinge cuts that start in motion were 2.49 → 2.72° off
 /// over all, the worst 7.45 → 9.70°; from 0.1 s on they are unchanged).
 const ACCEL_AFTER_S: f64 = 0.1;
+/// A fit whose heading is barely known does not converge this far from
+/// the accelerations' (see [`Flexion::heading_disputed`]), degrees: of
+/// the walks traced, right fits were 23° (`walking-trace 4`) and 31° (19)
+/// from them; at 30° as at 45°, only walk 73 of walking-tune 80 changed.
+const DISPUTED_DEG: f64 = 45.0;
 
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 struct Reference {
@@ -453,6 +458,22 @@ impl Flexion {
             && self.agreement_s >= AGREE_S
             && self.agreement > 0.0
             && self.range.is_some_and(|(lo, hi)| hi - lo >= MIN_RANGE_DEG)
+            && !self.heading_disputed(fit)
+    }
+
+    /// Whether the fit's heading, barely known, is more than
+    /// [`DISPUTED_DEG`] from the one the boards' accelerations agree at:
+    /// two independent measures of the heading that disagree, so the fit's
+    /// angle may count the shoulder's swing (`joints walking-trace 73`
+    /// converged on a heading 61° from theirs, trusted at 8.2° RMSE, until a
+    /// refit at theirs turned the angle's sign).
+    fn heading_disputed(&self, fit: &HingeFit) -> bool {
+        fit.heading_information <= HEADING_KNOWN
+            && self
+                .sums
+                .heading_from_accelerations()
+                .filter(|&(_, together)| together >= ACCEL_TOGETHER)
+                .is_some_and(|(delta, _)| wrap_deg((delta - fit.delta).to_degrees()).abs() > DISPUTED_DEG)
     }
 
     fn trusted(&self) -> bool {
@@ -1008,6 +1029,37 @@ mod tests {
             (j.stable_fits, j.agreement, j.agreement_s, j.range) = (3, 1.0, 1.0, Some(lo_hi));
             assert_eq!(j.converged(), converges, "±{swing_deg}°: {:?}", j.fit);
         }
+    }
+
+    /// A fit that has everything else it needs does not converge on a
+    /// barely known heading the boards' accelerations dispute.
+    #[test]
+    fn a_heading_the_accelerations_dispute_does_not_converge() {
+        let at = |deg: f64| {
+            let qf = Q::from_axis_angle(&V::z_axis(), -deg.to_radians());
+            let mut s = HingeSums::default();
+            for k in 0..100 {
+                let a = V::new(3.0 * (0.06 * k as f64).sin(), 0.0, 9.81);
+                s.add(&Q::identity(), &qf, (&a, &a), 1.0);
+            }
+            s
+        };
+        let fit = |delta_deg: f64, information: f64| HingeFit {
+            j1: V::x(),
+            j2: V::x(),
+            delta: delta_deg.to_radians(),
+            gap: 0.1,
+            residual: 0.0,
+            heading_information: information,
+        };
+        let mut j = referenced(Q::identity(), Q::identity());
+        (j.sums, j.stable_fits, j.agreement, j.agreement_s, j.range) = (at(115.0), 3, 1.0, 1.0, Some((0.0, 30.0)));
+        j.fit = Some(fit(54.0, HEADING_KNOWN / 10.0));
+        assert!(!j.converged(), "61° from the accelerations' heading");
+        j.fit = Some(fit(90.0, HEADING_KNOWN / 10.0));
+        assert!(j.converged(), "25° from it");
+        j.fit = Some(fit(54.0, HEADING_KNOWN * 2.0));
+        assert!(j.converged(), "a heading the fit knows");
     }
 
     /// Before any fit knows the heading, boards accelerating together say
