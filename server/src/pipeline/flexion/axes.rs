@@ -137,12 +137,17 @@ impl HingeSums {
     /// flexion axis, is barely observable for good.
     pub fn heading_from_accelerations(&self) -> Option<(f64, f64)> {
         let norm = (self.acc_uu * self.acc_ff).sqrt();
-        if norm < 1e-9 || self.acc_uu < SWING_SHARE * SWING_SHARE * self.acc_ff {
+        if norm < 1e-9 || !self.swinging() {
             return None;
         }
         // cos δ·Σp·q − sin δ·Σ(p × q)·z is largest here.
         let delta = (-self.acc_cross).atan2(self.acc_dot);
         Some((delta, self.acc_dot.hypot(self.acc_cross) / norm))
+    }
+
+    /// Whether the upper arm swings the forearm with it ([`SWING_SHARE`]).
+    fn swinging(&self) -> bool {
+        self.acc_uu >= SWING_SHARE * SWING_SHARE * self.acc_ff
     }
 
     pub fn weight(&self) -> f64 {
@@ -213,9 +218,8 @@ impl HingeSums {
         let flipped = wrap(delta + std::f64::consts::PI);
         let raw = |d: f64| self.svd(d).0[0] / self.w;
         let together = |d: f64| d.cos() * self.acc_dot - d.sin() * self.acc_cross;
-        let swinging = self.acc_uu >= SWING_SHARE * SWING_SHARE * self.acc_ff;
         let agreement = together(flipped) / (self.acc_uu * self.acc_ff).sqrt().max(1e-9);
-        if swinging && raw(flipped) > raw(delta) - TIE && agreement > TOGETHER {
+        if self.swinging() && raw(flipped) > raw(delta) - TIE && agreement > TOGETHER {
             delta = flipped;
         }
         let (s, j1, j2) = self.svd(delta);

@@ -368,7 +368,7 @@ impl Flexion {
                 // keeps the sense.)
                 let angle = |a: &V, b: &V| a.dot(b).clamp(-1.0, 1.0).acos().to_degrees();
                 if wrap_deg((new.delta - old.delta).to_degrees()).abs() < STEADY_HEADING_DEG {
-                    self.steady_headings += 1;
+                    self.steady_headings = self.steady_headings.saturating_add(1);
                 } else {
                     self.steady_headings = 0;
                 }
@@ -470,10 +470,18 @@ impl Flexion {
     fn heading_disputed(&self, fit: &HingeFit) -> bool {
         fit.heading_information <= HEADING_KNOWN
             && self
-                .sums
                 .heading_from_accelerations()
-                .filter(|&(_, together)| together >= ACCEL_TOGETHER)
-                .is_some_and(|(delta, _)| wrap_deg((delta - fit.delta).to_degrees()).abs() > DISPUTED_DEG)
+                .is_some_and(|delta| wrap_deg((delta - fit.delta).to_degrees()).abs() > DISPUTED_DEG)
+    }
+
+    /// The heading the boards' accelerations agree at, where they agree
+    /// well ([`ACCEL_TOGETHER`]) over more than the first instants
+    /// ([`ACCEL_AFTER_S`]).
+    fn heading_from_accelerations(&self) -> Option<f64> {
+        self.sums
+            .heading_from_accelerations()
+            .filter(|&(_, together)| together >= ACCEL_TOGETHER && self.moving_s >= ACCEL_AFTER_S)
+            .map(|(delta, _)| delta)
     }
 
     fn trusted(&self) -> bool {
@@ -582,8 +590,7 @@ impl Flexion {
         if let Some(f) = self.fit.as_ref().filter(known) {
             return f.delta;
         }
-        let accelerations = self.sums.heading_from_accelerations().filter(|&(_, together)| together >= ACCEL_TOGETHER);
-        if let Some((delta, _)) = accelerations.filter(|_| self.moving_s >= ACCEL_AFTER_S) {
+        if let Some(delta) = self.heading_from_accelerations() {
             return delta;
         }
         self.fit
@@ -1054,6 +1061,7 @@ mod tests {
         };
         let mut j = referenced(Q::identity(), Q::identity());
         (j.sums, j.stable_fits, j.agreement, j.agreement_s, j.range) = (at(115.0), 3, 1.0, 1.0, Some((0.0, 30.0)));
+        j.moving_s = 1.0;
         j.fit = Some(fit(54.0, HEADING_KNOWN / 10.0));
         assert!(!j.converged(), "61° from the accelerations' heading");
         j.fit = Some(fit(90.0, HEADING_KNOWN / 10.0));
