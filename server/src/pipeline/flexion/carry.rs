@@ -110,6 +110,11 @@ pub struct Carry {
     /// uncertainty.
     #[serde(default)]
     pub wobble: f64,
+    /// How far the boards' filters moved beyond their gyroscopes over the
+    /// last second, degrees (see [`super::settle`]): an orientation-based
+    /// angle measured while a filter settles weighs as little as that.
+    #[serde(default)]
+    pub settle_deg: f64,
     /// What the biases' walk since they were measured has turned the
     /// headings by, °² — the orientations' and, with the axis vertical,
     /// the carried angle's alike (see [`Carry::predict`]) — and its
@@ -138,6 +143,7 @@ impl Carry {
             horizontal: 1.0,
             bias_deg: 0.0,
             wobble: 0.0,
+            settle_deg: 0.0,
             walked: 0.0,
             walked_bias: 0.0,
             walk_since_s: 0.0,
@@ -194,7 +200,9 @@ impl Carry {
         if self.p <= bias2 {
             return;
         }
-        let r = (ORIENTATION_DEG2 + self.disagreement) * (ORIENTATION_CORRELATION_S / dt) / horizontal + bias2;
+        let settle2 = self.settle_deg * self.settle_deg;
+        let r =
+            (ORIENTATION_DEG2 + self.disagreement + settle2) * (ORIENTATION_CORRELATION_S / dt) / horizontal + bias2;
         let k = self.p / (self.p + r);
         self.theta = wrap_deg(self.theta + k * innovation);
         self.p = (self.p * (1.0 - k)).max(bias2);

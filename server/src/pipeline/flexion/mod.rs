@@ -40,6 +40,7 @@ pub mod carry;
 pub mod heading;
 pub mod provisional;
 pub mod rejoin;
+pub mod settle;
 pub mod since;
 pub mod wobble;
 
@@ -51,6 +52,7 @@ use self::carry::Carry;
 use self::heading::HeadingDrift;
 use self::provisional::Provisional;
 use self::rejoin::{Kept, Rejoin};
+use self::settle::Settle;
 use self::since::SinceReference;
 use self::wobble::Wobble;
 use super::{joint_flags, mean_q, BoardSample, JointMethod, JointSample, Q, V};
@@ -265,6 +267,12 @@ pub struct Flexion {
     /// where the axis is vertical, what the carried angle starts from.
     #[serde(default)]
     since_reference: Option<SinceReference>,
+    /// The filters against the gyroscopes (see [`settle`]), and what it
+    /// last said, degrees.
+    #[serde(default)]
+    settle: Settle,
+    #[serde(default)]
+    settle_deg: f64,
 }
 
 /// A unit vector perpendicular to `axis`, built from sensor axis `seed`.
@@ -685,6 +693,7 @@ impl JointMethod for Flexion {
         if gap > 0.1 {
             // A gap hides what the joint did: the sum no longer starts at 0°.
             self.since_reference = None;
+            self.settle.restart();
         }
         if self.reference.is_some_and(|r| r.pending_until.is_none()) {
             if let Some(s) = &mut self.since_reference {
@@ -695,6 +704,7 @@ impl JointMethod for Flexion {
         let moving = f.gyro.norm() > MOVING_RAD_S;
         let correction = self.drift.update(t, &u.q, &f.q, still);
         self.rest_bias.update(u, f, still);
+        self.settle_deg = self.settle.update(u, f, &self.rest_bias.bias, dt);
         if let Some(fit) = self.fit {
             self.track(&fit, &u.q, &f.q, correction, dt);
         }
@@ -757,7 +767,9 @@ impl JointMethod for Flexion {
             }
         }
         let provisional = self.provisional.update(&d, moving, upper_turn);
-        let provisional = (provisional.0, provisional.1.hypot(zero_u));
+        // A filter settling moves the relative orientation the projection
+        // is read from (see [`settle`]).
+        let provisional = (provisional.0, provisional.1.hypot(zero_u).hypot(self.settle_deg));
         self.provisional_u = provisional.1;
         // The gyroscopes carry the angle once an axis has been trusted.
         if let Some(axes) = self.carry_axes.or(self.fit.map(|f| (f.j1, f.j2))) {
@@ -853,7 +865,7 @@ impl JointMethod for Flexion {
                 let heading_deg = (REJOIN_HEADING_DEG * axis.z.abs()).min(self.hidden_var.sqrt());
                 Carry::with_bias(from + v.offset_deg, v.spread_deg.max(2.0), heading_deg)
             } else if horizontal >= START_HORIZONTAL && !self.was_trusted {
-                Carry::new(measured, 2.0)
+                Carry::new(measured, self.settle_deg.max(2.0))
             } else if let Some((gyro, gyro_u)) = since {
                 // The axis too vertical for the orientations to pull: what
                 // the start gets wrong stays, and the gyroscopes since the
@@ -886,6 +898,7 @@ impl JointMethod for Flexion {
                     withdraw = wrap_deg(a[0] - c.theta).abs() > PROBATION_DEG;
                 } else if self.converged_after_s.is_some() {
                     let axis = u.q * fit.j1;
+                    c.settle_deg = self.settle_deg;
                     c.correct(a[0], axis.x * axis.x + axis.y * axis.y, dt);
                 }
                 c.wobble = wobble;
@@ -1180,5 +1193,39 @@ mod tests {
         assert!(apart(&d(&mut j), &without) > 30.0, "a barely known heading that holds still");
         j.fit = Some(fit(HEADING_HINTED / 2.0));
         assert!(apart(&d(&mut j), &without) < 1e-9, "a steady heading from no information");
+    }
+
+    /// A board's filter that settles after the stream began (it started
+    /// while the arm moved) leans about the hinge itself, where the
+    /// projection's off-axis rotation cannot see it: the gyroscopes can,
+    /// and nothing is trusted until the filter agrees with them again.
+    #[test]
+    fn a_filter_settling_against_its_gyroscopes_is_not_trusted() {
+        let hinge = V::y();
+        let mut j = referenced(Q::identity(), Q::identity());
+        let (mut wrong, mut late) = (Vec::new(), 0);
+        let dt = 0.01;
+        for k in 0..600 {
+            let t = k as f64 * dt;
+            let truth = 20.0 - 20.0 * (std::f64::consts::TAU * 0.8 * t).cos();
+            let rate = 20.0 * std::f64::consts::TAU * 0.8 * (std::f64::consts::TAU * 0.8 * t).sin();
+            // The filter's lean: 12° at 0.4 s, gone by 3 s.
+            let lean = 12.0 * (t / 0.4) * (1.0 - t / 0.4).exp();
+            let q = Q::from_scaled_axis(hinge * (truth + lean).to_radians());
+            let upper = BoardSample { t, ..still(Q::identity()) };
+            let forearm = BoardSample {
+                t,
+                q,
+                gyro: hinge * rate.to_radians(),
+                accel: Q::from_scaled_axis(hinge * truth.to_radians()).inverse() * V::new(0.0, 0.0, 9.81),
+            };
+            let s = j.update(&upper, &forearm);
+            if s.trusted() && (s.angle_deg - truth).abs() > 3.0 {
+                wrong.push((t, s.angle_deg - truth, s.uncertainty_deg));
+            }
+            late += usize::from(s.trusted() && t > 4.0);
+        }
+        assert!(wrong.is_empty(), "trusted while the filter settled (t, error, uncertainty): {wrong:?}");
+        assert!(late > 100, "trusted once it has settled: {late} samples");
     }
 }
