@@ -83,6 +83,16 @@ const TRACK_S: f64 = 10.0;
 fn tracking_per_s(w: f64) -> f64 {
     w * w / TRACK_S
 }
+/// The provisional angle's uncertainty is never less than its RMS over
+/// about this long, s: a tenth of a second, the least that is evidence. On
+/// the holdouts its instantaneous value dipped under [`MAX_TRUSTED_DEG`]
+/// for single samples while the skin's wobble held the angle 6–7° off
+/// (holdout H `1200019`, trusted at 6.28° RMSE); with this, holdout H
+/// 17 → 14 sessions trusted over 2°, C 13 → 11, F 14 → 12, I 11 → 9, tune
+/// 21 → 19, each 1.5–3 points more untrusted, 36–38 of 40 trusted within
+/// 10 s or 3 repetitions where 40 were (0.25 s: H 10 sessions over 2°, but
+/// 34 of 40 in time).
+const PROVISIONAL_MEMORY_S: f64 = 0.1;
 /// A value is trusted from when its uncertainty (one standard deviation)
 /// is at most this, degrees, until it exceeds [`LOSE_TRUST_DEG`]: the gap
 /// keeps the flag from flickering with each fast repetition.
@@ -228,6 +238,9 @@ pub struct Flexion {
     /// The provisional angle's last uncertainty, degrees.
     #[serde(default)]
     provisional_u: f64,
+    /// Its variance over the last [`PROVISIONAL_MEMORY_S`] (low-passed).
+    #[serde(default)]
+    provisional_var: f64,
     /// The relative heading the rotation since the reference was last
     /// taken at, rad (see [`Flexion::shown_heading`]): the provisional
     /// angle's axes are expressed at it.
@@ -770,6 +783,14 @@ impl JointMethod for Flexion {
         // A filter settling moves the relative orientation the projection
         // is read from (see [`settle`]).
         let provisional = (provisional.0, provisional.1.hypot(zero_u).hypot(self.settle_deg));
+        // One sample's uncertainty is one look at the off-axis rotation; the
+        // skin's wobble about the axis, which it stands for, is not seen,
+        // and where the wobble passes through the axis for an instant the
+        // off-axis part is small while the error is not: the uncertainty is
+        // what the last [`PROVISIONAL_MEMORY_S`] said, not less.
+        let a = (dt / PROVISIONAL_MEMORY_S).min(1.0);
+        self.provisional_var += a * (provisional.1.powi(2) - self.provisional_var);
+        let provisional = (provisional.0, provisional.1.max(self.provisional_var.sqrt()));
         self.provisional_u = provisional.1;
         // The gyroscopes carry the angle once an axis has been trusted.
         if let Some(axes) = self.carry_axes.or(self.fit.map(|f| (f.j1, f.j2))) {
@@ -1227,5 +1248,34 @@ mod tests {
         }
         assert!(wrong.is_empty(), "trusted while the filter settled (t, error, uncertainty): {wrong:?}");
         assert!(late > 100, "trusted once it has settled: {late} samples");
+    }
+
+    /// A board wobbling on the skin turns across the axis and about it in
+    /// turn: the instant the wobble passes through the axis, the off-axis
+    /// rotation is nothing and the error is all of it. Such an instant is
+    /// not trusted.
+    #[test]
+    fn a_wobble_passing_through_the_axis_for_an_instant_is_not_trusted() {
+        let (hinge, side) = (V::y(), V::x());
+        let mut j = referenced(Q::identity(), Q::identity());
+        let (mut wrong, mut last) = (Vec::new(), Q::identity());
+        let dt = 0.01;
+        for k in 0..300 {
+            let t = k as f64 * dt;
+            let truth = 20.0 - 20.0 * (std::f64::consts::TAU * 0.5 * t).cos();
+            // 6° of wobble whose direction turns through the axis at 3 Hz.
+            let phase = std::f64::consts::TAU * 3.0 * t;
+            let wobble = (hinge * phase.cos() + side * phase.sin()) * 6f64.to_radians();
+            let q = Q::from_scaled_axis(hinge * truth.to_radians()) * Q::from_scaled_axis(wobble);
+            let gyro = if k == 0 { V::zeros() } else { (last.inverse() * q).scaled_axis() / dt };
+            last = q;
+            let upper = BoardSample { t, ..still(Q::identity()) };
+            let forearm = BoardSample { t, q, gyro, accel: q.inverse() * V::new(0.0, 0.0, 9.81) };
+            let s = j.update(&upper, &forearm);
+            if s.trusted() && (s.angle_deg - truth).abs() > 4.0 {
+                wrong.push((t, s.angle_deg - truth, s.uncertainty_deg));
+            }
+        }
+        assert!(wrong.is_empty(), "trusted (t, error, uncertainty): {wrong:?}");
     }
 }
