@@ -23,13 +23,17 @@
 //!    takes and never flips;
 //! 6. [`wobble`]: the boards' motion on the skin, seen across the axis,
 //!    taken as as large about it: it widens the carried angle's
-//!    uncertainty while the muscles work.
+//!    uncertainty while the muscles work;
+//! 7. [`settle`]: the boards' filters against their gyroscopes: while a
+//!    filter settles (one started in motion), every angle read from the
+//!    orientations is as uncertain as it moves beyond them.
 //!
 //! Every value is in (−180°, 180°]. A value is trusted only when its
 //! uncertainty is at most [`MAX_TRUSTED_DEG`] and: before the fit, the
 //! provisional angle has seen [`MIN_RANGE_DEG`] of movement (its
-//! uncertainty counts the off-axis rotation and the upper arm's own turn,
-//! through which an unknown heading leaks in); after it, the axis has
+//! uncertainty counts the off-axis rotation over the last
+//! `PROVISIONAL_MEMORY_S`, the upper arm's own turn, through which an
+//! unknown heading leaks in, and the filters' settling); after it, the axis has
 //! converged (three stable refits, enough range, the fit's sign agreeing
 //! with the angle shown so far) and the carried angle's uncertainty, which
 //! includes the disagreement between gyroscopes and orientations, says so.
