@@ -284,12 +284,9 @@ pub struct Flexion {
     /// where the axis is vertical, what the carried angle starts from.
     #[serde(default)]
     since_reference: Option<SinceReference>,
-    /// The filters against the gyroscopes (see [`settle`]), and what it
-    /// last said, degrees.
+    /// The filters against the gyroscopes (see [`settle`]).
     #[serde(default)]
     settle: Settle,
-    #[serde(default)]
-    settle_deg: f64,
 }
 
 /// A unit vector perpendicular to `axis`, built from sensor axis `seed`.
@@ -721,7 +718,7 @@ impl JointMethod for Flexion {
         let moving = f.gyro.norm() > MOVING_RAD_S;
         let correction = self.drift.update(t, &u.q, &f.q, still);
         self.rest_bias.update(u, f, still);
-        self.settle_deg = self.settle.update(u, f, &self.rest_bias.bias, dt);
+        let settle_deg = self.settle.update(u, f, &self.rest_bias.bias, dt);
         if let Some(fit) = self.fit {
             self.track(&fit, &u.q, &f.q, correction, dt);
         }
@@ -786,7 +783,7 @@ impl JointMethod for Flexion {
         let provisional = self.provisional.update(&d, moving, upper_turn);
         // A filter settling moves the relative orientation the projection
         // is read from (see [`settle`]).
-        let provisional = (provisional.0, provisional.1.hypot(zero_u).hypot(self.settle_deg));
+        let provisional = (provisional.0, provisional.1.hypot(zero_u).hypot(settle_deg));
         // One sample's uncertainty is one look at the off-axis rotation; the
         // skin's wobble about the axis, which it stands for, is not seen,
         // and where the wobble passes through the axis for an instant the
@@ -890,7 +887,7 @@ impl JointMethod for Flexion {
                 let heading_deg = (REJOIN_HEADING_DEG * axis.z.abs()).min(self.hidden_var.sqrt());
                 Carry::with_bias(from + v.offset_deg, v.spread_deg.max(2.0), heading_deg)
             } else if horizontal >= START_HORIZONTAL && !self.was_trusted {
-                Carry::new(measured, self.settle_deg.max(2.0))
+                Carry::new(measured, settle_deg.max(2.0))
             } else if let Some((gyro, gyro_u)) = since {
                 // The axis too vertical for the orientations to pull: what
                 // the start gets wrong stays, and the gyroscopes since the
@@ -923,7 +920,7 @@ impl JointMethod for Flexion {
                     withdraw = wrap_deg(a[0] - c.theta).abs() > PROBATION_DEG;
                 } else if self.converged_after_s.is_some() {
                     let axis = u.q * fit.j1;
-                    c.settle_deg = self.settle_deg;
+                    c.settle_deg = settle_deg;
                     c.correct(a[0], axis.x * axis.x + axis.y * axis.y, dt);
                 }
                 c.wobble = wobble;

@@ -20,8 +20,9 @@ pub const WINDOW_S: f64 = 1.0;
 
 /// What settled filters do against their gyroscopes over a window,
 /// degrees: their accelerometer corrections and the gyroscopes' noise. On
-/// the real hinge recordings (`joints hinge`, 9407 pairs) 99 % of the
-/// windows stay under it; only what exceeds it counts.
+/// the real hinge recordings (`joints hinge`) the figure [`Settle::update`]
+/// gives is under it at 98.5 % of the 9407 pairs (and under 2° at all);
+/// only what exceeds it counts.
 pub const SETTLED_DEG: f64 = 1.0;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
