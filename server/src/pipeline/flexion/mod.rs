@@ -71,7 +71,15 @@ const FORGET_S: f64 = 180.0;
 /// The prior's weight on the heading (see [`HingeSums::fit`]).
 const HEADING_PULL: f64 = 1e-6;
 /// Range of flexion the fit must have seen before it is trusted, degrees.
-pub const MIN_RANGE_DEG: f64 = 20.0;
+/// More than the skin moves the boards by alone, so that the range is the
+/// joint's: at rest between repetitions, soft tissue ×2.5 swung a fresh
+/// fit's angle through 8.5° (`joints trace 54`, which at 8° converged on
+/// that and was trusted 74° off). Less than an arm swings while walking:
+/// 20°, as before, left every swing of under ±10° untrusted for good
+/// (walking-tune 80: untrusted 70.2 → 53.2 %, never trusted 41 → 23 with
+/// [`MIN_GAP`] scaled with it; the flexion splits within 0.02° and 0.2
+/// points of untrusted share, the real hinge recordings unchanged).
+pub const MIN_RANGE_DEG: f64 = 12.0;
 /// A refit that moves an axis by less than this is stable, degrees.
 const STABLE_DEG: f64 = 3.0;
 /// After convergence, a refit moving an axis by more than this means the
@@ -127,6 +135,13 @@ const REJOIN_HEADING_DEG: f64 = 45.0;
 const HEADING_KNOWN: f64 = 0.005;
 /// Seconds of movement the fit's sign must have agreed with the angle.
 const AGREE_S: f64 = 0.5;
+/// ... and clearly: by at least this share of what it would be were every
+/// sample to agree, for the fit to converge (or disagree as clearly, for it
+/// to be turned). Over a rest the angles are the skin's noise and their
+/// product's sign is a coin: `joints trace 54`, its fit reset by a refit
+/// that moved, converged on the noise of the rest that followed with the
+/// wrong sign.
+const AGREE_CLEAR: f64 = 0.5;
 /// Where the heading is barely observable (an arm swinging about the
 /// flexion axis while walking: information 0.001–0.002), a heading that
 /// stays put refit after refit is taken all the same: this many refits in a
@@ -138,13 +153,13 @@ const STEADY_HEADING_DEG: f64 = 3.0;
 /// still for a second by chance).
 const HEADING_HINTED: f64 = 0.0005;
 /// The fit's gap (see [`HingeFit::gap`]) from which it can converge. It
-/// grows with the square of the range moved (~0.1 at 90°, ~0.005 at a
-/// clean hinge's [`MIN_RANGE_DEG`]): 0.01, as before, asked for ~28° and
-/// left arm swings of 20–28° never converged (walking-tune 80: 33 never
-/// trusted → 27, untrusted 81.5 → 64.0 %; on the flexion splits single
-/// sessions converge sooner on a rougher axis, holdout D's `400035`
-/// trusted 0.57 → 0.92°, every split's mean within 0.01°).
-const MIN_GAP: f64 = 0.005;
+/// grows with the square of the range moved (~0.1 at 90°, ~0.005 at 20°):
+/// this is a clean hinge's at [`MIN_RANGE_DEG`], scaled from 0.005 at 20°
+/// (0.01, before that, asked for ~28° and left arm swings of 20–28° never
+/// converged: walking-tune 80, 33 never trusted → 27). Where the range is
+/// small so is what an axis error costs the angle (θ·(1 − cos ε)); what
+/// the skin adds across the axis the carried angle's uncertainty counts.
+const MIN_GAP: f64 = 0.0018;
 /// Before the fit's heading is known, the boards' accelerations give it
 /// where they agree this well at it (see
 /// [`HingeSums::heading_from_accelerations`]: 0.98–0.997 while walking,
@@ -259,6 +274,10 @@ pub struct Flexion {
     agreement: f64,
     #[serde(default)]
     agreement_s: f64,
+    /// ∫|θ_fit·θ_shown| dt over the same samples: what `agreement` would be
+    /// if every sample agreed.
+    #[serde(default)]
+    agreement_abs: f64,
     range: Option<(f64, f64)>,
     last_t: Option<f64>,
     /// Whether the last value was trusted (see [`MAX_TRUSTED_DEG`]).
@@ -421,6 +440,7 @@ impl Flexion {
                     self.converged_after_s = None;
                     self.agreement = 0.0;
                     self.agreement_s = 0.0;
+                    self.agreement_abs = 0.0;
                     self.range = None;
                 }
             }
@@ -478,7 +498,7 @@ impl Flexion {
             && fit.gap >= MIN_GAP
             && self.stable_fits >= 3
             && self.agreement_s >= AGREE_S
-            && self.agreement > 0.0
+            && self.agreement > AGREE_CLEAR * self.agreement_abs
             && self.range.is_some_and(|(lo, hi)| hi - lo >= MIN_RANGE_DEG)
             && !self.heading_disputed(fit)
     }
@@ -575,6 +595,7 @@ impl Flexion {
         self.since_reference = still.then(|| SinceReference::from_window(pairs, middle, self.last_t)).flatten();
         self.agreement = 0.0;
         self.agreement_s = 0.0;
+        self.agreement_abs = 0.0;
         self.range = None;
         // The reference pose is 0° from now on; a converged fit keeps its
         // sign (it was fixed before anything was trusted).
@@ -819,8 +840,9 @@ impl JointMethod for Flexion {
         if let Some(a) = angles.filter(|_| moving && confirmed && self.converged_after_s.is_none()) {
             // Does the fit's axis point the way the angle shown so far does?
             self.agreement += a[0] * shown * dt;
+            self.agreement_abs += (a[0] * shown).abs() * dt;
             self.agreement_s += dt;
-            if self.agreement < 0.0 && self.agreement_s >= AGREE_S {
+            if self.agreement < -AGREE_CLEAR * self.agreement_abs && self.agreement_s >= AGREE_S {
                 self.flip();
                 angles = self.angles(&u.q, &f.q, correction);
             }
@@ -980,6 +1002,7 @@ impl JointMethod for Flexion {
         self.converged_after_s = None;
         self.agreement = 0.0;
         self.agreement_s = 0.0;
+        self.agreement_abs = 0.0;
         self.range = None;
         self.tracked = 0.0;
     }
@@ -1054,11 +1077,11 @@ mod tests {
 
     /// A clean hinge swung through a little more than [`MIN_RANGE_DEG`]
     /// singles its axis out well enough to converge on (an arm swinging
-    /// ±11° while walking); through a little less, it does not.
+    /// ±6.5° while walking); through a little less, it does not.
     #[test]
     fn a_clean_swing_through_the_range_a_fit_needs_converges() {
         let axis = V::new(0.2, -0.9, 0.3).normalize();
-        for (swing_deg, converges) in [(10.5, true), (8.0, false)] {
+        for (swing_deg, converges) in [(6.5, true), (5.0, false)] {
             let mut j = referenced(Q::identity(), Q::identity());
             let mut lo_hi = (0.0f64, 0.0f64);
             for k in 0..500 {
@@ -1070,6 +1093,25 @@ mod tests {
             j.fit = j.sums.fit(0.0, HEADING_PULL);
             (j.stable_fits, j.agreement, j.agreement_s, j.range) = (3, 1.0, 1.0, Some(lo_hi));
             assert_eq!(j.converged(), converges, "±{swing_deg}°: {:?}", j.fit);
+        }
+    }
+
+    /// A fit whose angles agreed with the ones shown only on balance (as
+    /// noise does over a rest: as many samples one way as the other) does
+    /// not converge; one that agreed clearly does.
+    #[test]
+    fn a_sign_agreed_only_on_balance_does_not_converge() {
+        let axis = V::new(0.2, -0.9, 0.3).normalize();
+        let mut j = referenced(Q::identity(), Q::identity());
+        for k in 0..500 {
+            let deg: f64 = 30.0 * (k as f64 * 0.05).sin();
+            j.sums.add(&Q::identity(), &Q::from_scaled_axis(axis * deg.to_radians()), (&V::zeros(), &V::zeros()), 1.0);
+        }
+        j.fit = j.sums.fit(0.0, HEADING_PULL);
+        (j.stable_fits, j.agreement_s, j.range) = (3, 1.0, Some((-30.0, 30.0)));
+        for (agreement, converges) in [(0.2, false), (0.8, true)] {
+            (j.agreement, j.agreement_abs) = (agreement, 1.0);
+            assert_eq!(j.converged(), converges, "agreement {agreement} of 1");
         }
     }
 

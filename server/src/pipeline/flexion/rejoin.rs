@@ -16,7 +16,7 @@
 //! So the last [`WINDOW_S`] of orientations and carried angles are kept,
 //! and a candidate fit is accepted only when its angles over them differ
 //! from the carried ones by a constant — the difference's spread at most
-//! [`MAX_SPREAD_DEG`] over at least [`super::MIN_RANGE_DEG`] of movement —
+//! [`MAX_SPREAD_DEG`] over at least [`MIN_RANGE_DEG`] of movement —
 //! no larger than what the data's gaps since the restart could have hidden
 //! (a wrong heading often shifts flexion by a near-constant amount, so the
 //! spread alone does not tell; with no gap the carried angle is right, and
@@ -27,6 +27,11 @@ use super::Q;
 
 /// How much recent movement a candidate is checked on, s.
 pub const WINDOW_S: f64 = 4.0;
+/// The carried angle's range over the window a candidate must be checked
+/// on, degrees: a constant offset over less says little about the heading.
+/// (The first convergence's range, [`super::MIN_RANGE_DEG`], is smaller
+/// since session 27; this check was measured with 20° and kept at it.)
+pub const MIN_RANGE_DEG: f64 = 20.0;
 /// One kept sample per this long, s.
 const STEP_S: f64 = 0.02;
 /// The spread (standard deviation) of fit − carried that is still "a
@@ -65,9 +70,7 @@ impl Verdict {
     /// Whether the candidate may take over, its offset at most `max_offset_deg`
     /// (what the gaps since the restart could have hidden).
     pub fn accepts(&self, max_offset_deg: f64) -> bool {
-        self.spread_deg <= MAX_SPREAD_DEG
-            && self.range_deg >= super::MIN_RANGE_DEG
-            && self.offset_deg.abs() <= max_offset_deg
+        self.spread_deg <= MAX_SPREAD_DEG && self.range_deg >= MIN_RANGE_DEG && self.offset_deg.abs() <= max_offset_deg
     }
 }
 
