@@ -120,6 +120,12 @@ function trustMessage(flags) {
   if (st.after_restart === "checking") {
     return "A board restarted: checking the angle again — keep flexing and extending the elbow. Grey values are provisional.";
   }
+  // A reference pose taken in movement, too blurred to trust anything
+  // measured from it (server/src/pipeline/flexion/mod.rs, status).
+  if (st.zero_blocks_trust === true) {
+    const off = typeof st.zero_uncertainty_deg === "number" ? ` by up to ${st.zero_uncertainty_deg.toFixed(1)}°` : "";
+    return `The reference pose was taken while the arm moved (nothing was still), so its zero may be off${off} and the values stay grey: with the arm still and extended, run the relative calibration again.`;
+  }
   const moved = st.movement_s ? ` (${st.movement_s.toFixed(0)} s of movement so far)` : "";
   // The forearm-rotation angle (server/src/pipeline/pronation.rs, status).
   if (st.zero_set === false) {

@@ -1014,14 +1014,27 @@ impl JointMethod for Flexion {
         // movement can confirm (the axis too upright, the gap hid movement:
         // `Carry::bias_deg` with the floor above what is ever trusted) — then only a new
         // reference pose can make the angle known again.
+        //
+        // The carried angle's lasting error is the restart's and the zero's
+        // in quadrature (see the convergence in `update`): a zero taken in
+        // movement, however uncertain, is no restart (`joints walking-trace
+        // 16`, never replugged, said "unrecoverable" for its blurred
+        // functional zero). That is said apart, with its own remedy.
+        let zero_u = self.reference.filter(|r| r.confirmed).map_or(0.0, |r| r.zero_u_deg);
+        let from_restart = |c: &Carry| (c.bias_deg.powi(2) - zero_u.powi(2)).max(0.0).sqrt();
         let restart = match self.carry {
-            Some(c) if c.bias_deg.hypot(carry::FLOOR_DEG) > MAX_TRUSTED_DEG => Some("unrecoverable"),
+            Some(c) if from_restart(&c).hypot(carry::FLOOR_DEG) > MAX_TRUSTED_DEG => Some("unrecoverable"),
             Some(_) if self.converged_after_s.is_none() || self.on_probation() => Some("checking"),
             _ => None,
         };
         serde_json::json!({
             "trusted": self.trusted(),
             "after_restart": restart,
+            // A reference pose taken in movement (a functional one): how far
+            // its zero may be off, and whether that alone keeps every value
+            // untrusted (only a still reference pose can do better).
+            "zero_uncertainty_deg": (zero_u > 0.0).then_some(zero_u),
+            "zero_blocks_trust": zero_u.hypot(carry::FLOOR_DEG) > MAX_TRUSTED_DEG,
             "uncertainty_deg": self.carry.map(|c| c.uncertainty_deg()),
             "movement_s": self.moving_s,
             "converged_after_s": self.converged_after_s,
@@ -1094,6 +1107,34 @@ mod tests {
             (j.stable_fits, j.agreement, j.agreement_s, j.range) = (3, 1.0, 1.0, Some(lo_hi));
             assert_eq!(j.converged(), converges, "±{swing_deg}°: {:?}", j.fit);
         }
+    }
+
+    /// A zero taken in movement too blurred for anything measured from it
+    /// to be trusted is said as such, not as a board's restart (there was
+    /// none); a restart's lasting error still is.
+    #[test]
+    fn a_blurred_moving_zero_is_not_called_a_restart() {
+        let pairs: Vec<_> = (0..25)
+            .map(|k| {
+                // The forearm turning 20° through the window.
+                let deg = 20.0 * (k as f64 / 24.0 - 0.5);
+                let f = BoardSample { t: k as f64 * 0.01, ..still(Q::from_scaled_axis(V::x() * deg.to_radians())) };
+                (BoardSample { t: f.t, ..still(Q::identity()) }, f)
+            })
+            .collect();
+        let mut j = Flexion { carry: Some(Carry::new(10.0, 1.0)), converged_after_s: Some(1.0), ..Flexion::default() };
+        j.set_moving_reference(&pairs).unwrap();
+        let st = j.status();
+        assert_eq!(st["after_restart"], serde_json::Value::Null, "{st}");
+        assert_eq!(st["zero_blocks_trust"], true, "{st}");
+        assert!(st["zero_uncertainty_deg"].as_f64().is_some_and(|u| u > 5.0), "{st}");
+
+        let mut j = referenced(Q::identity(), Q::identity());
+        j.carry = Some(Carry::with_bias(0.0, 1.0, 4.0));
+        let st = j.status();
+        assert_eq!(st["after_restart"], "unrecoverable", "{st}");
+        assert_eq!(st["zero_blocks_trust"], false, "{st}");
+        assert_eq!(st["zero_uncertainty_deg"], serde_json::Value::Null, "{st}");
     }
 
     /// A fit whose angles agreed with the ones shown only on balance (as
