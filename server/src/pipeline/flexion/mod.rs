@@ -73,11 +73,12 @@ const HEADING_PULL: f64 = 1e-6;
 /// Range of flexion the fit must have seen before it is trusted, degrees.
 /// More than the skin moves the boards by alone, so that the range is the
 /// joint's: at rest between repetitions, soft tissue ×2.5 swung a fresh
-/// fit's angle through 8.5° (`joints trace 54`, which at 8° converged on
-/// that and was trusted 74° off). Less than an arm swings while walking:
+/// fit's angle through 8.5° (`joints trace 54`, which at 8°, before
+/// `AGREE_CLEAR`, converged on that and was trusted 74° off; with it, right
+/// at 8° too: 12° is the margin). Less than an arm swings while walking:
 /// 20°, as before, left every swing of under ±10° untrusted for good
 /// (walking-tune 80: untrusted 70.2 → 53.2 %, never trusted 41 → 23 with
-/// [`MIN_GAP`] scaled with it; the flexion splits within 0.02° and 0.2
+/// `MIN_GAP` scaled with it; the flexion splits within 0.02° and 0.2
 /// points of untrusted share, the real hinge recordings unchanged).
 pub const MIN_RANGE_DEG: f64 = 12.0;
 /// A refit that moves an axis by less than this is stable, degrees.
