@@ -54,7 +54,7 @@ fn real_recordings_that_are_never_still_are_measured_from_their_quietest_moment(
     for dir in hinge_trials(&hinge_dir()).unwrap() {
         let rows = gonio::analysis::validation::read_imu_csv(&dir.join("forearm.csv")).unwrap();
         let end = rows.last().unwrap()[0];
-        let (s, reference) = score_hinge_part(&dir, Algorithm::Gonio, None, 1.5..end - 2.0).unwrap();
+        let (s, reference) = score_hinge_part(&dir, Algorithm::Gonio, Default::default(), 1.5..end - 2.0).unwrap();
         eprintln!("{reference:?} {s:?}");
         let ReferencePose::Functional { at_s, turning_deg_s } = reference else {
             panic!("{}: {reference:?}, not a functional reference", s.name)

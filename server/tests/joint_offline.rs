@@ -77,7 +77,14 @@ fn slow_real_turns_are_not_taken_for_bias_or_drift() {
             sc.soft_tissue_scale = s;
         }
         let rec = record(seed, sc, host).unwrap();
-        let s = gonio::analysis::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap();
+        let s = gonio::analysis::joint_accuracy::score_recording(
+            "s",
+            &rec,
+            Algorithm::Gonio,
+            "flexion",
+            Default::default(),
+        )
+        .unwrap();
         let trusted = s.rmse_trusted_deg.expect("some trusted values");
         assert!(
             trusted < 3.5 && s.rmse_all_deg < 3.5,
@@ -98,7 +105,9 @@ fn a_short_session_is_trusted_from_the_projection_before_the_fit() {
     let rate = wide_rate(seed);
     let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
     let rec = record(seed, wide_scenario(seed), host).unwrap();
-    let s = gonio::analysis::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap();
+    let s =
+        gonio::analysis::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion", Default::default())
+            .unwrap();
     assert!(s.untrusted_share < 0.3, "{:.0} % untrusted", 100.0 * s.untrusted_share);
     let trusted = s.rmse_trusted_deg.expect("some trusted values");
     assert!(trusted < 4.0, "RMSE trusted {trusted:.2}°");
@@ -113,7 +122,14 @@ fn a_short_session_is_trusted_from_the_projection_before_the_fit() {
 fn later_refits_replace_an_early_fit_whatever_their_sense() {
     use gonio::sim::arm::Placement;
     let rec = record(5, Scenario { placement: Placement::P2, ..Scenario::default() }, HostSetup::default()).unwrap();
-    let s = gonio::analysis::joint_accuracy::score_recording("p2-s5", &rec, Algorithm::Gonio, "flexion").unwrap();
+    let s = gonio::analysis::joint_accuracy::score_recording(
+        "p2-s5",
+        &rec,
+        Algorithm::Gonio,
+        "flexion",
+        Default::default(),
+    )
+    .unwrap();
     let trusted = s.rmse_trusted_deg.expect("some trusted values");
     assert!(trusted < 3.0, "RMSE trusted {trusted:.2}°");
 }
@@ -137,7 +153,8 @@ fn the_skin_s_wobble_widens_the_uncertainty_and_only_the_skin_s() {
                 sc.soft_tissue_scale = s;
             }
             let rec = record(seed, sc, host.clone()).unwrap();
-            gonio::analysis::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion").unwrap()
+            gonio::analysis::joint_accuracy::score_recording("s", &rec, Algorithm::Gonio, "flexion", Default::default())
+                .unwrap()
         };
         let skin = score(None);
         let within = skin.within_2u.expect("scored samples");
@@ -163,7 +180,7 @@ fn walk(seed: u64) -> gonio::analysis::joint_accuracy::Score {
     let rate = wide_rate(seed);
     let host = HostSetup { odr: rate as u8, gyro_cal_samples: (rate.hz() * 4.0) as u16, ..HostSetup::default() };
     let rec = record(seed, walking_scenario(seed), host).unwrap();
-    gonio::analysis::joint_accuracy::score_walking("walk", &rec, Algorithm::Gonio).unwrap()
+    gonio::analysis::joint_accuracy::score_walking("walk", &rec, Algorithm::Gonio, Default::default()).unwrap()
 }
 
 /// Two simulated walks (`joints walking-tune`, seeds 4 and 23): the arm
@@ -225,4 +242,86 @@ fn a_walk_is_read_at_the_heading_its_boards_accelerate_together_at() {
             100.0 * s.untrusted_share
         );
     }
+}
+
+/// Re-processed in hindsight (`gonio joint` unless `--live`), a recording's
+/// values before the live angle had earned its trust are measured on the
+/// axes the whole recording converged on: more of the movement is trusted
+/// and the angle over all samples is closer; from the moment the live
+/// angle was trusted on its converged axis on, the values are the live
+/// ones, and the two are joined without a step.
+#[test]
+fn hindsight_measures_the_first_repetitions_on_the_axes_the_whole_recording_found() {
+    use gonio::analysis::joint_accuracy::{recording_run_as, recording_truth};
+    use gonio::analysis::validation::How;
+    let rec = record(11, Scenario { reps: 4, ..Scenario::default() }, HostSetup::default()).unwrap();
+    let live = recording_run_as(&rec, Algorithm::Gonio, "flexion", How::default()).unwrap();
+    let again = recording_run_as(&rec, Algorithm::Gonio, "flexion", How { hindsight: true, ..How::default() }).unwrap();
+    assert!(!live.hindsight && again.hindsight);
+    assert_eq!(live.samples.len(), again.samples.len());
+    let figures = |samples: &[gonio::pipeline::JointSample]| {
+        let scored: Vec<_> = samples
+            .iter()
+            .filter_map(|j| recording_truth(&rec, j.t).map(|tr| (j.angle_deg - tr, j.trusted())))
+            .collect();
+        assert!(scored.len() > 1000, "{} samples scored", scored.len());
+        let rmse = (scored.iter().map(|(e, _)| e * e).sum::<f64>() / scored.len() as f64).sqrt();
+        let untrusted = scored.iter().filter(|(_, t)| !t).count() as f64 / scored.len() as f64;
+        (rmse, untrusted)
+    };
+    let ((rmse_live, untrusted_live), (rmse, untrusted)) = (figures(&live.samples), figures(&again.samples));
+    eprintln!(
+        "live {rmse_live:.2}° {:.1} % untrusted; hindsight {rmse:.2}° {:.1} %",
+        100.0 * untrusted_live,
+        100.0 * untrusted
+    );
+    assert!(untrusted_live > 0.02, "the live angle is untrusted at first: {untrusted_live}");
+    assert!(untrusted < 0.5 * untrusted_live, "{untrusted} vs {untrusted_live}");
+    assert!(rmse <= rmse_live + 0.01, "{rmse} vs {rmse_live}");
+    // The live values from where they were trusted on, unchanged.
+    let first_differing = live.samples.iter().zip(&again.samples).rposition(|(a, b)| a != b).expect("something taken");
+    let taken_until = again.samples[first_differing].t;
+    let tail = live.samples.len() - first_differing;
+    assert!(tail > live.samples.len() / 2, "only the first half is hindsight's: up to {taken_until:.2} s");
+    // No step at the join the gyroscopes do not show: none larger than the
+    // live angle's largest between consecutive samples.
+    let steps = |s: &[gonio::pipeline::JointSample]| {
+        s.windows(2).map(|w| (w[1].angle_deg - w[0].angle_deg).abs()).fold(0.0, f64::max)
+    };
+    assert!(
+        steps(&again.samples) <= steps(&live.samples) + 0.5,
+        "{} vs {}",
+        steps(&again.samples),
+        steps(&live.samples)
+    );
+}
+
+/// `gonio joint` on a recording folder: in hindsight unless `--live`, and
+/// says which; the two agree from where the live angle was trusted on.
+#[test]
+fn the_joint_command_is_in_hindsight_unless_told_live() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("rec");
+    let gonio = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_gonio")).args(args).output().unwrap();
+        assert!(out.status.success(), "gonio {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        (String::from_utf8(out.stdout).unwrap(), String::from_utf8(out.stderr).unwrap())
+    };
+    gonio(&["sim", "--record", dir.to_str().unwrap(), "--seed", "3"]);
+    let (upper, forearm) = (dir.join("upper.csv"), dir.join("forearm.csv"));
+    let args = ["joint", "--upper", upper.to_str().unwrap(), "--forearm", forearm.to_str().unwrap()];
+    let (hindsight, said) = gonio(&args);
+    let (live, said_live) = gonio(&[&args[..], &["--live"]].concat());
+    assert!(said.contains("in hindsight") && said.contains("--live"), "{said}");
+    assert!(!said_live.contains("hindsight"), "{said_live}");
+    let rows = |csv: &str| -> Vec<Vec<f64>> {
+        csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect()
+    };
+    let (h, l) = (rows(&hindsight), rows(&live));
+    assert_eq!(h.len(), l.len());
+    assert!(h.len() > 1000, "{} rows", h.len());
+    assert!(h.iter().all(|r| r[1] > -180.0 && r[1] <= 180.0));
+    let untrusted = |rows: &[Vec<f64>]| rows.iter().filter(|r| r[6] == 0.0).count();
+    assert!(untrusted(&h) < untrusted(&l), "untrusted: {} in hindsight, {} live", untrusted(&h), untrusted(&l));
+    assert_eq!(h[h.len() / 2..], l[l.len() / 2..], "the second half is the live angle's");
 }

@@ -4,8 +4,8 @@
 //! The sweep behind these figures is `cargo run --release -p gonio-bench
 //! --bin joints -- replug 0 3 5 8 13` (docs/accuracy.md).
 
-use gonio::analysis::joint_accuracy::{recording_run_replugged, worst_trusted_after};
-use gonio::analysis::validation::Replug;
+use gonio::analysis::joint_accuracy::{recording_run_as, worst_trusted_after};
+use gonio::analysis::validation::{How, Replug};
 use gonio::sim::arm::{wide_rate, wide_scenario, Scenario};
 use gonio::sim::record::{record, HostSetup, Recording};
 use gonio_firmware::fusion::Algorithm;
@@ -23,13 +23,13 @@ struct Outcome {
 /// error after each, when trusted again, and what the method said of
 /// itself at the end; and the worst without a replug.
 fn sweep(rec: &Recording, at: &[f64]) -> (Vec<Outcome>, f64) {
-    let plain = recording_run_replugged(rec, Algorithm::Gonio, "flexion", None).unwrap();
+    let plain = recording_run_as(rec, Algorithm::Gonio, "flexion", Default::default()).unwrap();
     let plain_worst = worst_trusted_after(rec, &plain.samples, at[0]);
     let out = at
         .iter()
         .map(|&at| {
             let r = Replug { at_s: at, gap_s: 1.5 };
-            let run = recording_run_replugged(rec, Algorithm::Gonio, "flexion", Some(r)).unwrap();
+            let run = recording_run_as(rec, Algorithm::Gonio, "flexion", How::replugged(r)).unwrap();
             let back = at + r.gap_s;
             let again = run.samples.iter().find(|j| j.t >= back && j.trusted()).map(|j| j.t - back);
             Outcome { at, worst: worst_trusted_after(rec, &run.samples, back), again, status: run.status }

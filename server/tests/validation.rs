@@ -13,7 +13,7 @@ fn a_simulated_session_validates_like_the_thesis_reports() {
     let rec = record(4, Scenario { reps: 3, ..Scenario::default() }, HostSetup::default()).unwrap();
     rec.write(tmp.path()).unwrap();
     for a in [Algorithm::Madgwick, Algorithm::Gonio] {
-        let f = validate_folder(tmp.path(), a, "total", 8.0).unwrap();
+        let f = validate_folder(tmp.path(), a, "total", 8.0, Default::default()).unwrap();
         assert_eq!(f.repetitions.len(), 9, "{a:?}: {:?}", f.repetitions.iter().map(|r| r.0).collect::<Vec<_>>());
         assert_eq!(f.blocks.len(), 3);
         for (r, _) in &f.repetitions {
@@ -44,7 +44,7 @@ fn a_small_cohort_keeps_its_figures() {
             .unwrap()
             .write(tmp.path())
             .unwrap();
-        let f = validate_folder(tmp.path(), Algorithm::Madgwick, "total", 8.0).unwrap();
+        let f = validate_folder(tmp.path(), Algorithm::Madgwick, "total", 8.0, Default::default()).unwrap();
         assert_eq!(f.blocks.len(), 3, "seed {seed}");
         for b in 0..3 {
             sums[b] += f.blocks[b].expect("trusted samples in every block").rmse_deg / 3.0;
@@ -82,8 +82,8 @@ fn flexion_keeps_its_figures_with_the_arm_raised_and_free_placement() {
             ..Scenario::default()
         };
         record(seed, scenario, HostSetup::default()).unwrap().write(tmp.path()).unwrap();
-        let total = validate_folder(tmp.path(), algorithm, "total", 8.0).unwrap();
-        let f = validate_folder(tmp.path(), algorithm, "flexion", 8.0).unwrap();
+        let total = validate_folder(tmp.path(), algorithm, "total", 8.0, Default::default()).unwrap();
+        let f = validate_folder(tmp.path(), algorithm, "flexion", 8.0, Default::default()).unwrap();
         println!(
             "seed {seed}: flexion {:.2}° ({:.0} % untrusted, converged after {} s), total {:.2}°",
             f.session.rmse_deg,
@@ -119,7 +119,7 @@ fn arm_abducted_90(seed: u64) -> gonio::analysis::validation::SessionFigures {
         ..Scenario::default()
     };
     record(seed, scenario, HostSetup::default()).unwrap().write(tmp.path()).unwrap();
-    validate_folder(tmp.path(), Algorithm::Gonio, "flexion", 8.0).unwrap()
+    validate_folder(tmp.path(), Algorithm::Gonio, "flexion", 8.0, Default::default()).unwrap()
 }
 
 /// With the arm abducted 90° the flexion axis is vertical: gravity sees no

@@ -60,13 +60,14 @@
 //! the hinge through the carrying angle — see docs/accuracy.md) and
 //! `--carrying DEG` (every session's carrying angle set to DEG: at 0 the
 //! pronation turns about an axis square to the hinge and none of it is
-//! seen about it).
+//! seen about it), and `--hindsight` (every recording run twice, as
+//! `gonio joint` does: see docs/accuracy.md, "Hindsight").
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 
 use gonio::analysis::joint_accuracy::{
-    hinge_dir, hinge_trials, mean_worst, score_hinge, score_pronation, score_recording, score_walking, Score,
+    hinge_dir, hinge_trials, mean_worst, score_hinge_as, score_pronation, score_recording, score_walking, Score,
 };
 use gonio::sim::arm::{wide_rate, wide_scenario};
 use gonio::sim::record::{record, HostSetup};
@@ -131,6 +132,15 @@ struct Options {
     soft_tissue: Option<f64>,
     pronation_coupling: Option<f64>,
     carrying_deg: Option<f64>,
+    /// `--hindsight`: every recording run twice (see
+    /// `validation::How::hindsight`).
+    hindsight: bool,
+}
+
+impl Options {
+    fn how(&self) -> gonio::analysis::validation::How {
+        gonio::analysis::validation::How { replug: None, hindsight: self.hindsight }
+    }
 }
 
 static OPTIONS: OnceLock<Options> = OnceLock::new();
@@ -141,6 +151,7 @@ fn options() -> &'static Options {
         soft_tissue: None,
         pronation_coupling: None,
         carrying_deg: None,
+        hindsight: false,
     })
 }
 
@@ -187,7 +198,7 @@ fn trace(kind: Kind, seed: u64, method: &str) {
     let sc = scenario_of(kind, seed);
     println!("{sc:?}");
     let rec = record(seed, sc, host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
-    let run = gonio::analysis::joint_accuracy::recording_run(&rec, options().algorithm, method)
+    let run = gonio::analysis::joint_accuracy::recording_run_as(&rec, options().algorithm, method, options().how())
         .unwrap_or_else(|e| panic!("{e}"));
     if kind == Kind::Walking {
         let truth = gonio::analysis::joint_accuracy::walking_truth(&rec, &run).unwrap_or_else(|e| panic!("{e}"));
@@ -274,9 +285,9 @@ fn split_of(kind: Kind, label: &str, first_seed: u64, n: usize, method: &str) {
                             gonio_firmware::lsm6dso32::registers::DataRate::from_bits(host.odr).map_or(0.0, |r| r.hz())
                         );
                         let r = record(seed, sc, host).and_then(|rec| match kind {
-                            Kind::Flexion => score_recording(&name, &rec, options().algorithm, method),
-                            Kind::Pronation => score_pronation(&name, &rec, options().algorithm),
-                            Kind::Walking => score_walking(&name, &rec, options().algorithm),
+                            Kind::Flexion => score_recording(&name, &rec, options().algorithm, method, options().how()),
+                            Kind::Pronation => score_pronation(&name, &rec, options().algorithm, options().how()),
+                            Kind::Walking => score_walking(&name, &rec, options().algorithm, options().how()),
                         });
                         eprintln!("{label}: {} of {n} done", i + 1);
                         out.push((i, r));
@@ -307,7 +318,8 @@ fn split_of(kind: Kind, label: &str, first_seed: u64, n: usize, method: &str) {
 /// worst trusted error after it. Seed 0 is `gonio serve --simulate`'s
 /// subject (seed 1, the thesis' protocol); others are the widened cohort's.
 fn replug(seeds: &[u64]) {
-    use gonio::analysis::joint_accuracy::{recording_run_replugged, worst_trusted_after};
+    use gonio::analysis::joint_accuracy::{recording_run_as, worst_trusted_after};
+    use gonio::analysis::validation::How;
     println!(
         "| session | replug at s | trusted again after s | trusted in the minute after | worst trusted error after ° |"
     );
@@ -327,13 +339,13 @@ fn replug(seeds: &[u64]) {
         let mut at = moved + 15.0;
         // For scale: the same session without a replug.
         let plain =
-            recording_run_replugged(&rec, options().algorithm, "flexion", None).unwrap_or_else(|e| panic!("{e}"));
+            recording_run_as(&rec, options().algorithm, "flexion", options().how()).unwrap_or_else(|e| panic!("{e}"));
         let plain_worst = worst_trusted_after(&rec, &plain.samples, at);
         println!("| {seed} | no replug | | | {plain_worst:.1} |");
         while at + 60.0 < end {
             let gap = 1.5;
             let r = gonio::analysis::validation::Replug { at_s: at, gap_s: gap };
-            let run = recording_run_replugged(&rec, options().algorithm, "flexion", Some(r))
+            let run = recording_run_as(&rec, options().algorithm, "flexion", How::replugged(r))
                 .unwrap_or_else(|e| panic!("{e}"));
             let back = at + gap;
             let after: Vec<_> = run.samples.iter().filter(|j| j.t >= back && j.t < back + 60.0).collect();
@@ -388,7 +400,7 @@ fn hinge_moving(dir: &std::path::Path) {
         let end = rows.last().map_or(0.0, |r| r[0]);
         for from in [1.5, 4.0, 8.0, 12.0, 16.0, 20.0, 25.0, 30.0] {
             for to in [end - 2.0, end - 15.0] {
-                let (s, r) = match score_hinge_part(&d, options().algorithm, None, from..to) {
+                let (s, r) = match score_hinge_part(&d, options().algorithm, options().how(), from..to) {
                     Ok(x) => x,
                     Err(e) => {
                         println!("| error | {e} |");
@@ -423,16 +435,16 @@ fn hinge_moving(dir: &std::path::Path) {
 /// have no replug of their own; this is the real sensors' data under the
 /// replug the simulated sweep models.
 fn replug_hinge(dir: &std::path::Path) {
-    use gonio::analysis::joint_accuracy::score_hinge_replugged;
+    use gonio::analysis::validation::How;
     println!("| recording | replug at s | trusted RMSE ° | untrusted | without a replug: trusted RMSE °, untrusted |");
     println!("|---|---|---|---|---|");
     let mut worst = 0.0f64;
     for d in hinge_trials(dir).unwrap_or_else(|e| panic!("{e}")) {
-        let plain = score_hinge_replugged(&d, options().algorithm, None).unwrap_or_else(|e| panic!("{e}"));
+        let plain = score_hinge_as(&d, options().algorithm, options().how()).unwrap_or_else(|e| panic!("{e}"));
         let mut at = 10.0;
         while at <= 45.0 {
             let r = gonio::analysis::validation::Replug { at_s: at, gap_s: 1.5 };
-            let s = score_hinge_replugged(&d, options().algorithm, Some(r)).unwrap_or_else(|e| panic!("{e}"));
+            let s = score_hinge_as(&d, options().algorithm, How::replugged(r)).unwrap_or_else(|e| panic!("{e}"));
             let t = s.rmse_trusted_deg.unwrap_or(f64::NAN);
             worst = worst.max(t);
             println!(
@@ -473,9 +485,19 @@ fn shifted_rmse(
 
 fn main() {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
-    let mut opts =
-        Options { algorithm: Algorithm::Gonio, soft_tissue: None, pronation_coupling: None, carrying_deg: None };
+    let mut opts = Options {
+        algorithm: Algorithm::Gonio,
+        soft_tissue: None,
+        pronation_coupling: None,
+        carrying_deg: None,
+        hindsight: false,
+    };
     while let Some(flag) = args.first().filter(|a| a.starts_with("--")).cloned() {
+        if flag == "--hindsight" {
+            opts.hindsight = true;
+            args.remove(0);
+            continue;
+        }
         let value = args.get(1).cloned().unwrap_or_else(|| panic!("{flag} needs a value"));
         match flag.as_str() {
             "--algorithm" => {
@@ -564,8 +586,13 @@ fn main() {
     if part == "lag" {
         for seed in args[1..].iter().filter_map(|a| a.parse::<u64>().ok()) {
             let rec = record(seed, scenario(seed), host_for(seed)).unwrap_or_else(|e| panic!("{e}"));
-            let run = gonio::analysis::joint_accuracy::recording_run(&rec, options().algorithm, "flexion")
-                .unwrap_or_else(|e| panic!("{e}"));
+            let run = gonio::analysis::joint_accuracy::recording_run_as(
+                &rec,
+                options().algorithm,
+                "flexion",
+                options().how(),
+            )
+            .unwrap_or_else(|e| panic!("{e}"));
             let scored: Vec<_> = run.samples.iter().filter(|j| j.trusted()).collect();
             let truth = |t| gonio::analysis::joint_accuracy::recording_truth(&rec, t);
             println!("{seed} {:?}:{}", wide_rate(seed), shifted_rmse(&scored, truth, -40..=40).0);
@@ -610,7 +637,7 @@ fn main() {
         println!("### real hinge recordings ({})\n\n{HEADER}", dir.display());
         let mut ok = Vec::new();
         for d in hinge_trials(&dir).unwrap_or_else(|e| panic!("{e}")) {
-            match score_hinge(&d, options().algorithm) {
+            match score_hinge_as(&d, options().algorithm, options().how()) {
                 Ok(s) => {
                     println!("{} (reference samples left out: {})", row(&s), s.excluded);
                     ok.push(s);

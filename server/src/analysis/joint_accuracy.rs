@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use gonio_firmware::fusion::Algorithm;
 
-use crate::analysis::validation::{read_angle_csv, read_imu_csv};
+use crate::analysis::validation::{read_angle_csv, read_imu_csv, How};
 use crate::pipeline::flexion::wrap_deg;
 use crate::pipeline::JointSample;
 
@@ -128,16 +128,12 @@ pub fn reference_glitches(reference: &[(f64, f64)]) -> Vec<bool> {
 /// reference pose; the optical reference, relative to its mean there, with
 /// the sign that fits (its sign is arbitrary, see the data's README).
 pub fn score_hinge(dir: &Path, algorithm: Algorithm) -> Result<Score, String> {
-    score_hinge_replugged(dir, algorithm, None)
+    score_hinge_as(dir, algorithm, How::default())
 }
 
-/// [`score_hinge`] with the forearm board replugged once.
-pub fn score_hinge_replugged(
-    dir: &Path,
-    algorithm: Algorithm,
-    replug: Option<crate::analysis::validation::Replug>,
-) -> Result<Score, String> {
-    score_hinge_part(dir, algorithm, replug, 0.0..f64::INFINITY).map(|(s, _)| s)
+/// [`score_hinge`], run as `how` says.
+pub fn score_hinge_as(dir: &Path, algorithm: Algorithm, how: How) -> Result<Score, String> {
+    score_hinge_part(dir, algorithm, how, 0.0..f64::INFINITY).map(|(s, _)| s)
 }
 
 /// [`score_hinge`] on the rows whose time is in `keep` only (s): with the
@@ -148,7 +144,7 @@ pub fn score_hinge_replugged(
 pub fn score_hinge_part(
     dir: &Path,
     algorithm: Algorithm,
-    replug: Option<crate::analysis::validation::Replug>,
+    how: How,
     keep: std::ops::Range<f64>,
 ) -> Result<(Score, crate::pipeline::reference::ReferencePose), String> {
     use crate::pipeline::reference::{ReferencePose, FUNCTIONAL_REFERENCE_S, LATER_REFERENCE_S};
@@ -158,9 +154,8 @@ pub fn score_hinge_part(
     let upper = cut(read_imu_csv(&dir.join("upper.csv"))?);
     let forearm = cut(read_imu_csv(&dir.join("forearm.csv"))?);
     let reference = read_angle_csv(&dir.join("reference.csv"))?;
-    let run =
-        crate::analysis::validation::joint_angles_replugged(&upper, &forearm, algorithm, "flexion", REST_S, replug)
-            .map_err(|e| format!("{name}: {e}"))?;
+    let run = crate::analysis::validation::joint_angles_as(&upper, &forearm, algorithm, "flexion", REST_S, how)
+        .map_err(|e| format!("{name}: {e}"))?;
     let t0 = forearm.first().map_or(0.0, |r| r[0]);
     let (zero_from, zero_s, score_from) = match run.reference {
         // The reference period itself is not scored.
@@ -211,26 +206,19 @@ pub fn recording_run(
     algorithm: Algorithm,
     method: &str,
 ) -> Result<crate::analysis::validation::JointRun, String> {
-    recording_run_replugged(rec, algorithm, method, None)
+    recording_run_as(rec, algorithm, method, How::default())
 }
 
-/// [`recording_run`] with the forearm board replugged once.
-pub fn recording_run_replugged(
+/// [`recording_run`], run as `how` says.
+pub fn recording_run_as(
     rec: &crate::sim::record::Recording,
     algorithm: Algorithm,
     method: &str,
-    replug: Option<crate::analysis::validation::Replug>,
+    how: How,
 ) -> Result<crate::analysis::validation::JointRun, String> {
     let rows = |r: &[crate::sim::record::ImuRow]| -> Vec<[f64; 7]> { r.iter().map(|s| s.row()).collect() };
     let rest = (rec.meta.scenario.rest_start_s - 1.0).max(1.0);
-    crate::analysis::validation::joint_angles_replugged(
-        &rows(&rec.upper),
-        &rows(&rec.forearm),
-        algorithm,
-        method,
-        rest,
-        replug,
-    )
+    crate::analysis::validation::joint_angles_as(&rows(&rec.upper), &rows(&rec.forearm), algorithm, method, rest, how)
 }
 
 /// The true flexion relative to the pose at Start (as the encoder reads
@@ -270,8 +258,9 @@ pub fn score_recording(
     rec: &crate::sim::record::Recording,
     algorithm: Algorithm,
     method: &str,
+    how: How,
 ) -> Result<Score, String> {
-    let run = recording_run(rec, algorithm, method).map_err(|e| format!("{name}: {e}"))?;
+    let run = recording_run_as(rec, algorithm, method, how).map_err(|e| format!("{name}: {e}"))?;
     let moved = rec.truth.iter().find(|r| r.block >= 0).map_or(0.0, |r| r.t);
     let mut s = score(name, &run.samples, |t| recording_truth(rec, t), moved, 0)?;
     s.trusted_after_reps =
@@ -281,8 +270,13 @@ pub fn score_recording(
 
 /// A simulated walk ([`crate::sim::arm::Walking`]) scored against its truth
 /// from its first sample (see [`walking_truth`]).
-pub fn score_walking(name: &str, rec: &crate::sim::record::Recording, algorithm: Algorithm) -> Result<Score, String> {
-    let run = recording_run(rec, algorithm, "flexion").map_err(|e| format!("{name}: {e}"))?;
+pub fn score_walking(
+    name: &str,
+    rec: &crate::sim::record::Recording,
+    algorithm: Algorithm,
+    how: How,
+) -> Result<Score, String> {
+    let run = recording_run_as(rec, algorithm, "flexion", how).map_err(|e| format!("{name}: {e}"))?;
     let t0 = run.samples.first().ok_or_else(|| format!("{name}: no joint angles"))?.t;
     let truth = walking_truth(rec, &run).map_err(|e| format!("{name}: {e}"))?;
     // Measured from a pose in mid-swing, the angle's sign is the first
@@ -343,8 +337,13 @@ pub fn pronation_truth(
 
 /// A simulated pronation–supination test scored against its truth over
 /// the test's blocks.
-pub fn score_pronation(name: &str, rec: &crate::sim::record::Recording, algorithm: Algorithm) -> Result<Score, String> {
-    let run = recording_run(rec, algorithm, "pronation").map_err(|e| format!("{name}: {e}"))?;
+pub fn score_pronation(
+    name: &str,
+    rec: &crate::sim::record::Recording,
+    algorithm: Algorithm,
+    how: How,
+) -> Result<Score, String> {
+    let run = recording_run_as(rec, algorithm, "pronation", how).map_err(|e| format!("{name}: {e}"))?;
     let moved = rec.truth.iter().find(|r| r.block >= 0).map_or(0.0, |r| r.t);
     let zero = run.status["zero_at_s"].as_f64();
     let mut s = score(name, &run.samples, pronation_truth(rec, zero), moved, 0)?;

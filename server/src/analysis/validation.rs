@@ -12,7 +12,7 @@ use gonio_firmware::fusion::Algorithm;
 use serde::Serialize;
 
 use crate::pipeline::reference::{first_still, quietest, ReferencePose, FUNCTIONAL_REFERENCE_S, LATER_REFERENCE_S};
-use crate::pipeline::{method_by_name, BoardSample, JointSample, Pairer};
+use crate::pipeline::{method_by_name, BoardSample, JointMethod, JointSample, Pairer};
 use crate::records::csv::NumericRows;
 use crate::records::store::{Figures, Stream};
 
@@ -63,6 +63,10 @@ pub struct JointRun {
     pub status: serde_json::Value,
     /// Where the reference pose came from (see [`joint_angles`]).
     pub reference: ReferencePose,
+    /// Whether the samples are the second run's, in hindsight (see
+    /// [`How::hindsight`]; asked for, a method that learnt nothing that
+    /// holds for the whole recording runs once).
+    pub hindsight: bool,
 }
 
 impl JointRun {
@@ -79,7 +83,8 @@ impl JointRun {
 /// at the first pause. When the arm is never still (an arm swinging while
 /// walking), a method that can ([`crate::pipeline::JointMethod::set_moving_reference`])
 /// measures from the quietest [`FUNCTIONAL_REFERENCE_S`] of the movement;
-/// one that cannot refuses, with the reason.
+/// one that cannot refuses, with the reason. One run: the live pipeline's
+/// values (`gonio joint` adds hindsight: [`joint_angles_as`], [`How`]).
 pub fn joint_angles(
     upper: &[[f64; 7]],
     forearm: &[[f64; 7]],
@@ -87,7 +92,7 @@ pub fn joint_angles(
     method: &str,
     rest_s: f64,
 ) -> Result<JointRun, String> {
-    joint_angles_replugged(upper, forearm, algorithm, method, rest_s, None)
+    joint_angles_as(upper, forearm, algorithm, method, rest_s, How::default())
 }
 
 /// The forearm board unplugged at `at_s` (s on the rows' time base) and
@@ -101,15 +106,35 @@ pub struct Replug {
     pub gap_s: f64,
 }
 
-/// [`joint_angles`], with the forearm board replugged once if `replug`.
-pub fn joint_angles_replugged(
+/// How a recording is run through its method.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct How {
+    /// The forearm board replugged once.
+    pub replug: Option<Replug>,
+    /// Run twice: the second time knowing from the first sample what the
+    /// first run learnt by the last ([`JointMethod::hindsight`]): no longer
+    /// the angles the live feed showed, but each sample as the whole
+    /// recording knows it. Not with a replug (a restart's fits are of
+    /// different headings).
+    pub hindsight: bool,
+}
+
+impl How {
+    pub fn replugged(replug: Replug) -> How {
+        How { replug: Some(replug), hindsight: false }
+    }
+}
+
+/// [`joint_angles`], as `how` says.
+pub fn joint_angles_as(
     upper: &[[f64; 7]],
     forearm: &[[f64; 7]],
     algorithm: Algorithm,
     method: &str,
     rest_s: f64,
-    replug: Option<Replug>,
+    how: How,
 ) -> Result<JointRun, String> {
+    let replug = how.replug;
     let mut m = method_by_name(method)
         .ok_or_else(|| format!("unknown method `{method}` ({})", crate::pipeline::METHODS.join(", ")))?;
     let mut pairer = Pairer::default();
@@ -147,12 +172,82 @@ pub fn joint_angles_replugged(
     }
     let mut pairs = Vec::new();
     pairer.drain(&mut pairs);
+    let reference = take_reference(&mut *m, &pairs, rest_s)?;
+    let run = |m: &mut dyn JointMethod| {
+        let mut uncertain_from = uncertain_from;
+        pairs
+            .iter()
+            .map(|(u, f)| {
+                if uncertain_from.is_some_and(|t| f.t >= t) {
+                    uncertain_from = None;
+                    m.heading_uncertain();
+                }
+                m.update(u, f)
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut samples = run(&mut *m);
+    // The status is the first run's: what the method did as the data came
+    // (when its axes converged, and on what).
+    let status = m.status();
+    let mut hindsight = false;
+    if let Some(mut again) = m.hindsight().filter(|_| how.hindsight && replug.is_none()) {
+        take_reference(&mut *again.method, &pairs, rest_s)?;
+        let earlier = run(&mut *again.method);
+        hindsight = splice(&mut samples, &earlier, again.until_t);
+    }
+    Ok(JointRun { samples, status, reference, hindsight })
+}
+
+/// The second run's values take the first's place before `until_t`, where
+/// the two agree there (within the larger of their uncertainties); over
+/// the last [`SPLICE_S`] before it they are moved onto the first run's, so
+/// the angle does not jump. Returns whether anything was taken.
+fn splice(first: &mut [JointSample], second: &[JointSample], until_t: f64) -> bool {
+    let k = first.partition_point(|j| j.t < until_t);
+    if k == 0 || first.len() != second.len() {
+        return false;
+    }
+    let step = match (first.get(k), second.get(k)) {
+        (Some(a), Some(b)) => {
+            let step = crate::pipeline::flexion::wrap_deg(a.angle_deg - b.angle_deg);
+            let (ua, ub) = (a.uncertainty_deg.unwrap_or(0.0), b.uncertainty_deg.unwrap_or(0.0));
+            if step.abs() > ua.max(ub) {
+                return false;
+            }
+            step
+        }
+        _ => 0.0,
+    };
+    let end_t = first.get(k).map_or(f64::INFINITY, |j| j.t);
+    for (a, b) in first[..k].iter_mut().zip(&second[..k]) {
+        let w = (1.0 - (end_t - b.t) / SPLICE_S).clamp(0.0, 1.0);
+        let mut j = *b;
+        j.angle_deg = crate::pipeline::flexion::wrap_deg(b.angle_deg + w * step);
+        j.euler_deg[0] = j.angle_deg;
+        j.uncertainty_deg = b.uncertainty_deg.map(|u| u.hypot(w * step));
+        *a = j;
+    }
+    true
+}
+
+/// How long the second run's values are moved over onto the first's, s.
+const SPLICE_S: f64 = 1.0;
+
+/// The reference pose for a whole recording: the first `rest_s` if still,
+/// else the first still moment later on, else the quietest moment of the
+/// movement (see [`joint_angles`]).
+fn take_reference(
+    m: &mut dyn JointMethod,
+    pairs: &[(BoardSample, BoardSample)],
+    rest_s: f64,
+) -> Result<ReferencePose, String> {
     let t0 = pairs.first().ok_or("no overlapping samples from the two boards")?.1.t;
     let first: Vec<_> = pairs.iter().copied().filter(|p| p.1.t < t0 + rest_s).collect();
-    let reference = match m.set_reference(&first) {
+    Ok(match m.set_reference(&first) {
         Ok(_) => ReferencePose::Start,
         Err(e) => {
-            match first_still(&pairs, LATER_REFERENCE_S) {
+            match first_still(pairs, LATER_REFERENCE_S) {
                 Some(later) => {
                     m.set_reference(later).map_err(|e| format!("reference pose: {e}"))?;
                     ReferencePose::LaterStill { at_s: later[0].1.t - t0 }
@@ -161,25 +256,14 @@ pub fn joint_angles_replugged(
                     let refused = |why: String| {
                         format!("reference pose (first {rest_s} s): {e}; no still {LATER_REFERENCE_S} s later on; and {why}")
                     };
-                    let (window, turning) = quietest(&pairs, FUNCTIONAL_REFERENCE_S, 1.0)
+                    let (window, turning) = quietest(pairs, FUNCTIONAL_REFERENCE_S, 1.0)
                         .ok_or_else(|| refused(format!("the recording is shorter than {FUNCTIONAL_REFERENCE_S} s")))?;
                     m.set_moving_reference(window).map_err(refused)?;
                     ReferencePose::Functional { at_s: window[0].1.t - t0, turning_deg_s: turning.to_degrees() }
                 }
             }
         }
-    };
-    let samples = pairs
-        .iter()
-        .map(|(u, f)| {
-            if uncertain_from.is_some_and(|t| f.t >= t) {
-                uncertain_from = None;
-                m.heading_uncertain();
-            }
-            m.update(u, f)
-        })
-        .collect();
-    Ok(JointRun { samples, status: m.status(), reference })
+    })
 }
 
 /// Linear interpolation of `series` (sorted by t) at `t`.
@@ -406,13 +490,19 @@ fn encoder_reads(method: &str) -> Result<(), String> {
     ))
 }
 
-pub fn validate_folder(dir: &Path, algorithm: Algorithm, method: &str, rest_s: f64) -> Result<SessionFigures, String> {
+pub fn validate_folder(
+    dir: &Path,
+    algorithm: Algorithm,
+    method: &str,
+    rest_s: f64,
+    how: How,
+) -> Result<SessionFigures, String> {
     // Refused before the recording is processed, not after.
     encoder_reads(method)?;
     let upper = read_imu_csv(&dir.join("upper.csv"))?;
     let forearm = read_imu_csv(&dir.join("forearm.csv"))?;
     let encoder = read_angle_csv(&dir.join("encoder.csv"))?;
-    let run = joint_angles(&upper, &forearm, algorithm, method, rest_s)?;
+    let run = joint_angles_as(&upper, &forearm, algorithm, method, rest_s, how)?;
     let mut f = analyse(&run.points(), &encoder, algorithm.name(), method, TimeBase::Separate { search_s: 0.5 })?;
     f.method_status = run.status;
     Ok(f)
@@ -626,6 +716,41 @@ pub async fn validate_session(store: &crate::records::store::Store, id: i64) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn at(t: f64, angle_deg: f64, u: f64, trusted: bool) -> JointSample {
+        let flags = if trusted { 0 } else { crate::pipeline::joint_flags::UNTRUSTED };
+        JointSample { t, angle_deg, euler_deg: [angle_deg, 0.0, 0.0], uncertainty_deg: Some(u), flags }
+    }
+
+    /// Before `until_t` the second run's values, moved onto the first's
+    /// over the last second; from it on the first's; and nothing where the
+    /// two disagree at the join by more than either is uncertain.
+    #[test]
+    fn hindsight_is_spliced_in_before_the_first_run_knew_as_much() {
+        let first: Vec<_> =
+            (0..100).map(|k| k as f64 * 0.1).map(|t| at(t, 30.0, if t < 5.0 { 9.0 } else { 1.0 }, t >= 5.0)).collect();
+        let second: Vec<_> = (0..100).map(|k| at(k as f64 * 0.1, 29.0, 1.5, true)).collect();
+        let mut spliced = first.clone();
+        assert!(splice(&mut spliced, &second, 5.0));
+        assert_eq!(spliced[50..], first[50..]);
+        for j in &spliced[..50] {
+            // 29° until a second before the join, then onto 30°.
+            let expected = 29.0 + (1.0 - (5.0 - j.t) / SPLICE_S).clamp(0.0, 1.0);
+            assert!((j.angle_deg - expected).abs() < 1e-9, "{j:?}");
+            assert!(j.trusted() && j.uncertainty_deg.is_some_and(|u| u >= 1.5), "{j:?}");
+        }
+        let steps = spliced.windows(2).map(|w| (w[1].angle_deg - w[0].angle_deg).abs()).fold(0.0, f64::max);
+        assert!(steps <= 0.1 + 1e-9, "{steps}");
+        // The second run 5° from the first where the first is ±1°: not taken.
+        let apart: Vec<_> = second.iter().map(|j| at(j.t, 35.0, 1.5, true)).collect();
+        let mut kept = first.clone();
+        assert!(!splice(&mut kept, &apart, 5.0));
+        assert_eq!(kept, first);
+        // Never as good as hindsight: all of it is the second run's.
+        let mut all = first.clone();
+        assert!(splice(&mut all, &second, f64::INFINITY));
+        assert_eq!(all, second);
+    }
 
     /// (block, start, end) of each synthetic repetition.
     type Truth = Vec<(f64, f64, f64)>;

@@ -20,12 +20,27 @@ pub struct Args {
     /// The still reference pose at the start, seconds.
     #[arg(long = "rest-seconds", default_value_t = 8.0)]
     rest_seconds: f64,
+    /// The angles as the live feed would have shown them, each from the
+    /// data up to its time only. Without it, the recording is run twice
+    /// and each value before the live angle was trusted is measured on
+    /// the axes the whole recording converged on (see docs/accuracy.md,
+    /// "Hindsight").
+    #[arg(long)]
+    live: bool,
 }
 
-pub fn run(Args { upper, forearm, algorithm, method, rest_seconds }: Args) -> Result<(), String> {
+pub fn run(Args { upper, forearm, algorithm, method, rest_seconds, live }: Args) -> Result<(), String> {
+    use gonio::analysis::validation::How;
     let u = gonio::analysis::validation::read_imu_csv(&upper)?;
     let f = gonio::analysis::validation::read_imu_csv(&forearm)?;
-    let run = gonio::analysis::validation::joint_angles(&u, &f, algorithm, &method, rest_seconds)?;
+    let how = How { hindsight: !live, ..How::default() };
+    let run = gonio::analysis::validation::joint_angles_as(&u, &f, algorithm, &method, rest_seconds, how)?;
+    if run.hindsight {
+        eprintln!(
+            "in hindsight: the values before the live angle was trusted are measured on the axes the whole \
+             recording converged on (--live: as the live feed would have shown them)"
+        );
+    }
     match run.reference {
         ReferencePose::Start => {}
         ReferencePose::LaterStill { at_s } => {

@@ -20,6 +20,10 @@ pub struct Args {
     method: String,
     #[arg(long = "rest-seconds", default_value_t = 8.0)]
     rest_seconds: f64,
+    /// Validate the angles re-processed in hindsight (as `gonio joint`
+    /// gives them) rather than the live pipeline's.
+    #[arg(long)]
+    hindsight: bool,
     /// Also write the table as CSV here (and FILE.json with every figure).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -33,7 +37,8 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<(), String> {
     if a.sessions.is_empty() {
-        folders(&a.dirs, &a.algorithm, &a.method, a.rest_seconds, a.out)
+        let how = gonio::analysis::validation::How { hindsight: a.hindsight, ..Default::default() };
+        folders(&a.dirs, &a.algorithm, &a.method, a.rest_seconds, how, a.out)
     } else {
         sessions(a.sessions, a.db)
     }
@@ -62,7 +67,14 @@ fn sessions(ids: Vec<i64>, db: Option<String>) -> Result<(), String> {
 }
 
 /// The folders' table.
-fn folders(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: Option<PathBuf>) -> Result<(), String> {
+fn folders(
+    dirs: &[PathBuf],
+    algorithm: &str,
+    method: &str,
+    rest_s: f64,
+    how: gonio::analysis::validation::How,
+    out: Option<PathBuf>,
+) -> Result<(), String> {
     use std::collections::BTreeMap;
     let algorithms: Vec<Algorithm> =
         if algorithm == "all" { Algorithm::ALL.to_vec() } else { vec![parse_algorithm(algorithm)?] };
@@ -87,7 +99,7 @@ fn folders(dirs: &[PathBuf], algorithm: &str, method: &str, rest_s: f64, out: Op
         let suffix = if incl != 0.0 { format!("-{incl:.0}{plane}") } else { String::new() };
         for &m in &methods {
             for &a in &algorithms {
-                let f = gonio::analysis::validation::validate_folder(dir, a, m, rest_s)
+                let f = gonio::analysis::validation::validate_folder(dir, a, m, rest_s, how)
                     .map_err(|e| format!("{}: {e}", dir.display()))?;
                 for (b, fig) in f.blocks.iter().enumerate() {
                     let label = format!("V{}-{placement}{suffix}{free}_{}", b + 1, a.name());

@@ -99,6 +99,15 @@ pub trait JointMethod: Send {
     fn update(&mut self, upper: &BoardSample, forearm: &BoardSample) -> JointSample;
     /// The reference offset in degrees, if set.
     fn reference_deg(&self) -> Option<f64>;
+    /// After a whole recording: a fresh method that knows from the start
+    /// what this one learnt of the joint by the end (for a method that
+    /// learns, such as `flexion`'s axes), to run the recording again with
+    /// the same reference — re-processing with hindsight, which the live
+    /// angle cannot have. None where nothing was learnt that holds for the
+    /// whole recording.
+    fn hindsight(&self) -> Option<Hindsight> {
+        None
+    }
     /// A recording starts: drop half-finished windows, keep the reference.
     fn begin_recording(&mut self);
     /// The arm a recording measures, told before [`begin_recording`]
@@ -116,6 +125,15 @@ pub trait JointMethod: Send {
     fn status(&self) -> serde_json::Value {
         serde_json::Value::Null
     }
+}
+
+/// A second run over a recording (see [`JointMethod::hindsight`]).
+pub struct Hindsight {
+    pub method: Box<dyn JointMethod>,
+    /// From this time on (s, the samples' time base) the first run's
+    /// values are as good as hindsight's: what it learnt had been learnt by
+    /// then. Infinite where that was never so.
+    pub until_t: f64,
 }
 
 /// A method's whole state as JSON, for a method that is plain serde data

@@ -307,6 +307,30 @@ pub struct Flexion {
     /// The filters against the gyroscopes (see [`settle`]).
     #[serde(default)]
     settle: Settle,
+    /// What a first pass over the whole recording learnt of the joint,
+    /// taken on with the reference (see [`JointMethod::hindsight`]).
+    #[serde(default)]
+    learnt: Option<Box<Learnt>>,
+    /// When a value was first trusted with the axis converged (s, the
+    /// samples' time): from then on, what the rest of the recording would
+    /// teach the fit changes little (see [`JointMethod::hindsight`]).
+    #[serde(default)]
+    trusted_converged_at: Option<f64>,
+}
+
+/// What a first pass over a whole recording learnt of the joint: its axes
+/// and their sense, not anything of the moment (see
+/// [`JointMethod::hindsight`]).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+struct Learnt {
+    sums: HingeSums,
+    fit: HingeFit,
+    seeds: (Option<usize>, Option<usize>),
+    carry_axes: Option<(V, V)>,
+    stable_fits: u32,
+    steady_headings: u32,
+    range: Option<(f64, f64)>,
+    agreement: (f64, f64, f64),
 }
 
 /// A unit vector perpendicular to `axis`, built from sensor axis `seed`.
@@ -605,7 +629,24 @@ impl Flexion {
         if let Some(c) = &mut self.carry {
             *c = Carry::with_bias(0.0, carry::FLOOR_DEG, zero_u_deg);
         }
+        if let Some(l) = self.learnt.take() {
+            self.take_learnt(*l);
+        }
         Ok(0.0)
+    }
+
+    /// A first pass's axes, their sense and what they were judged on: the
+    /// fit has converged by the first sample it is given (see
+    /// [`JointMethod::hindsight`]).
+    fn take_learnt(&mut self, l: Learnt) {
+        self.sums = l.sums;
+        self.fit = Some(l.fit);
+        (self.upper_seed, self.forearm_seed) = l.seeds;
+        self.carry_axes = l.carry_axes;
+        self.stable_fits = l.stable_fits;
+        self.steady_headings = l.steady_headings;
+        self.range = l.range;
+        (self.agreement, self.agreement_s, self.agreement_abs) = l.agreement;
     }
 
     /// The relative heading the rotation since the reference is taken at
@@ -959,6 +1000,9 @@ impl JointMethod for Flexion {
             }
         }
         self.was_trusted = self.trusted();
+        if self.was_trusted && self.converged_after_s.is_some() && self.trusted_converged_at.is_none() {
+            self.trusted_converged_at = Some(t);
+        }
         if !self.was_trusted {
             flags |= joint_flags::UNTRUSTED;
         }
@@ -972,6 +1016,30 @@ impl JointMethod for Flexion {
 
     fn reference_deg(&self) -> Option<f64> {
         self.reference.filter(|r| r.confirmed).map(|_| 0.0)
+    }
+
+    /// Once a whole recording has been through: the axes it converged on,
+    /// their sense and the sums they came from, in a method that starts
+    /// afresh otherwise. Not after a board's restart (the axes before it
+    /// and after it are fits of different headings), nor where the fit
+    /// never converged.
+    fn hindsight(&self) -> Option<super::Hindsight> {
+        let restarted = self.reference.is_none_or(|r| r.frozen.is_some());
+        let fit = self.fit.filter(|_| self.converged_after_s.is_some() && !restarted)?;
+        let learnt = Learnt {
+            sums: self.sums.clone(),
+            fit,
+            seeds: (self.upper_seed, self.forearm_seed),
+            carry_axes: self.carry_axes,
+            stable_fits: self.stable_fits.max(3),
+            steady_headings: self.steady_headings,
+            range: self.range,
+            agreement: (self.agreement, self.agreement_s, self.agreement_abs),
+        };
+        Some(super::Hindsight {
+            method: Box::new(Flexion { learnt: Some(Box::new(learnt)), ..Flexion::default() }),
+            until_t: self.trusted_converged_at.unwrap_or(f64::INFINITY),
+        })
     }
 
     fn begin_recording(&mut self) {}
@@ -1108,6 +1176,50 @@ mod tests {
             (j.stable_fits, j.agreement, j.agreement_s, j.range) = (3, 1.0, 1.0, Some(lo_hi));
             assert_eq!(j.converged(), converges, "±{swing_deg}°: {:?}", j.fit);
         }
+    }
+
+    /// Hindsight is offered only for axes that converged and hold for the
+    /// whole recording: not before convergence, not after a board's
+    /// restart; and what it offers has converged by its first sample.
+    #[test]
+    fn hindsight_knows_the_converged_axes_from_the_first_sample() {
+        let axis = V::new(0.2, -0.9, 0.3).normalize();
+        let mut j = referenced(Q::identity(), Q::identity());
+        let mut lo_hi = (0.0f64, 0.0f64);
+        for k in 0..500 {
+            let deg: f64 = 40.0 * (k as f64 * 0.05).sin();
+            let qf = Q::from_scaled_axis(axis * deg.to_radians());
+            j.sums.add(&Q::identity(), &qf, (&V::zeros(), &V::zeros()), 1.0);
+            lo_hi = (lo_hi.0.min(deg), lo_hi.1.max(deg));
+        }
+        j.fit = j.sums.fit(0.0, HEADING_PULL);
+        (j.stable_fits, j.agreement, j.agreement_s, j.agreement_abs, j.range) = (3, 1.0, 1.0, 1.0, Some(lo_hi));
+        assert!(j.hindsight().is_none(), "not converged");
+        j.converged_after_s = Some(3.0);
+        j.trusted_converged_at = Some(7.5);
+        let h = j.hindsight().expect("converged");
+        assert_eq!(h.until_t, 7.5);
+        // Its reference taken again, as the first run's was: converged at once.
+        let mut again = h.method;
+        let pairs: Vec<_> = (0..50)
+            .map(|k| {
+                (
+                    BoardSample { t: k as f64 * 0.01, ..still(Q::identity()) },
+                    BoardSample { t: k as f64 * 0.01, ..still(Q::identity()) },
+                )
+            })
+            .collect();
+        again.set_reference(&pairs).unwrap();
+        let (u, f) = (BoardSample { t: 0.5, ..still(Q::identity()) }, BoardSample { t: 0.5, ..still(Q::identity()) });
+        again.update(&u, &f);
+        let st = again.status();
+        assert_eq!(st["converged_after_s"], 0.0, "{st}");
+        assert_eq!(st["upper_axis"], j.status()["upper_axis"], "{st}");
+        // After a board's restart the fits before and after it are of
+        // different headings: none.
+        j.heading_uncertain();
+        j.converged_after_s = Some(9.0);
+        assert!(j.hindsight().is_none(), "restarted, and converged again");
     }
 
     /// A zero taken in movement too blurred for anything measured from it

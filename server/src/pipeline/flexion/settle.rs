@@ -21,9 +21,22 @@ pub const WINDOW_S: f64 = 1.0;
 /// What settled filters do against their gyroscopes over a window,
 /// degrees: their accelerometer corrections and the gyroscopes' noise. On
 /// the real hinge recordings (`joints hinge`) the figure [`Settle::update`]
-/// gives is under it at 98.5 % of the 9407 pairs (and under 2° at all);
+/// gave is under it at 98.5 % of the 9407 pairs (and under 2° at all;
+/// measured before [`UNKNOWN_DEG`] held the first window's);
 /// only what exceeds it counts.
 pub const SETTLED_DEG: f64 = 1.0;
+
+/// What the figure is before a whole window has been compared, degrees: as
+/// far as a filter started in motion can be off (18° at 0.3 s in `joints
+/// walking-trace 3`). Before, it read 0° at the first sample — which no
+/// live fit ever converged at, but a run in hindsight did: its carried
+/// angle started at the real hinge cut's first sample (`joints
+/// --hindsight hinge-moving`, `hinge_1D_03` from 8 s) 22° off, as certain
+/// as 2°, and took 8 s to be pulled back. As uncertain as this, the pull
+/// takes the orientations' angle as soon as they have settled (that split,
+/// the second run taken whole: RMSE over all samples 2.24 → 1.94°, worst
+/// 5.23 → 4.59°; live, every split's angles and flags are unchanged).
+pub const UNKNOWN_DEG: f64 = 20.0;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Settle {
@@ -37,6 +50,10 @@ pub struct Settle {
     window_deg: f64,
     /// The last whole window's, degrees.
     last_deg: f64,
+    /// Whether a whole window has been compared yet: before that, the
+    /// figure has not seen a filter's first settling through.
+    #[serde(default)]
+    known: bool,
 }
 
 impl Settle {
@@ -46,23 +63,30 @@ impl Settle {
     /// window's and the current one's so far.
     pub fn update(&mut self, u: &BoardSample, f: &BoardSample, bias: &[V; 2], dt: f64) -> f64 {
         let rel = u.q.inverse() * f.q;
+        let unknown = if self.known { 0.0 } else { UNKNOWN_DEG };
         let Some(carried) = self.carried.as_mut() else {
             self.carried = Some(rel);
-            return beyond_settled(self.last_deg);
+            return beyond_settled(self.last_deg.max(unknown));
         };
         // rel = qu⁻¹·qf with each q turning by its body rate.
         *carried =
             Q::from_scaled_axis(-(u.gyro - bias[0]) * dt) * *carried * Q::from_scaled_axis((f.gyro - bias[1]) * dt);
         self.since_s += dt;
         self.window_deg = self.window_deg.max(carried.angle_to(&rel).to_degrees());
-        let out = self.last_deg.max(self.window_deg);
+        let out = self.last_deg.max(self.window_deg).max(unknown);
         if self.since_s >= WINDOW_S {
+            self.known = true;
             self.last_deg = self.window_deg;
             self.window_deg = 0.0;
             self.carried = Some(rel);
             self.since_s = 0.0;
         }
         beyond_settled(out)
+    }
+
+    /// Whether a whole window has been compared since the first sample.
+    pub fn known(&self) -> bool {
+        self.known
     }
 
     /// A gap in the data: what the gyroscopes turned meanwhile is unknown,
@@ -109,8 +133,15 @@ mod tests {
                 })
                 .collect::<Vec<_>>()
         };
-        // Orientations the gyroscopes explain: nothing, however fast the joint turns.
-        assert!(run(&|_| 0.0).iter().all(|&(_, d)| d < 1e-6));
+        // Before a whole window, nothing is known: as unsettled as a
+        // filter started in motion can be.
+        let plain = run(&|_| 0.0);
+        let first = |d: &[(f64, f64)]| d.iter().filter(|&&(t, _)| t < WINDOW_S - 0.02).map(|x| x.1).collect::<Vec<_>>();
+        assert!(first(&plain).iter().all(|&d| d > 0.9 * UNKNOWN_DEG), "{:?}", first(&plain));
+        // Orientations the gyroscopes explain: nothing, however fast the
+        // joint turns, from the first whole window on.
+        let known = |d: &[(f64, f64)]| d.iter().filter(|&&(t, _)| t > WINDOW_S + 0.02).map(|x| x.1).collect::<Vec<_>>();
+        assert!(known(&plain).iter().all(|&d| d < 1e-6));
         // A lean of 8° that comes and goes within the first 1.5 s (its
         // net change over a window small): seen while it lasts, gone a
         // whole window after it.
@@ -121,20 +152,23 @@ mod tests {
         assert!(at(1.4) > 6.0, "the path, not the net change: {}", at(1.4));
         assert!(at(3.5) < 1e-6, "{}", at(3.5));
         // A settled filter's small corrections (0.5° and back) do not count.
-        assert!(run(&|t| 0.5 * (2.0 * t).sin()).iter().all(|&(_, d)| d == 0.0));
+        assert!(known(&run(&|t| 0.5 * (2.0 * t).sin())).iter().all(|&d| d == 0.0));
     }
 
     #[test]
     fn a_gap_starts_the_window_again() {
         let mut s = Settle::default();
-        let (u, f) = pair(0.0, Q::identity(), V::zeros());
-        s.update(&u, &f, &[V::zeros(); 2], 0.01);
+        for k in 0..=100 {
+            let (u, f) = pair(k as f64 * 0.01, Q::identity(), V::zeros());
+            s.update(&u, &f, &[V::zeros(); 2], 0.01);
+        }
+        assert!(s.known());
         s.restart();
         // After the gap the forearm is elsewhere, its gyroscope still: no
         // disagreement is made of what the gap hid.
-        let (u, f) = pair(0.5, Q::from_scaled_axis(V::x() * 0.5), V::zeros());
+        let (u, f) = pair(1.5, Q::from_scaled_axis(V::x() * 0.5), V::zeros());
         assert_eq!(s.update(&u, &f, &[V::zeros(); 2], 0.01), 0.0);
-        let (u, f) = pair(0.51, Q::from_scaled_axis(V::x() * 0.5), V::zeros());
+        let (u, f) = pair(1.51, Q::from_scaled_axis(V::x() * 0.5), V::zeros());
         assert_eq!(s.update(&u, &f, &[V::zeros(); 2], 0.01), 0.0);
     }
 }
