@@ -101,6 +101,14 @@ fn flexion_keeps_its_figures_with_the_arm_raised_and_free_placement() {
         );
         // Where the thesis' angle is off by tens of degrees.
         assert!(total.session.rmse_deg > 3.0 * f.session.rmse_deg, "total {:?}", total.session);
+        // `--hindsight`: more of the session is scored, no less well, and
+        // the status is still the live run's (when its axes converged).
+        let how = gonio::analysis::validation::How { hindsight: true, ..Default::default() };
+        let h = validate_folder(tmp.path(), algorithm, "flexion", 8.0, how).unwrap();
+        println!("  in hindsight: {:.2}° ({:.0} % untrusted)", h.session.rmse_deg, h.untrusted_fraction * 100.0);
+        assert!(h.untrusted_fraction < f.untrusted_fraction, "{} vs {}", h.untrusted_fraction, f.untrusted_fraction);
+        assert!(h.session.rmse_deg < f.session.rmse_deg + 0.25, "{:?} vs {:?}", h.session, f.session);
+        assert_eq!(h.method_status["converged_after_s"], f.method_status["converged_after_s"]);
     }
 }
 
