@@ -302,7 +302,8 @@ pub const METHODS: [&str; 3] = ["total", "flexion", "pronation"];
 pub const FLEXION_METHODS: [&str; 2] = ["total", "flexion"];
 
 /// A reference pose needs the arm still: at most a tenth of the samples
-/// may move.
+/// may move (the pose is then that of the period's still part:
+/// [`reference::still_part`]).
 pub fn check_still(pairs: &[(BoardSample, BoardSample)]) -> Result<(), String> {
     if pairs.is_empty() {
         return Err("no samples from both boards during the reference period".into());

@@ -198,7 +198,7 @@ impl JointMethod for Pronation {
     }
 
     fn set_reference(&mut self, pairs: &[(BoardSample, BoardSample)]) -> Result<f64, String> {
-        super::check_still(pairs)?;
+        let pairs = super::reference::still_part(pairs)?;
         let rel = super::mean_q(pairs.iter().map(|(u, f)| u.q.inverse() * f.q)).ok_or("no samples from both boards")?;
         let g: V = pairs.iter().map(|p| p.1.accel).sum::<V>() / pairs.len() as f64;
         // Hanging, the accelerometer reads +1 g up the forearm: distal is

@@ -89,6 +89,60 @@ pub fn still_at_end(pairs: &[(BoardSample, BoardSample)]) -> Option<&[(BoardSamp
     (window.len() >= 2 && check_still(window).is_ok()).then_some(window)
 }
 
+/// The still part of a reference period that [`check_still`] accepts:
+/// its first stretch without a movement in it. The tenth of the samples
+/// allowed to move is for a tremor's spikes; a movement that fits in it
+/// (a quick one begun before the period ended, a pose changed within it)
+/// would otherwise be averaged into the zero: a simulated session that
+/// moved 30° 0.6 s before the 8 s asked for ended had its zero 5.6° off,
+/// trusted. A sample is in a movement where at least half the samples
+/// in the 0.1 s around it move; the first stretch lasting
+/// [`LATER_REFERENCE_S`] (or half the period, if shorter) is the pose,
+/// else the longest one.
+pub fn still_part(pairs: &[(BoardSample, BoardSample)]) -> Result<&[(BoardSample, BoardSample)], String> {
+    check_still(pairs)?;
+    let limit = super::total::STILL_GYRO_RAD_S * 2.0;
+    let moving: Vec<u32> =
+        pairs.iter().map(|(u, f)| u32::from(u.gyro.norm() > limit || f.gyro.norm() > limit)).collect();
+    // Running sums for the share moving around each sample.
+    let mut sum = vec![0u32; pairs.len() + 1];
+    for (i, m) in moving.iter().enumerate() {
+        sum[i + 1] = sum[i] + m;
+    }
+    let t = |i: usize| pairs[i].1.t;
+    let in_movement = |i: usize| {
+        let a = pairs.partition_point(|p| p.1.t < t(i) - MOVEMENT_S / 2.0);
+        let b = pairs.partition_point(|p| p.1.t <= t(i) + MOVEMENT_S / 2.0);
+        2 * (sum[b] - sum[a]) as usize >= b - a
+    };
+    let span = t(pairs.len() - 1) - t(0);
+    let enough = LATER_REFERENCE_S.min(span / 2.0);
+    let (mut best, mut start) = ((0, 0), None::<usize>);
+    for i in 0..=pairs.len() {
+        let still = i < pairs.len() && !in_movement(i);
+        match (still, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                if t(i - 1) - t(s) >= enough {
+                    return Ok(&pairs[s..i]);
+                }
+                if i - s > best.1 - best.0 {
+                    best = (s, i);
+                }
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    // At most a tenth moves, so some stretch is left.
+    Ok(&pairs[best.0..best.1.max(best.0 + 1)])
+}
+
+/// The span around a sample whose share moving says whether it is in a
+/// movement ([`still_part`]), s: a tremor's spike is shorter, a movement
+/// longer.
+const MOVEMENT_S: f64 = 0.1;
+
 /// The stretch of `seconds` in which the arm moves least, the first
 /// `settle_s` left out (a recording's start: each board's filter settles
 /// there from whatever pose it began in). Least is the joint's own rate (a
@@ -158,6 +212,66 @@ mod tests {
         assert!(w[0].1.t >= 3.0 && (w.last().unwrap().1.t - w[0].1.t - LATER_REFERENCE_S).abs() < 0.02);
         assert!(still_at_end(&pairs(10.0, |_| 1.0)).is_none(), "never still");
         assert!(still_at_end(&[]).is_none());
+    }
+
+    /// 100 Hz pairs, the forearm turning about z at `rate(t)` rad/s from
+    /// 0 (its orientation integrated), the upper arm still.
+    fn turning(seconds: f64, rate: impl Fn(f64) -> f64) -> Vec<(BoardSample, BoardSample)> {
+        let mut angle = 0.0;
+        (0..(seconds * 100.0) as usize)
+            .map(|k| {
+                let t = k as f64 / 100.0;
+                let (mut p, w) = (pair(t, rate(t)), rate(t));
+                p.1.q = Q::from_axis_angle(&V::z_axis(), angle);
+                angle += w / 100.0;
+                p
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_reference_pose_is_the_still_part_of_the_period() {
+        let span = |w: &[(BoardSample, BoardSample)]| (w[0].1.t, w.last().unwrap().1.t);
+        // Still, then a movement in the last 0.6 s of 8 (7.5 % of the
+        // samples: the period passes), then still in the new pose.
+        let p = pairs(8.0, |t| if (7.2..7.7).contains(&t) { 1.2 } else { 0.0 });
+        assert!(check_still(&p).is_ok());
+        let (from, to) = span(still_part(&p).unwrap());
+        assert!(from == 0.0 && (7.1..7.2).contains(&to), "{from}–{to}");
+        // A movement at the start: the stretch after it.
+        let p = pairs(8.0, |t| if t < 0.5 { 1.0 } else { 0.0 });
+        let (from, to) = span(still_part(&p).unwrap());
+        assert!((0.5..0.6).contains(&from) && to > 7.9, "{from}–{to}");
+        // A short first stretch, a long second one: the first if it lasts a
+        // second, else the longest.
+        let p = pairs(8.0, |t| if (0.7..1.2).contains(&t) { 1.0 } else { 0.0 });
+        let (from, _) = span(still_part(&p).unwrap());
+        assert!((1.2..1.3).contains(&from), "{from}");
+        let p = pairs(8.0, |t| if (1.5..2.0).contains(&t) { 1.0 } else { 0.0 });
+        let (from, to) = span(still_part(&p).unwrap());
+        assert!(from == 0.0 && (1.4..1.5).contains(&to), "{from}–{to}");
+        // A tremor's spikes (one sample in 20 moving) are not a movement.
+        let p = pairs(8.0, |t| if (t * 100.0).round() as i64 % 20 == 0 { 1.0 } else { 0.0 });
+        assert_eq!(still_part(&p).unwrap().len(), p.len());
+        // More than a tenth moving is refused, as before.
+        assert!(still_part(&pairs(8.0, |t| if t > 7.0 { 1.0 } else { 0.0 })).is_err());
+    }
+
+    #[test]
+    fn a_movement_within_the_period_is_not_averaged_into_the_zero() {
+        use crate::pipeline::JointMethod;
+        // Still at 0° for 7.2 s, 34° in 0.5 s, still there for 0.3 s: the
+        // mean pose of all 8 s is 2.3° from the pose held.
+        let p = turning(8.0, |t| if (7.2..7.7).contains(&t) { 1.2 } else { 0.0 });
+        let mut m = crate::pipeline::flexion::Flexion::default();
+        m.set_reference(&p).unwrap();
+        let (u, mut f) = p[0];
+        for k in 0..50 {
+            let t = 8.0 + k as f64 / 100.0;
+            f.q = Q::identity();
+            let j = m.update(&BoardSample { t, ..u }, &BoardSample { t, ..f });
+            assert!(j.angle_deg.abs() < 0.3, "at the pose held the angle is {:.2}°", j.angle_deg);
+        }
     }
 
     #[test]

@@ -132,7 +132,7 @@ impl JointMethod for Total {
     }
 
     fn set_reference(&mut self, pairs: &[(BoardSample, BoardSample)]) -> Result<f64, String> {
-        super::check_still(pairs)?;
+        let pairs = super::reference::still_part(pairs)?;
         // A fresh reference: the drift line restarts from this pose.
         self.drift = Line::default();
         self.last_heading = None;

@@ -743,7 +743,7 @@ impl JointMethod for Flexion {
     }
 
     fn set_reference(&mut self, pairs: &[(BoardSample, BoardSample)]) -> Result<f64, String> {
-        super::check_still(pairs)?;
+        let pairs = super::reference::still_part(pairs)?;
         self.take_reference(pairs, true)
     }
 
