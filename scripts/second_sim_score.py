@@ -10,15 +10,18 @@ truth.
 Per session: RMSE over all samples and over the trusted ones from the
 first movement on, the untrusted share there, samples outside ±180°, the
 sign that fits (anatomical or not), seconds from the first movement to
-the first trusted value. The zero is the truth's at the reference pose:
-the start's if it is still for 1 s, else the first still second later;
-a session with none is scored on its best constant offset and marked.
+the first trusted value, and how often the error is within twice the
+uncertainty. The zero is the truth's mean over the reference pose the
+binary says it took (on stderr): the start's, the first still second
+later on, or the functional quarter second; the sign is the one that
+fits, and which one is reported.
 """
 import bisect
 import csv
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 
@@ -26,8 +29,8 @@ import sys
 def read(path):
     with open(path) as f:
         r = csv.reader(f)
-        head = next(r)
-        return head, [[float(x) if x != "" else math.nan for x in row] for row in r]
+        next(r)
+        return [[float(x) if x != "" else math.nan for x in row] for row in r]
 
 
 def score(gonio, d, live):
@@ -38,7 +41,7 @@ def score(gonio, d, live):
     lines = p.stdout.strip().splitlines()
     rows = [[float(x) if x != "" else math.nan for x in l.split(",")] for l in lines[1:]]
     meta = json.load(open(f"{d}/meta.json"))
-    _, truth = read(f"{d}/truth.csv")
+    truth = read(f"{d}/truth.csv")
     tt = [r[0] for r in truth]
 
     def at(t):
@@ -49,7 +52,6 @@ def score(gonio, d, live):
         return a[1] + (b[1] - a[1]) * (t - a[0]) / (b[0] - a[0])
 
     # The reference pose's truth: the pose the product says it took.
-    import re
     t0 = rows[0][0]
     m = re.search(r"first still moment, ([0-9.]+) s in", p.stderr)
     f = re.search(r"moment it moved least, ([0-9.]+) s in", p.stderr)
@@ -61,7 +63,6 @@ def score(gonio, d, live):
         kind, zero_from, span = "start", t0, 1.0
     window = [r[1] for r in truth if zero_from <= r[0] < zero_from + span]
     zero = sum(window) / len(window)
-    functional = kind == "functional"
     t_move = meta["start_rest_s"]
     scored = [(r[0], r[1], r[5], r[6] == 1, at(r[0])) for r in rows if r[0] >= t_move]
     scored = [s for s in scored if s[4] is not None]
@@ -87,7 +88,7 @@ def score(gonio, d, live):
         "rmse_all": rmse,
         "rmse_trusted": math.sqrt(sum(e * e for e in tr) / len(tr)) if tr else None,
         "untrusted": 1 - len(tr) / len(scored),
-        "outside": outside, "sign": sign, "functional": functional, "kind": kind,
+        "outside": outside, "sign": sign, "kind": kind,
         "trusted_after": None if first_trusted is None else first_trusted - t_move,
         "within_2u": within, "trusted_over_5": bad / max(1, len(tr)),
     }

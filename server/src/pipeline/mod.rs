@@ -301,6 +301,12 @@ pub const METHODS: [&str; 3] = ["total", "flexion", "pronation"];
 /// forearm's rotation, which no encoder of the rig sees).
 pub const FLEXION_METHODS: [&str; 2] = ["total", "flexion"];
 
+/// Whether either board of a pair turns too fast for a reference pose.
+pub fn moves((u, f): &(BoardSample, BoardSample)) -> bool {
+    let limit = total::STILL_GYRO_RAD_S * 2.0;
+    u.gyro.norm() > limit || f.gyro.norm() > limit
+}
+
 /// A reference pose needs the arm still: at most a tenth of the samples
 /// may move (the pose is then that of the period's still part:
 /// [`reference::still_part`]).
@@ -308,8 +314,7 @@ pub fn check_still(pairs: &[(BoardSample, BoardSample)]) -> Result<(), String> {
     if pairs.is_empty() {
         return Err("no samples from both boards during the reference period".into());
     }
-    let limit = total::STILL_GYRO_RAD_S * 2.0;
-    let moving = pairs.iter().filter(|(u, f)| u.gyro.norm() > limit || f.gyro.norm() > limit).count();
+    let moving = pairs.iter().filter(|p| moves(p)).count();
     if moving * 10 > pairs.len() {
         return Err(format!(
             "the arm moved during the reference period ({moving} of {} samples moving): keep still and repeat",

@@ -101,19 +101,16 @@ pub fn still_at_end(pairs: &[(BoardSample, BoardSample)]) -> Option<&[(BoardSamp
 /// else the longest one.
 pub fn still_part(pairs: &[(BoardSample, BoardSample)]) -> Result<&[(BoardSample, BoardSample)], String> {
     check_still(pairs)?;
-    let limit = super::total::STILL_GYRO_RAD_S * 2.0;
-    let moving: Vec<u32> =
-        pairs.iter().map(|(u, f)| u32::from(u.gyro.norm() > limit || f.gyro.norm() > limit)).collect();
-    // Running sums for the share moving around each sample.
-    let mut sum = vec![0u32; pairs.len() + 1];
-    for (i, m) in moving.iter().enumerate() {
-        sum[i + 1] = sum[i] + m;
+    // Running counts of the samples moving, for the share around each.
+    let mut sum = vec![0usize; pairs.len() + 1];
+    for (i, p) in pairs.iter().enumerate() {
+        sum[i + 1] = sum[i] + usize::from(super::moves(p));
     }
     let t = |i: usize| pairs[i].1.t;
     let in_movement = |i: usize| {
         let a = pairs.partition_point(|p| p.1.t < t(i) - MOVEMENT_S / 2.0);
         let b = pairs.partition_point(|p| p.1.t <= t(i) + MOVEMENT_S / 2.0);
-        2 * (sum[b] - sum[a]) as usize >= b - a
+        2 * (sum[b] - sum[a]) >= b - a
     };
     let span = t(pairs.len() - 1) - t(0);
     let enough = LATER_REFERENCE_S.min(span / 2.0);
@@ -221,9 +218,9 @@ mod tests {
         (0..(seconds * 100.0) as usize)
             .map(|k| {
                 let t = k as f64 / 100.0;
-                let (mut p, w) = (pair(t, rate(t)), rate(t));
+                let mut p = pair(t, rate(t));
                 p.1.q = Q::from_axis_angle(&V::z_axis(), angle);
-                angle += w / 100.0;
+                angle += p.1.gyro.z / 100.0;
                 p
             })
             .collect()
