@@ -237,6 +237,65 @@ impl HingeSums {
     }
 }
 
+impl HingeSums {
+    /// The fits at the ends of the headings the data cannot tell from
+    /// `fit`'s: those whose score (σ₁/N) is within `share` of the misfit
+    /// (1 − σ₁/N) of the best, on a grid over the whole turn (the score may
+    /// have more than one maximum). Where the misfit is large against what
+    /// the heading changes, the best heading is one of many, and the angles
+    /// at the ends say what choosing it may cost. This is so where the
+    /// upper arm tilts in step with the elbow (a shoulder that lifts as the
+    /// elbow flexes): the leak a wrong heading lets in is then a turn in
+    /// step with the flexion too, which another pair of axes fits as well
+    /// as the right one — only a forearm that turns about its own long
+    /// axis (the misfit) scores them apart, and it may score the wrong one
+    /// higher. The boards' accelerations could tell, were the elbow to
+    /// accelerate; seated, it barely moves.
+    pub fn heading_ends(&self, fit: &HingeFit, share: f64) -> Vec<HingeFit> {
+        let raw = |d: f64| self.svd(d).0[0] / self.w;
+        let best = raw(fit.delta);
+        let floor = best - share * (1.0 - best).max(MIN_MISFIT);
+        // The same fit half a turn on, its forearm axis reversed (see the
+        // module's comment), is told apart where the arm swings the
+        // forearm with it and the boards accelerate together at the fit's
+        // heading: then it is not one of the headings allowed.
+        let together = fit.delta.cos() * self.acc_dot - fit.delta.sin() * self.acc_cross;
+        let told = self.swinging() && together / (self.acc_uu * self.acc_ff).sqrt().max(1e-9) > TOGETHER;
+        let twin = |d: f64| wrap(d - fit.delta - std::f64::consts::PI).abs() < std::f64::consts::FRAC_PI_2;
+        let allowed = |d: f64| raw(d) >= floor && !(told && twin(d));
+        // Every heading on a grid from the fit's, and the ends of each run
+        // of allowed ones: the cost may have more than one maximum.
+        let steps = (std::f64::consts::TAU / ENDS_STEP).round() as usize;
+        let grid: Vec<bool> = (0..steps).map(|k| k == 0 || allowed(fit.delta + k as f64 * ENDS_STEP)).collect();
+        let mut ends = Vec::new();
+        for k in 0..steps {
+            let (before, after) = (grid[(k + steps - 1) % steps], grid[(k + 1) % steps]);
+            // With every heading allowed there are no ends: a heading every
+            // [`ALL_EVERY`] grid steps stands for them.
+            let end = if grid.iter().all(|&g| g) { k % ALL_EVERY == 0 } else { !before || !after };
+            if grid[k] && end {
+                let delta = wrap(fit.delta + k as f64 * ENDS_STEP);
+                let (_, j1, j2) = self.svd(delta);
+                // (A singular pair's sense is arbitrary: the angles are
+                // compared in both, see `Flexion::heading_spread_deg`.)
+                ends.push(HingeFit { j1: j1.normalize(), j2: j2.normalize(), delta, ..*fit });
+            }
+        }
+        ends
+    }
+}
+
+/// The least misfit (1 − σ₁/N) [`HingeSums::heading_ends`] counts: the
+/// boards' noise and their filters' errors leave at least this (an RMS
+/// distance of the axes of 0.26°), so a fit as good as that tells headings
+/// apart by no less.
+const MIN_MISFIT: f64 = 1e-5;
+/// The headings [`HingeSums::heading_ends`] looks at are this far apart, rad.
+const ENDS_STEP: f64 = 2.0 * std::f64::consts::PI / 180.0;
+/// With every heading allowed, one heading every this many grid steps
+/// (30°) stands for the ends.
+const ALL_EVERY: usize = 15;
+
 #[cfg(test)]
 mod tests {
     use super::*;

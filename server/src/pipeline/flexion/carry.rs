@@ -115,6 +115,14 @@ pub struct Carry {
     /// angle measured while a filter settles weighs as little as that.
     #[serde(default)]
     pub settle_deg: f64,
+    /// How far the angle moves between the headings the data cannot tell
+    /// apart, degrees: the most, over the ends of the headings allowed
+    /// (see [`super::axes::HingeSums::heading_ends`]). Counted as half
+    /// that, one standard deviation: the heading is anywhere among them,
+    /// most often nearer the fit's than the farthest end (spread evenly,
+    /// its standard deviation would be 1/√3 of the farthest end's effect).
+    #[serde(default)]
+    pub heading_spread_deg: f64,
     /// What the biases' walk since they were measured has turned the
     /// headings by, °² — the orientations' and, with the axis vertical,
     /// the carried angle's alike (see [`Carry::predict`]) — and its
@@ -144,6 +152,7 @@ impl Carry {
             bias_deg: 0.0,
             wobble: 0.0,
             settle_deg: 0.0,
+            heading_spread_deg: 0.0,
             walked: 0.0,
             walked_bias: 0.0,
             walk_since_s: 0.0,
@@ -218,7 +227,9 @@ impl Carry {
         // leaves it (with the axis vertical; with it horizontal, the
         // accelerometers see it).
         let walked = vertical * self.walked;
-        (self.p + walked + scale * scale + self.disagreement + self.wobble + FLOOR_DEG * FLOOR_DEG).sqrt()
+        let heading = 0.5 * self.heading_spread_deg;
+        (self.p + walked + scale * scale + self.disagreement + self.wobble + heading * heading + FLOOR_DEG * FLOOR_DEG)
+            .sqrt()
     }
 }
 

@@ -176,6 +176,18 @@ const ACCEL_AFTER_S: f64 = 0.1;
 /// the walks traced, right fits were 23° (`walking-trace 4`) and 31° (19)
 /// from them; at 30° as at 45°, only walk 73 of walking-tune 80 changed.
 const DISPUTED_DEG: f64 = 45.0;
+/// The headings the data allow (see [`HingeSums::heading_ends`]): the
+/// fit's misfit over this long, s of movement, is one independent look at
+/// it (soft tissue and a forearm's turn about its own long axis change over
+/// seconds) ...
+const MISFIT_CORRELATION_S: f64 = 2.0;
+/// ... and a heading is allowed as far as this many standard deviations of
+/// those looks leave it. On the second simulator's seeds 1–40
+/// (`scripts/second_sim.py`), at 1: trusted RMSE mean 3.15 → 2.24°, the
+/// worst 13.0 → 7.7°, untrusted 4.4 → 27 %; at 2: 1.88°, 5.5°, 41 %; at
+/// 0.5: 2.68°, 9.1°, 14 % (tune 80 at 1: trusted 1.54 → 1.37°, 6.6 → 13 %
+/// untrusted; the real hinge recordings unchanged).
+const HEADING_ENDS_SIGMA: f64 = 1.0;
 
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 struct Reference {
@@ -316,6 +328,10 @@ pub struct Flexion {
     /// teach the fit changes little (see [`JointMethod::hindsight`]).
     #[serde(default)]
     trusted_converged_at: Option<f64>,
+    /// The fits at the ends of the headings the data cannot tell from the
+    /// fit's (see [`HingeSums::heading_ends`]), refreshed with each refit.
+    #[serde(default)]
+    heading_ends: Option<Vec<HingeFit>>,
 }
 
 /// What a first pass over a whole recording learnt of the joint: its axes
@@ -360,6 +376,30 @@ impl Flexion {
         Q::from_axis_angle(&V::z_axis(), delta + correction) * qf
     }
 
+    /// The headings the data cannot tell apart from the fit's, as far as
+    /// the misfit is evidence: its mean square over [`MISFIT_CORRELATION_S`]
+    /// is one independent look, and the ends are [`HEADING_ENDS_SIGMA`] of
+    /// them away (a likelihood ratio: the score's loss at a heading, in
+    /// shares of the misfit, times the looks).
+    fn refresh_heading_ends(&mut self) {
+        let looks = (self.moving_s.min(FORGET_S) / MISFIT_CORRELATION_S).max(1.0);
+        let share = HEADING_ENDS_SIGMA.powi(2) / looks;
+        self.heading_ends = self.fit.map(|fit| self.sums.heading_ends(&fit, share));
+    }
+
+    /// How far the angle may be off for the heading alone, degrees: the
+    /// largest difference between the angle at the fit's heading and at the
+    /// ends of the headings the data allow (see [`HingeSums::heading_ends`]).
+    fn heading_spread_deg(&self, a: &[f64; 3], qu: &Q, qf: &Q, correction: f64) -> f64 {
+        let Some(ends) = &self.heading_ends else { return 0.0 };
+        ends.iter()
+            .filter_map(|end| self.angles_with(end, qu, qf, correction))
+            // In whichever sense is the fit's: the axes' sense flips the
+            // angle's sign, and the sense is what the angle shown fixed.
+            .map(|e| wrap_deg(e[0] - a[0]).abs().min(wrap_deg(e[0] + a[0]).abs()))
+            .fold(0.0, f64::max)
+    }
+
     /// ISB Z–X′–Y″ angles (degrees) of the relative orientation, absolute
     /// (not yet relative to the reference).
     fn isb(&self, fit: &HingeFit, qu: &Q, qf_turned: &Q) -> [f64; 3] {
@@ -384,11 +424,17 @@ impl Flexion {
 
     /// The angles relative to the reference, if there is a fit.
     fn angles(&self, qu: &Q, qf: &Q, correction: f64) -> Option<[f64; 3]> {
-        let (fit, r) = (self.fit.as_ref()?, self.reference.as_ref()?);
-        let now = self.isb(fit, qu, &self.forearm_turned(qf, correction));
+        self.angles_with(self.fit.as_ref()?, qu, qf, correction)
+    }
+
+    /// The same, on `fit`'s axes and heading.
+    fn angles_with(&self, fit: &HingeFit, qu: &Q, qf: &Q, correction: f64) -> Option<[f64; 3]> {
+        let r = self.reference.as_ref()?;
+        let turned = |q: &Q, c: f64| Q::from_axis_angle(&V::z_axis(), fit.delta + c) * q;
+        let now = self.isb(fit, qu, &turned(qf, correction));
         let at_ref = match &r.frozen {
             Some(rel) => self.isb_rel(fit, rel),
-            None => self.isb(fit, &r.qu, &self.forearm_turned(&r.qf, r.correction)),
+            None => self.isb(fit, &r.qu, &turned(&r.qf, r.correction)),
         };
         Some([0, 1, 2].map(|i| wrap_deg(now[i] - at_ref[i])))
     }
@@ -481,6 +527,7 @@ impl Flexion {
             self.carry_axes = Some((new.j1, new.j2));
         }
         self.fit = Some(new);
+        self.refresh_heading_ends();
         if withdraw {
             self.withdraw_rejoin();
         }
@@ -647,6 +694,7 @@ impl Flexion {
         self.steady_headings = l.steady_headings;
         self.range = l.range;
         (self.agreement, self.agreement_s, self.agreement_abs) = l.agreement;
+        self.refresh_heading_ends();
     }
 
     /// The relative heading the rotation since the reference is taken at
@@ -973,6 +1021,10 @@ impl JointMethod for Flexion {
             }
         }
         let on_probation = self.on_probation();
+        let spread = match angles {
+            Some(a) if self.carry.is_some() => self.heading_spread_deg(&a, &u.q, &f.q, correction),
+            _ => 0.0,
+        };
         let mut withdraw = false;
         let (mut angle, mut uncertainty) = match (self.fit, self.carry.as_mut(), angles) {
             (Some(fit), Some(c), Some(a)) => {
@@ -988,6 +1040,7 @@ impl JointMethod for Flexion {
                     c.correct(a[0], axis.x * axis.x + axis.y * axis.y, dt);
                 }
                 c.wobble = wobble;
+                c.heading_spread_deg = spread;
                 (c.theta, c.uncertainty_deg())
             }
             (_, Some(c), _) => (c.theta, c.uncertainty_deg()),
@@ -1112,6 +1165,8 @@ impl JointMethod for Flexion {
             "axis_residual_deg": fit.map(|f| f.residual.to_degrees()),
             "heading_information": fit.map(|f| f.heading_information),
             "heading_deg": fit.map(|f| f.delta.to_degrees()),
+            // How far the angle moves over the headings the data allow.
+            "heading_spread_deg": self.carry.map(|c| c.heading_spread_deg),
             "tracked_deg": self.tracked.to_degrees(),
             "drift_rate_dps": self.drift.rate.map(f64::to_degrees),
             "upper_axis": fit.map(|f| [f.j1.x, f.j1.y, f.j1.z]),
@@ -1176,6 +1231,66 @@ mod tests {
             (j.stable_fits, j.agreement, j.agreement_s, j.range) = (3, 1.0, 1.0, Some(lo_hi));
             assert_eq!(j.converged(), converges, "±{swing_deg}°: {:?}", j.fit);
         }
+    }
+
+    /// A joint moved for 12 s (the upper arm by `upper(θ, t)`, the
+    /// forearm flexing about `axis` and turning about its own long axis by
+    /// `pronation(t)` degrees), fitted, with the headings within `share` of
+    /// the misfit allowed; how far the angle at 80° of flexion may be off
+    /// for the heading, and the fit.
+    fn spread_at_80(upper: impl Fn(f64, f64) -> Q, pronation: impl Fn(f64) -> f64, share: f64) -> (f64, HingeFit) {
+        let axis = V::new(0.1, -1.0, 0.2).normalize();
+        let long = V::new(1.0, 0.1, 0.0).normalize();
+        let forearm = |theta: f64, t: f64| {
+            upper(theta, t)
+                * Q::from_scaled_axis(axis * theta.to_radians())
+                * Q::from_scaled_axis(long * pronation(t).to_radians())
+        };
+        let flexion = |t: f64| 60.0 * (1.0 - (t * 1.3).cos());
+        let mut j = referenced(upper(0.0, 0.0), forearm(0.0, 0.0));
+        for k in 0..1200 {
+            let t = k as f64 * 0.01;
+            j.sums.add(&upper(flexion(t), t), &forearm(flexion(t), t), (&V::zeros(), &V::zeros()), 1.0);
+        }
+        let fit = j.sums.fit(0.0, HEADING_PULL).unwrap();
+        j.fit = Some(fit);
+        j.heading_ends = Some(j.sums.heading_ends(&fit, share));
+        let (qu, qf) = (upper(80.0, 5.0), forearm(80.0, 5.0));
+        let a = j.angles(&qu, &qf, 0.0).unwrap();
+        (j.heading_spread_deg(&a, &qu, &qf, 0.0), fit)
+    }
+
+    /// What the heading can cost the angle is counted where the data
+    /// cannot tell the heading: a shoulder that lifts in step with the
+    /// elbow, a forearm turning about its own long axis (see
+    /// [`HingeSums::heading_ends`]). Not where the heading does not matter
+    /// (the upper arm still), nor where the data do tell it.
+    #[test]
+    fn what_the_heading_may_cost_the_angle_is_counted_where_the_data_cannot_tell_it() {
+        let lift = V::new(1.0, 0.0, 0.3).normalize();
+        let wander = |t: f64| 6.0 * (t * 0.7).sin() + 3.0 * (t * 1.9).cos();
+        // The shoulder lifts 0.15° per degree of flexion: a wrong heading
+        // lets that in as a turn in step with the flexion, which fits.
+        let lifting = |theta: f64, _: f64| Q::from_scaled_axis(lift * (0.15 * theta).to_radians());
+        let (spread, _) = spread_at_80(lifting, wander, 1.0);
+        assert!(spread > 5.0, "{spread}");
+        // The upper arm still: every heading fits, and gives the same angle.
+        let (spread, fit) = spread_at_80(|_, _| Q::identity(), wander, 1.0);
+        assert!(fit.heading_information < 1e-3, "{fit:?}");
+        assert!(spread < 0.1, "{spread}");
+        // The upper arm turning on its own, nothing else: the heading is
+        // told, to within what the least misfit allows.
+        let swaying = |_: f64, t: f64| Q::from_scaled_axis(lift * (20.0 * (t * 2.3).sin()).to_radians());
+        let (spread, _) = spread_at_80(swaying, |_| 0.0, 1.0);
+        assert!(spread < 1.5, "{spread}");
+        // However small the misfit, a lift in step with the elbow leaves
+        // the heading unknown: the wrong headings fit exactly as well.
+        let (spread, _) = spread_at_80(lifting, |_| 0.0, 1.0);
+        assert!(spread > 5.0, "{spread}");
+        // The same lift with the upper arm swaying besides: told again.
+        let both = |theta: f64, t: f64| lifting(theta, t) * swaying(theta, t);
+        let (spread, _) = spread_at_80(both, |_| 0.0, 1.0);
+        assert!(spread < 1.5, "{spread}");
     }
 
     /// Hindsight is offered only for axes that converged and hold for the
