@@ -332,6 +332,10 @@ pub struct Flexion {
     /// fit's (see [`HingeSums::heading_ends`]), refreshed with each refit.
     #[serde(default)]
     heading_ends: Option<Vec<HingeFit>>,
+    /// Seconds of movement in the sums a first pass gave (see
+    /// [`JointMethod::hindsight`]): the heading ends count it as evidence.
+    #[serde(default)]
+    learnt_moving_s: f64,
 }
 
 /// What a first pass over a whole recording learnt of the joint: its axes
@@ -347,6 +351,9 @@ struct Learnt {
     steady_headings: u32,
     range: Option<(f64, f64)>,
     agreement: (f64, f64, f64),
+    /// Seconds of movement in the sums.
+    #[serde(default)]
+    moving_s: f64,
 }
 
 /// A unit vector perpendicular to `axis`, built from sensor axis `seed`.
@@ -382,7 +389,8 @@ impl Flexion {
     /// them away (a likelihood ratio: the score's loss at a heading, in
     /// shares of the misfit, times the looks).
     fn refresh_heading_ends(&mut self) {
-        let looks = (self.moving_s.min(FORGET_S) / MISFIT_CORRELATION_S).max(1.0);
+        // The sums' movement: a first pass's (taken on in hindsight) too.
+        let looks = ((self.moving_s + self.learnt_moving_s).min(FORGET_S) / MISFIT_CORRELATION_S).max(1.0);
         let share = HEADING_ENDS_SIGMA.powi(2) / looks;
         self.heading_ends = self.fit.map(|fit| self.sums.heading_ends(&fit, share));
     }
@@ -694,6 +702,7 @@ impl Flexion {
         self.steady_headings = l.steady_headings;
         self.range = l.range;
         (self.agreement, self.agreement_s, self.agreement_abs) = l.agreement;
+        self.learnt_moving_s = l.moving_s;
         self.refresh_heading_ends();
     }
 
@@ -1088,6 +1097,7 @@ impl JointMethod for Flexion {
             steady_headings: self.steady_headings,
             range: self.range,
             agreement: (self.agreement, self.agreement_s, self.agreement_abs),
+            moving_s: self.moving_s + self.learnt_moving_s,
         };
         Some(super::Hindsight {
             method: Box::new(Flexion { learnt: Some(Box::new(learnt)), ..Flexion::default() }),
