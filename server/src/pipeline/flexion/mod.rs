@@ -183,10 +183,11 @@ const DISPUTED_DEG: f64 = 45.0;
 const MISFIT_CORRELATION_S: f64 = 2.0;
 /// ... and a heading is allowed as far as this many standard deviations of
 /// those looks leave it. On the second simulator's seeds 1–40
-/// (`scripts/second_sim.py`), at 1: trusted RMSE mean 3.15 → 2.24°, the
-/// worst 13.0 → 7.7°, untrusted 4.4 → 27 %; at 2: 1.88°, 5.5°, 41 %; at
-/// 0.5: 2.68°, 9.1°, 14 % (tune 80 at 1: trusted 1.54 → 1.37°, 6.6 → 13 %
-/// untrusted; the real hinge recordings unchanged).
+/// (`scripts/second_sim.py`, in hindsight): trusted RMSE mean 3.15 →
+/// 2.32°, the worst 13.0 → 6.0°, untrusted 4.4 → 15 % (tune 80: 1.54 →
+/// 1.48°, 6.6 → 10.0 %; the real hinge recordings unchanged). A draft's
+/// twice this gave 1.88° and 41 % untrusted, its half 2.68° and 14 %
+/// (docs/accuracy.md#heading-ends).
 const HEADING_ENDS_SIGMA: f64 = 1.0;
 
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
