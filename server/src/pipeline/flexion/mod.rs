@@ -189,6 +189,8 @@ const MISFIT_CORRELATION_S: f64 = 2.0;
 /// twice this gave 1.88° and 41 % untrusted, its half 2.68° and 14 %
 /// (docs/accuracy.md#heading-ends).
 const HEADING_ENDS_SIGMA: f64 = 1.0;
+/// How often the angle is computed at the heading ends, s of samples' time.
+const SPREAD_EVERY_S: f64 = 0.05;
 
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 struct Reference {
@@ -337,6 +339,9 @@ pub struct Flexion {
     /// [`JointMethod::hindsight`]): the heading ends count it as evidence.
     #[serde(default)]
     learnt_moving_s: f64,
+    /// When the heading spread was last looked at, s.
+    #[serde(default)]
+    spread_t: Option<f64>,
 }
 
 /// What a first pass over a whole recording learnt of the joint: its axes
@@ -536,7 +541,13 @@ impl Flexion {
             self.carry_axes = Some((new.j1, new.j2));
         }
         self.fit = Some(new);
-        self.refresh_heading_ends();
+        // Only a carried angle uses them: before, the next one needing
+        // them finds them afresh (four refits a second while converging).
+        if self.carry.is_some() {
+            self.refresh_heading_ends();
+        } else {
+            self.heading_ends = None;
+        }
         if withdraw {
             self.withdraw_rejoin();
         }
@@ -1031,9 +1042,19 @@ impl JointMethod for Flexion {
             }
         }
         let on_probation = self.on_probation();
+        // The spread follows the pose slowly: looked at every
+        // SPREAD_EVERY_S, and after each refit (a dozen angles a sample
+        // would cost more than the rest of the method).
+        let due = refitted || self.spread_t.is_none_or(|t0| !(0.0..SPREAD_EVERY_S).contains(&(t - t0)));
         let spread = match angles {
-            Some(a) if self.carry.is_some() => self.heading_spread_deg(&a, &u.q, &f.q, correction),
-            _ => 0.0,
+            Some(a) if self.carry.is_some() && due => {
+                if self.heading_ends.is_none() {
+                    self.refresh_heading_ends();
+                }
+                self.spread_t = Some(t);
+                Some(self.heading_spread_deg(&a, &u.q, &f.q, correction))
+            }
+            _ => None,
         };
         let mut withdraw = false;
         let (mut angle, mut uncertainty) = match (self.fit, self.carry.as_mut(), angles) {
@@ -1050,7 +1071,9 @@ impl JointMethod for Flexion {
                     c.correct(a[0], axis.x * axis.x + axis.y * axis.y, dt);
                 }
                 c.wobble = wobble;
-                c.heading_spread_deg = spread;
+                if let Some(s) = spread {
+                    c.heading_spread_deg = s;
+                }
                 (c.theta, c.uncertainty_deg())
             }
             (_, Some(c), _) => (c.theta, c.uncertainty_deg()),
