@@ -145,6 +145,12 @@ impl HingeSums {
         Some((delta, self.acc_dot.hypot(self.acc_cross) / norm))
     }
 
+    /// How well the boards' horizontal accelerations agree at heading
+    /// `delta` (their correlation: 1 = the same direction at every sample).
+    fn agreement(&self, delta: f64) -> f64 {
+        (delta.cos() * self.acc_dot - delta.sin() * self.acc_cross) / (self.acc_uu * self.acc_ff).sqrt().max(1e-9)
+    }
+
     /// Whether the upper arm swings the forearm with it ([`SWING_SHARE`]).
     fn swinging(&self) -> bool {
         self.acc_uu >= SWING_SHARE * SWING_SHARE * self.acc_ff
@@ -217,9 +223,7 @@ impl HingeSums {
         // together.
         let flipped = wrap(delta + std::f64::consts::PI);
         let raw = |d: f64| self.svd(d).0[0] / self.w;
-        let together = |d: f64| d.cos() * self.acc_dot - d.sin() * self.acc_cross;
-        let agreement = together(flipped) / (self.acc_uu * self.acc_ff).sqrt().max(1e-9);
-        if self.swinging() && raw(flipped) > raw(delta) - TIE && agreement > TOGETHER {
+        if self.swinging() && raw(flipped) > raw(delta) - TIE && self.agreement(flipped) > TOGETHER {
             delta = flipped;
         }
         let (s, j1, j2) = self.svd(delta);
@@ -252,27 +256,28 @@ impl HingeSums {
     /// higher. The boards' accelerations could tell, were the elbow to
     /// accelerate; seated, it barely moves.
     pub fn heading_ends(&self, fit: &HingeFit, share: f64) -> Vec<HingeFit> {
-        let raw = |d: f64| self.svd(d).0[0] / self.w;
+        // Only the largest singular value is scored: no singular vectors.
+        let raw = |d: f64| self.m(d).singular_values().max() / self.w;
         let best = raw(fit.delta);
         let floor = best - share * (1.0 - best).max(MIN_MISFIT);
         // The same fit half a turn on, its forearm axis reversed (see the
         // module's comment), is told apart where the arm swings the
         // forearm with it and the boards accelerate together at the fit's
         // heading: then it is not one of the headings allowed.
-        let together = fit.delta.cos() * self.acc_dot - fit.delta.sin() * self.acc_cross;
-        let told = self.swinging() && together / (self.acc_uu * self.acc_ff).sqrt().max(1e-9) > TOGETHER;
+        let told = self.swinging() && self.agreement(fit.delta) > TOGETHER;
         let twin = |d: f64| wrap(d - fit.delta - std::f64::consts::PI).abs() < std::f64::consts::FRAC_PI_2;
         let allowed = |d: f64| raw(d) >= floor && !(told && twin(d));
         // Every heading on a grid from the fit's, and the ends of each run
         // of allowed ones: the cost may have more than one maximum.
         let steps = (std::f64::consts::TAU / ENDS_STEP).round() as usize;
         let grid: Vec<bool> = (0..steps).map(|k| k == 0 || allowed(fit.delta + k as f64 * ENDS_STEP)).collect();
+        // With every heading allowed there are no ends: a heading every
+        // [`ALL_EVERY`] grid steps stands for them.
+        let all = grid.iter().all(|&g| g);
         let mut ends = Vec::new();
         for k in 0..steps {
             let (before, after) = (grid[(k + steps - 1) % steps], grid[(k + 1) % steps]);
-            // With every heading allowed there are no ends: a heading every
-            // [`ALL_EVERY`] grid steps stands for them.
-            let end = if grid.iter().all(|&g| g) { k % ALL_EVERY == 0 } else { !before || !after };
+            let end = if all { k % ALL_EVERY == 0 } else { !before || !after };
             if grid[k] && end {
                 let delta = wrap(fit.delta + k as f64 * ENDS_STEP);
                 let (_, j1, j2) = self.svd(delta);

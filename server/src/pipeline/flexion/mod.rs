@@ -184,8 +184,8 @@ const MISFIT_CORRELATION_S: f64 = 2.0;
 /// ... and a heading is allowed as far as this many standard deviations of
 /// those looks leave it. On the second simulator's seeds 1–40
 /// (`scripts/second_sim.py`, in hindsight): trusted RMSE mean 3.15 →
-/// 2.32°, the worst 13.0 → 6.0°, untrusted 4.4 → 15 % (tune 80: 1.54 →
-/// 1.48°, 6.6 → 10.0 %; the real hinge recordings unchanged). A draft's
+/// 2.31°, the worst 13.0 → 6.0°, untrusted 4.4 → 14 % (tune 80: 1.54 →
+/// 1.48°, 6.6 → 9.9 %; the real hinge recordings unchanged). A draft's
 /// twice this gave 1.88° and 41 % untrusted, its half 2.68° and 14 %
 /// (docs/accuracy.md#heading-ends).
 const HEADING_ENDS_SIGMA: f64 = 1.0;
@@ -375,7 +375,13 @@ fn least_aligned(axis: &V) -> usize {
 /// The fitted axes of both boards in the earth frame, the forearm's turned
 /// by the fitted heading and `correction`: one vector for a rigid hinge.
 fn world_axes(fit: &HingeFit, qu: &Q, qf: &Q, correction: f64) -> (V, V) {
-    (qu * fit.j1, Q::from_axis_angle(&V::z_axis(), fit.delta + correction) * qf * fit.j2)
+    (qu * fit.j1, turn_forearm(fit.delta, qf, correction) * fit.j2)
+}
+
+/// The forearm's orientation turned by the heading `delta` and the drift
+/// `correction` about the vertical.
+fn turn_forearm(delta: f64, qf: &Q, correction: f64) -> Q {
+    Q::from_axis_angle(&V::z_axis(), delta + correction) * qf
 }
 
 /// An angle in (−180°, 180°].
@@ -385,8 +391,7 @@ pub fn wrap_deg(a: f64) -> f64 {
 
 impl Flexion {
     fn forearm_turned(&self, qf: &Q, correction: f64) -> Q {
-        let delta = self.fit.map_or(0.0, |f| f.delta);
-        Q::from_axis_angle(&V::z_axis(), delta + correction) * qf
+        turn_forearm(self.fit.map_or(0.0, |f| f.delta), qf, correction)
     }
 
     /// The headings the data cannot tell apart from the fit's, as far as
@@ -444,11 +449,10 @@ impl Flexion {
     /// The same, on `fit`'s axes and heading.
     fn angles_with(&self, fit: &HingeFit, qu: &Q, qf: &Q, correction: f64) -> Option<[f64; 3]> {
         let r = self.reference.as_ref()?;
-        let turned = |q: &Q, c: f64| Q::from_axis_angle(&V::z_axis(), fit.delta + c) * q;
-        let now = self.isb(fit, qu, &turned(qf, correction));
+        let now = self.isb(fit, qu, &turn_forearm(fit.delta, qf, correction));
         let at_ref = match &r.frozen {
             Some(rel) => self.isb_rel(fit, rel),
-            None => self.isb(fit, &r.qu, &turned(&r.qf, r.correction)),
+            None => self.isb(fit, &r.qu, &turn_forearm(fit.delta, &r.qf, r.correction)),
         };
         Some([0, 1, 2].map(|i| wrap_deg(now[i] - at_ref[i])))
     }
